@@ -1,0 +1,21 @@
+#!/usr/bin/env bash
+# Create (once) the project's virtual environment in .venv and install airswarm into it.
+# Sourced by main.sh, test.sh and .ci/run; safe to run again (it only installs what changed).
+set -euo pipefail
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+python="${PYTHON:-python3}"
+if ! "$python" -c 'import sys; sys.exit(sys.version_info < (3, 11))' 2>/dev/null; then
+  echo "airswarm needs Python 3.11 or newer ($python is $("$python" --version 2>&1))" >&2
+  exit 1
+fi
+if [ ! -x "$root/.venv/bin/python" ]; then
+  echo "setup: creating $root/.venv" >&2
+  "$python" -m venv "$root/.venv"
+fi
+stamp="$root/.venv/.airswarm-installed"
+if [ ! -f "$stamp" ] || [ "$root/pyproject.toml" -nt "$stamp" ]; then
+  echo "setup: installing airswarm and its dependencies (first time takes a minute or two)" >&2
+  "$root/.venv/bin/python" -m pip install --quiet --upgrade pip
+  "$root/.venv/bin/python" -m pip install --quiet -e "$root[test]"
+  touch "$stamp"
+fi
