@@ -1,0 +1,332 @@
+"""The world: N airships (6-DOF or pseudo-kinematic), the wind, and ground targets, stepped together.
+
+One world step advances the physics by ``dt_s``: per airship, the Dryden filter (independent noise
+per airship from the world's seeded Generator), the actuators toward their commands, and one RK4 step
+of the rigid body with the wind held over the step. Targets move on the ground at the same rate.
+Every step counts a frame; ``sensors(i)`` reports airship i's truth at the current frame.
+
+Two compiled drivers share one per-airship body: a serial loop (fastest for a handful of airships)
+and a ``prange`` loop over airships for large fleets. The world never reads the wall clock.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numba
+import numpy as np
+
+from sim_bridge import kinematic
+from sim_bridge.dynamics import N_STATE, X_P, X_Q, X_V, X_W, actuator_step, rk4_step_into
+from sim_bridge.frames import euler_to_quat, quat_to_dcm
+from sim_bridge.messages import AirshipSensors
+from sim_bridge.noamay import N_ACTUATORS, AirshipParams, noamay_params
+from sim_bridge.targets import TargetPlan, TargetState, target_init, target_step
+from sim_bridge.turbulence import (
+    dryden_stationary_state,
+    dryden_step_at_altitude_kernel,
+    dryden_step_many,
+)
+from sim_bridge.vec3 import mat_t_vec, mat_vec
+
+PARALLEL_MIN_AIRSHIPS = 16  # below this the thread start-up costs more than it saves (measured)
+N_TURBULENCE_STATES = 5
+
+
+class AirshipModel(enum.Enum):
+    """Which dynamics the world flies: the paper's 6-DOF model or its pseudo-kinematic one."""
+
+    SIX_DOF = "6dof"
+    KINEMATIC = "kinematic"
+
+
+@dataclass(frozen=True, slots=True)
+class AirshipStart:
+    """Where an airship starts: position NED from home, heading, forward airspeed."""
+
+    p_ned_m: tuple[float, float, float] = (0.0, 0.0, -100.0)
+    yaw_rad: float = 0.0
+    airspeed_mps: float = 0.0
+
+
+@dataclass(frozen=True, slots=True)
+class WorldConfig:
+    """Everything the world needs to start."""
+
+    starts: tuple[AirshipStart, ...]
+    model: AirshipModel = AirshipModel.SIX_DOF
+    dt_s: float = 0.01  # physics step: 100 Hz
+    mean_wind_ned_mps: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    w20_mps: float = 0.0  # MIL-F-8785C wind speed at 20 ft; 0 means no turbulence
+    turbulence_v_min_mps: float = 3.0  # Dryden's frozen-turbulence clamp (turbulence.py)
+    targets: tuple[TargetPlan, ...] = ()
+    seed: int = 0
+    params: AirshipParams = field(default_factory=noamay_params)
+    kinematic_params: kinematic.KinematicParams = kinematic.DEFAULT_PARAMS
+
+
+@numba.njit(cache=True)
+def _advance_one(
+    i, X, A, U_cmd, wind_mean_ned, turb, noise_k, wind_out, dt_s, w20_mps, v_min_mps, p, work
+):
+    x = X[i]
+    R = quat_to_dcm(x[X_Q : X_Q + 4])
+    wind_mean = (wind_mean_ned[i, 0], wind_mean_ned[i, 1], wind_mean_ned[i, 2])
+    v_rel = mat_t_vec(R, wind_mean)
+    airspeed = math.sqrt((x[0] - v_rel[0]) ** 2 + (x[1] - v_rel[1]) ** 2 + (x[2] - v_rel[2]) ** 2)
+    height_m = max(-x[X_P + 2], 0.0)
+    if w20_mps > 0.0:
+        gust_frd = dryden_step_at_altitude_kernel(
+            turb[i], airspeed, height_m, dt_s, w20_mps, v_min_mps, noise_k[i]
+        )
+        gust_ned = mat_vec(R, gust_frd)
+    else:
+        gust_ned = (0.0, 0.0, 0.0)
+    for j in range(3):
+        wind_out[i, j] = wind_mean[j] + gust_ned[j]
+    A[i] = actuator_step(A[i], U_cmd[i], dt_s, p)
+    rk4_step_into(x, A[i], wind_out[i], dt_s, p, work)
+    # Ground: the airship cannot sink below home ground level (down = 0); it rests there.
+    if x[X_P + 2] > 0.0:
+        x[X_P + 2] = 0.0
+        R = quat_to_dcm(x[X_Q : X_Q + 4])
+        v_ned = mat_vec(R, (x[X_V], x[X_V + 1], x[X_V + 2]))
+        if v_ned[2] > 0.0:
+            v_frd = mat_t_vec(R, (v_ned[0], v_ned[1], 0.0))
+            x[X_V], x[X_V + 1], x[X_V + 2] = v_frd
+
+
+@numba.njit(cache=True)
+def _advance_serial(
+    X, A, U_cmd, wind_mean_ned, turb, noise, wind_out, dt_s, n_steps, w20_mps, v_min_mps, p, work
+):
+    for k in range(n_steps):
+        for i in range(X.shape[0]):
+            _advance_one(
+                i,
+                X,
+                A,
+                U_cmd,
+                wind_mean_ned,
+                turb,
+                noise[k],
+                wind_out,
+                dt_s,
+                w20_mps,
+                v_min_mps,
+                p,
+                work[i],
+            )
+
+
+@numba.njit(cache=True, parallel=True)
+def _advance_parallel(
+    X, A, U_cmd, wind_mean_ned, turb, noise, wind_out, dt_s, n_steps, w20_mps, v_min_mps, p, work
+):
+    for k in range(n_steps):
+        for i in numba.prange(X.shape[0]):
+            _advance_one(
+                i,
+                X,
+                A,
+                U_cmd,
+                wind_mean_ned,
+                turb,
+                noise[k],
+                wind_out,
+                dt_s,
+                w20_mps,
+                v_min_mps,
+                p,
+                work[i],
+            )
+
+
+class World:
+    """N airships, the wind and the targets, advanced in fixed steps on a frame counter."""
+
+    def __init__(self, config: WorldConfig) -> None:
+        if not config.starts:
+            raise ValueError("a world needs at least one airship")
+        if not (math.isfinite(config.dt_s) and 0.0 < config.dt_s <= 0.1):
+            raise ValueError(f"physics step must be in (0, 0.1] s, got {config.dt_s}")
+        self.config = config
+        self.model = config.model
+        self.params = config.params
+        self.dt_s = config.dt_s
+        self.frame = 0
+        self.t_s = 0.0
+        self._rng = np.random.default_rng(config.seed)
+        n = len(config.starts)
+        self.n_airships = n
+        self.wind_mean_ned_mps = np.tile(np.asarray(config.mean_wind_ned_mps, dtype=float), (n, 1))
+        self.wind_ned_mps = self.wind_mean_ned_mps.copy()
+        # Dryden filter states, one row per airship, drawn from the stationary distribution so the
+        # run starts in developed turbulence rather than in calm air.
+        self._turb = np.zeros((n, N_TURBULENCE_STATES))
+        if config.w20_mps > 0.0:
+            for i in range(n):
+                self._turb[i] = dryden_stationary_state(self._rng)
+        if self.model is AirshipModel.SIX_DOF:
+            self.X = np.zeros((n, N_STATE))
+            for i, s in enumerate(config.starts):
+                self.X[i, X_Q : X_Q + 4] = euler_to_quat(0.0, 0.0, s.yaw_rad)
+                self.X[i, X_P : X_P + 3] = s.p_ned_m
+                # Start moving with the air, at the given airspeed along the nose.
+                R = quat_to_dcm(self.X[i, X_Q : X_Q + 4])
+                self.X[i, X_V : X_V + 3] = R.T @ self.wind_mean_ned_mps[i] + np.array(
+                    [s.airspeed_mps, 0.0, 0.0]
+                )
+            self.A = np.zeros((n, N_ACTUATORS))
+            self.U_cmd = np.zeros((n, N_ACTUATORS))
+            self._work = np.zeros((n, 5, N_STATE))
+        else:
+            self.K = np.zeros((n, kinematic.STATE_SIZE))
+            for i, s in enumerate(config.starts):
+                self.K[i, kinematic.COL_NORTH_M : kinematic.COL_DOWN_M + 1] = s.p_ned_m
+                self.K[i, kinematic.COL_YAW_RAD] = s.yaw_rad
+                self.K[i, kinematic.COL_AIRSPEED_MPS] = s.airspeed_mps
+            self.U_cmd = np.zeros((n, kinematic.COMMAND_SIZE))
+            self.U_cmd[:, kinematic.CMD_AIRSPEED_MPS] = [s.airspeed_mps for s in config.starts]
+        self.targets: list[TargetState] = [target_init(plan) for plan in config.targets]
+
+    # --- commands -------------------------------------------------------------------------------
+    def command(self, i: int, u: np.ndarray) -> None:
+        """Set airship i's actuator command (6-DOF: the 10 actuators; kinematic: u, r, vd)."""
+        u = np.asarray(u, dtype=float)
+        if u.shape != (self.U_cmd.shape[1],):
+            raise ValueError(
+                f"airship {i} command needs {self.U_cmd.shape[1]} values, got {u.shape}"
+            )
+        self.U_cmd[i] = u
+
+    # --- stepping -------------------------------------------------------------------------------
+    def step(self, n_steps: int = 1) -> None:
+        """Advance n_steps physics steps (frames)."""
+        if n_steps < 1:
+            return
+        if self.model is AirshipModel.SIX_DOF:
+            self._step_6dof(n_steps)
+        else:
+            self._step_kinematic(n_steps)
+        self._step_targets(n_steps)
+        self.frame += n_steps
+        self.t_s = self.frame * self.dt_s
+
+    def _step_6dof(self, n_steps: int) -> None:
+        c = self.config
+        noise = self._rng.standard_normal((n_steps, self.n_airships, N_TURBULENCE_STATES))
+        driver = _advance_parallel if self.n_airships >= PARALLEL_MIN_AIRSHIPS else _advance_serial
+        driver(
+            self.X,
+            self.A,
+            self.U_cmd,
+            self.wind_mean_ned_mps,
+            self._turb,
+            noise,
+            self.wind_ned_mps,
+            self.dt_s,
+            n_steps,
+            c.w20_mps,
+            c.turbulence_v_min_mps,
+            self.params,
+            self._work,
+        )
+
+    def _step_kinematic(self, n_steps: int) -> None:
+        # The kinematic model and the Dryden filters are both exact for any step with the command
+        # and the wind held, so the frames between two command changes are taken as one step.
+        c = self.config
+        dt = n_steps * self.dt_s
+        if c.w20_mps > 0.0:
+            self.wind_ned_mps = self.wind_mean_ned_mps + self._kinematic_gusts(dt)
+        self.K = kinematic.kinematic_step(
+            self.K, self.U_cmd, self.wind_ned_mps, dt, c.kinematic_params
+        )
+
+    def _kinematic_gusts(self, dt_s: float) -> np.ndarray:
+        noise = self._rng.standard_normal((self.n_airships, N_TURBULENCE_STATES))
+        airspeed = self.K[:, kinematic.COL_AIRSPEED_MPS]
+        height = np.maximum(-self.K[:, kinematic.COL_DOWN_M], 0.0)
+        gust_frd = dryden_step_many(
+            self._turb,
+            airspeed,
+            height,
+            dt_s,
+            noise,
+            self.config.w20_mps,
+            self.config.turbulence_v_min_mps,
+        )
+        yaw = self.K[:, kinematic.COL_YAW_RAD]
+        c, s = np.cos(yaw), np.sin(yaw)
+        return np.stack(
+            [
+                c * gust_frd[:, 0] - s * gust_frd[:, 1],
+                s * gust_frd[:, 0] + c * gust_frd[:, 1],
+                gust_frd[:, 2],
+            ],
+            axis=1,
+        )
+
+    def _step_targets(self, n_steps: int) -> None:
+        if not self.targets:
+            return
+        dt = n_steps * self.dt_s
+        self.targets = [
+            target_step(state, plan, dt, self._rng)
+            for state, plan in zip(self.targets, self.config.targets, strict=True)
+        ]
+
+    # --- truth out ------------------------------------------------------------------------------
+    def sensors(self, i: int) -> AirshipSensors:
+        """Airship i's truth at the current frame."""
+        if self.model is AirshipModel.SIX_DOF:
+            x = self.X[i]
+            q = x[X_Q : X_Q + 4].copy()
+            R = quat_to_dcm(q)
+            v_frd = x[X_V : X_V + 3]
+            v_air_frd = v_frd - R.T @ self.wind_ned_mps[i]
+            return AirshipSensors(
+                frame=self.frame,
+                t_s=self.t_s,
+                p_ned_m=_ro(x[X_P : X_P + 3]),
+                v_ned_mps=_ro(R @ v_frd),
+                q_wxyz=_ro(q),
+                w_frd_radps=_ro(x[X_W : X_W + 3]),
+                v_air_frd_mps=_ro(v_air_frd),
+                wind_ned_mps=_ro(self.wind_ned_mps[i]),
+                actuators=_ro(self.A[i]),
+            )
+        k = self.K[i]
+        yaw = float(k[kinematic.COL_YAW_RAD])
+        u = float(k[kinematic.COL_AIRSPEED_MPS])
+        vd = float(k[kinematic.COL_VD_AIR_MPS])
+        v_air_ned = np.array([u * math.cos(yaw), u * math.sin(yaw), vd])
+        q = euler_to_quat(0.0, 0.0, yaw)
+        R = quat_to_dcm(q)
+        return AirshipSensors(
+            frame=self.frame,
+            t_s=self.t_s,
+            p_ned_m=_ro(k[kinematic.COL_NORTH_M : kinematic.COL_DOWN_M + 1]),
+            v_ned_mps=_ro(v_air_ned + self.wind_ned_mps[i]),
+            q_wxyz=_ro(q),
+            w_frd_radps=_ro([0.0, 0.0, k[kinematic.COL_YAW_RATE_RADPS]]),
+            v_air_frd_mps=_ro(R.T @ v_air_ned),
+            wind_ned_mps=_ro(self.wind_ned_mps[i]),
+            actuators=_ro(self.U_cmd[i]),
+        )
+
+    def positions_ned_m(self) -> np.ndarray:
+        """(N, 3) positions, a copy."""
+        if self.model is AirshipModel.SIX_DOF:
+            return self.X[:, X_P : X_P + 3].copy()
+        return self.K[:, kinematic.COL_NORTH_M : kinematic.COL_DOWN_M + 1].copy()
+
+
+def _ro(values: Sequence[float] | np.ndarray) -> np.ndarray:
+    a = np.array(values, dtype=float)
+    a.setflags(write=False)
+    return a
