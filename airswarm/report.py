@@ -1,0 +1,320 @@
+"""Run outputs: telemetry.csv, metrics.json, report.md and PNG plots.
+
+The CSV has one row per airship per logged step; empty cells are values that do not apply (a
+kinematic airship has no thrusters, an open-loop run has no error). Plots are what a person looks
+at first: the ground track with the airships drawn every 20 s like the paper's figures, the states,
+the leader's (or airship 1's) control signals and sideslip, the wind, and the errors.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+from scipy.spatial.distance import pdist
+
+from airswarm.batch import TELEMETRY_COLUMNS, RunResult
+
+ROLE_GROUPS = {"leader": ("leader",), "followers": ("follower",)}
+
+
+def write_outputs(result: RunResult, out_dir: Path) -> dict:
+    """Write every output of a run into out_dir; returns the metrics."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    write_telemetry_csv(result, out_dir / "telemetry.csv")
+    metrics = compute_metrics(result)
+    (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
+    plots = write_plots(result, out_dir)
+    write_report(result, metrics, plots, out_dir / "report.md")
+    return metrics
+
+
+def write_telemetry_csv(result: RunResult, path: Path) -> None:
+    data = result.data
+    with path.open("w", newline="", encoding="utf-8") as f:
+        w = csv.writer(f)
+        w.writerow(TELEMETRY_COLUMNS)
+        numeric = TELEMETRY_COLUMNS[3:]
+        columns = [data[name] for name in numeric]
+        for k, t in enumerate(result.t_s):
+            for i, (sysid, role) in enumerate(zip(result.sysids, result.roles, strict=True)):
+                w.writerow([f"{t:.3f}", sysid, role, *(_cell(col[k, i]) for col in columns)])
+
+
+def _cell(v: float) -> str:
+    return "" if not math.isfinite(v) else f"{v:.6g}"
+
+
+def _stats(values: np.ndarray) -> dict[str, float] | None:
+    finite = values[np.isfinite(values)]
+    if finite.size == 0:
+        return None
+    return {"mean": float(finite.mean()), "std": float(finite.std()), "max": float(finite.max())}
+
+
+def compute_metrics(result: RunResult) -> dict:
+    """The DESIGN.md metrics, plus the run's facts."""
+    errors = result.data["error_m"]
+    roles = np.array(result.roles)
+    errors_m: dict[str, dict[str, float]] = {}
+    for group, members in ROLE_GROUPS.items():
+        mask = np.isin(roles, members)
+        if mask.any():
+            s = _stats(errors[:, mask])
+            if s:
+                errors_m[group] = s
+    if "swarm_centre_error_m" in result.data:
+        s = _stats(result.data["swarm_centre_error_m"][:, 0])
+        if s:
+            errors_m["swarm_centre"] = s
+    positions = np.stack(
+        [result.data[c] for c in ("north_m", "east_m", "down_m")], axis=2
+    )  # (T, N, 3)
+    min_sep = None
+    if positions.shape[1] >= 2:
+        min_sep = float(min(pdist(p).min() for p in positions))
+    airspeed = result.data["airspeed_mps"]
+    return {
+        "scenario": result.scenario.name,
+        "controller": result.controller,
+        "task": result.task,
+        "model": result.scenario.model.value,
+        "airships": len(result.sysids),
+        "duration_s": result.scenario.duration_s,
+        "seed": result.seed,
+        "turbulence": result.scenario.turbulence_label,
+        "mean_wind_ned_mps": list(result.scenario.mean_wind_ned_mps),
+        "errors_m": errors_m,
+        "min_separation_m": min_sep,
+        "max_airspeed_mps": float(np.nanmax(airspeed)),
+        "wall_s": result.wall_s,
+        "real_time_factor": result.real_time_factor,
+    }
+
+
+def _colours(n: int):
+    cmap = plt.get_cmap("tab10" if n <= 10 else "viridis")
+    return [cmap(i % 10 if n <= 10 else i / max(1, n - 1)) for i in range(n)]
+
+
+def write_plots(result: RunResult, out_dir: Path) -> list[tuple[str, str]]:
+    """Write the PNG plots; returns (file name, caption) pairs."""
+    plots = [
+        ("trajectory.png", _plot_trajectory(result, out_dir / "trajectory.png")),
+        ("states.png", _plot_states(result, out_dir / "states.png")),
+        ("controls.png", _plot_controls(result, out_dir / "controls.png")),
+        ("wind.png", _plot_wind(result, out_dir / "wind.png")),
+    ]
+    if np.isfinite(result.data["error_m"]).any():
+        plots.append(("errors.png", _plot_errors(result, out_dir / "errors.png")))
+    return plots
+
+
+def _plot_trajectory(r: RunResult, path: Path) -> str:
+    d = r.data
+    fig, ax = plt.subplots(figsize=(8, 7))
+    colours = _colours(len(r.sysids))
+    every = max(1, round(20.0 / (r.t_s[1] - r.t_s[0]))) if len(r.t_s) > 1 else 1
+    for i, sysid in enumerate(r.sysids):
+        ax.plot(
+            d["east_m"][:, i],
+            d["north_m"][:, i],
+            color=colours[i],
+            lw=1.2,
+            label=f"{sysid} {r.roles[i]}",
+        )
+        ax.plot(d["east_m"][::every, i], d["north_m"][::every, i], "o", color=colours[i], ms=3)
+        ax.plot(d["east_m"][-1, i], d["north_m"][-1, i], "s", color=colours[i], ms=6)
+    for j in range(r.target_ned_m.shape[1]):
+        ax.plot(
+            r.target_ned_m[:, j, 1], r.target_ned_m[:, j, 0], "k--", lw=1, label=f"target {j + 1}"
+        )
+    wn, we, _ = r.scenario.mean_wind_ned_mps
+    if math.hypot(wn, we) > 0:
+        ax.annotate("", xy=(0.12 + 0.06 * we / math.hypot(wn, we), 0.88 + 0.06 * wn / math.hypot(wn, we)),
+                    xytext=(0.12, 0.88), xycoords="axes fraction",
+                    arrowprops={"arrowstyle": "->", "lw": 2, "color": "tab:blue"})  # fmt: skip
+        ax.text(
+            0.05,
+            0.95,
+            f"wind {math.hypot(wn, we):.1f} m/s",
+            transform=ax.transAxes,
+            color="tab:blue",
+        )
+    ax.set_xlabel("east [m]")
+    ax.set_ylabel("north [m]")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.grid(True, alpha=0.3)
+    if len(r.sysids) <= 12:
+        ax.legend(loc="best", fontsize=8)
+    ax.set_title(f"{r.scenario.name}: ground track (dots every 20 s, squares at the end)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return "Ground track of every airship (north up), dots every 20 s of flight."
+
+
+def _plot_states(r: RunResult, path: Path) -> str:
+    d = r.data
+    fig, axes = plt.subplots(4, 1, figsize=(9, 9), sharex=True)
+    colours = _colours(len(r.sysids))
+    series = [
+        ("height [m]", -d["down_m"]),
+        ("airspeed [m/s]", d["airspeed_mps"]),
+        ("yaw [deg]", np.degrees(d["yaw_rad"])),
+        ("pitch / roll [deg]", None),
+    ]
+    for ax, (label, values) in zip(axes, series, strict=True):
+        for i in range(len(r.sysids)):
+            if values is None:
+                ax.plot(r.t_s, np.degrees(d["pitch_rad"][:, i]), color=colours[i], lw=1)
+                ax.plot(r.t_s, np.degrees(d["roll_rad"][:, i]), color=colours[i], lw=1, ls=":")
+            else:
+                ax.plot(r.t_s, values[:, i], color=colours[i], lw=1)
+        ax.set_ylabel(label)
+        ax.grid(True, alpha=0.3)
+    axes[-1].set_xlabel("time [s]")
+    axes[0].set_title("states of every airship (pitch solid, roll dotted)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return "Height, airspeed, heading and attitude of every airship."
+
+
+def _focus_index(r: RunResult) -> int:
+    return r.roles.index("leader") if "leader" in r.roles else 0
+
+
+def _plot_controls(r: RunResult, path: Path) -> str:
+    d = r.data
+    i = _focus_index(r)
+    who = f"airship {r.sysids[i]} ({r.roles[i]})"
+    fig, axes = plt.subplots(4, 1, figsize=(9, 9), sharex=True)
+    if np.isfinite(d["thrust1_n"][:, i]).any():
+        for j in range(4):
+            axes[0].plot(r.t_s, d[f"thrust{j + 1}_n"][:, i], lw=1, label=f"T{j + 1}")
+            axes[1].plot(
+                r.t_s, np.degrees(d[f"tilt{j + 1}_rad"][:, i]), lw=1, label=f"tilt {j + 1}"
+            )
+        axes[0].set_ylabel("thrust [N]")
+        axes[1].set_ylabel("tilt [deg]")
+        axes[2].plot(r.t_s, np.degrees(d["elevator_rad"][:, i]), lw=1, label="elevator")
+        axes[2].plot(r.t_s, np.degrees(d["rudder_rad"][:, i]), lw=1, label="rudder")
+        axes[2].set_ylabel("surfaces [deg]")
+    else:
+        axes[0].plot(r.t_s, d["cmd_airspeed_mps"][:, i], lw=1, label="airspeed command")
+        axes[0].plot(r.t_s, d["airspeed_mps"][:, i], lw=1, label="airspeed")
+        axes[0].set_ylabel("[m/s]")
+        axes[1].plot(
+            r.t_s, np.degrees(d["cmd_yaw_rate_radps"][:, i]), lw=1, label="yaw-rate command"
+        )
+        axes[1].plot(r.t_s, np.degrees(d["r_radps"][:, i]), lw=1, label="yaw rate")
+        axes[1].set_ylabel("[deg/s]")
+        axes[2].plot(r.t_s, d["cmd_vd_mps"][:, i], lw=1, label="down-speed command")
+        axes[2].set_ylabel("[m/s]")
+    axes[3].plot(r.t_s, np.degrees(d["sideslip_rad"][:, i]), lw=1, label="sideslip beta")
+    axes[3].plot(r.t_s, np.degrees(d["aoa_rad"][:, i]), lw=1, label="angle of attack")
+    axes[3].set_ylabel("[deg]")
+    axes[3].set_xlabel("time [s]")
+    for ax in axes:
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="upper right", fontsize=7, ncol=4)
+    axes[0].set_title(f"control signals and sideslip of {who}")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return f"Actuators (or kinematic commands), sideslip and angle of attack of {who}."
+
+
+def _plot_wind(r: RunResult, path: Path) -> str:
+    d = r.data
+    i = _focus_index(r)
+    fig, ax = plt.subplots(figsize=(9, 4))
+    for comp in ("north", "east", "down"):
+        ax.plot(r.t_s, d[f"wind_{comp}_mps"][:, i], lw=1, label=comp)
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("wind [m/s]")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title(
+        f"wind at airship {r.sysids[i]}: mean + Dryden turbulence ({r.scenario.turbulence_label})"
+    )
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return f"Wind felt by airship {r.sysids[i]}, NED components."
+
+
+def _plot_errors(r: RunResult, path: Path) -> str:
+    d = r.data
+    fig, ax = plt.subplots(figsize=(9, 4))
+    colours = _colours(len(r.sysids))
+    for i, sysid in enumerate(r.sysids):
+        if np.isfinite(d["error_m"][:, i]).any():
+            ax.plot(
+                r.t_s, d["error_m"][:, i], color=colours[i], lw=1, label=f"{sysid} {r.roles[i]}"
+            )
+    if "swarm_centre_error_m" in d:
+        ax.plot(r.t_s, d["swarm_centre_error_m"][:, 0], "k", lw=1.5, label="swarm centre")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("error [m]")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title("Euclidean position error")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return "Euclidean error of each airship against its reference."
+
+
+def write_report(
+    result: RunResult, metrics: dict, plots: list[tuple[str, str]], path: Path
+) -> None:
+    s = result.scenario
+    lines = [
+        f"# {s.name}",
+        "",
+        s.description or "",
+        "",
+        f"- model: {s.model.value}; controller: {result.controller}; task: {result.task}",
+        f"- airships: {len(result.sysids)}; duration: {s.duration_s:g} s; seed: {result.seed}",
+        f"- mean wind NED: {', '.join(f'{v:.2f}' for v in s.mean_wind_ned_mps)} m/s; "
+        f"turbulence: {s.turbulence_label}",
+        f"- wall time: {result.wall_s:.2f} s ({result.real_time_factor:.0f}x real time)",
+        "",
+        "## Errors",
+        "",
+    ]
+    if metrics["errors_m"]:
+        lines += ["| role | mean [m] | std [m] | max [m] |", "|---|---|---|---|"]
+        for role, st in metrics["errors_m"].items():
+            lines.append(f"| {role} | {st['mean']:.2f} | {st['std']:.2f} | {st['max']:.2f} |")
+    else:
+        lines.append("No reference in this run (open loop), so no error is reported.")
+    sep = metrics["min_separation_m"]
+    lines += [
+        "",
+        f"Minimum separation between airships: {sep:.1f} m" if sep is not None else "",
+        "",
+    ]
+    lines += ["## Final states", "", "| sysid | role | north [m] | east [m] | height [m] | airspeed [m/s] |",
+              "|---|---|---|---|---|---|"]  # fmt: skip
+    d = result.data
+    for i, (sysid, role) in enumerate(zip(result.sysids, result.roles, strict=True)):
+        lines.append(
+            f"| {sysid} | {role} | {d['north_m'][-1, i]:.1f} | {d['east_m'][-1, i]:.1f} | "
+            f"{-d['down_m'][-1, i]:.1f} | {d['airspeed_mps'][-1, i]:.2f} |"
+        )
+    if result.notes:
+        lines += ["", "## Notes", "", *(f"- {n}" for n in result.notes)]
+    lines += ["", "## Plots", ""]
+    for name, caption in plots:
+        lines += [f"![{caption}]({name})", "", caption, ""]
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")

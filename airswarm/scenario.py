@@ -1,0 +1,294 @@
+"""Scenario files: TOML, validated against declarative schemas, loaded into frozen dataclasses.
+
+A scenario names the world (home, wind, turbulence, airships, targets) and what each airship is
+told to do. A broken file is reported as one line, ``FILE: table.field: reason``, and nothing runs.
+See docs/scenarios.md for the format, and scenarios/ for examples.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from airswarm.schema import REQUIRED, Field, SchemaError, parse_table
+from sim_bridge import targets as tg
+from sim_bridge.noamay import noamay_params
+from sim_bridge.turbulence import TurbulenceSeverity, w20_for
+from sim_bridge.wind import WindFromDirection
+from sim_bridge.world import AirshipModel, AirshipStart, WorldConfig
+
+_P = noamay_params()
+_THRUST_MAX = _P.thrust_max_n
+_TILT_MIN, _TILT_MAX = math.degrees(_P.tilt_min_rad), math.degrees(_P.tilt_max_rad)
+_SURF = math.degrees(_P.surface_max_rad)
+
+SCENARIO_FIELDS = (
+    Field("name", str, description="a short name"),
+    Field("description", str, ""),
+    Field("duration_s", float, REQUIRED, 0.1, 86400.0, "s", "how long to fly"),
+    Field(
+        "model", str, "6dof", choices=tuple(m.value for m in AirshipModel), description="dynamics"
+    ),
+    Field("seed", int, 0, 0, 2**63 - 1, description="seed of every random process"),
+    Field("physics_rate_hz", float, 100.0, 10.0, 1000.0, "Hz", "physics steps per second"),
+    Field("log_rate_hz", float, 10.0, 0.1, 100.0, "Hz", "telemetry rows per airship per second"),
+)
+HOME_FIELDS = (
+    Field("lat_deg", float, -22.8184, -90.0, 90.0, "deg", "home latitude, WGS-84"),
+    Field("lon_deg", float, -47.0647, -180.0, 180.0, "deg", "home longitude, WGS-84"),
+    Field(
+        "alt_amsl_m", float, 600.0, -400.0, 9000.0, "m", "home ground altitude above mean sea level"
+    ),
+)
+WIND_FIELDS = (
+    Field("speed_mps", float, 0.0, 0.0, 30.0, "m/s", "mean wind speed"),
+    Field("from_deg", float, 0.0, 0.0, 360.0, "deg", "direction the mean wind blows from"),
+    Field("turbulence", str, "none", choices=tuple(s.name.lower() for s in TurbulenceSeverity)),
+    Field(
+        "w20_mps", float, -1.0, -1.0, 40.0, "m/s", "MIL-F-8785C W20; overrides turbulence if >= 0"
+    ),
+    Field("v_min_mps", float, 3.0, 0.1, 20.0, "m/s", "frozen-turbulence airspeed clamp"),
+)
+AIRSHIP_FIELDS = (
+    Field("role", str, "member", choices=("leader", "follower", "member")),
+    Field("north_m", float, 0.0, -1e6, 1e6, "m"),
+    Field("east_m", float, 0.0, -1e6, 1e6, "m"),
+    Field("alt_m", float, 100.0, 0.0, 3000.0, "m", "height above home"),
+    Field("yaw_deg", float, 0.0, -360.0, 360.0, "deg"),
+    Field("airspeed_mps", float, 0.0, 0.0, 15.0, "m/s", "initial forward airspeed"),
+)
+COMMAND_6DOF_FIELDS = (
+    Field("t_s", float, 0.0, 0.0, 86400.0, "s", "time from which the command holds"),
+    Field("thrust_n", "floats", (0.0,) * 4, 0.0, _THRUST_MAX, "N", size=4),
+    Field("tilt_deg", "floats", (0.0,) * 4, _TILT_MIN, _TILT_MAX, "deg", size=4),
+    Field("elevator_deg", float, 0.0, -_SURF, _SURF, "deg"),
+    Field("rudder_deg", float, 0.0, -_SURF, _SURF, "deg"),
+)
+COMMAND_KINEMATIC_FIELDS = (
+    Field("t_s", float, 0.0, 0.0, 86400.0, "s", "time from which the command holds"),
+    Field("airspeed_mps", float, 0.0, 0.0, 15.0, "m/s"),
+    Field("yaw_rate_degps", float, 0.0, -90.0, 90.0, "deg/s"),
+    Field("climb_rate_mps", float, 0.0, -10.0, 10.0, "m/s"),
+)
+TARGET_FIELDS = (
+    Field("north_m", float, 0.0, -1e6, 1e6, "m"),
+    Field("east_m", float, 0.0, -1e6, 1e6, "m"),
+    Field("heading_deg", float, 0.0, -360.0, 360.0, "deg"),
+    Field("max_accel_mps2", float, tg.DEFAULT_MAX_ACCEL_MPS2, 0.01, 20.0, "m/s^2"),
+    Field("repeat", bool, False),
+)
+_DURATION = Field("duration_s", float, REQUIRED, 0.0, 86400.0, "s")
+_SPEED = Field("speed_mps", float, REQUIRED, 0.0, 40.0, "m/s")
+LEG_FIELDS: dict[str, tuple[type, tuple[Field, ...]]] = {
+    "straight": (
+        tg.Straight,
+        (_DURATION, _SPEED, Field("heading_deg", float, REQUIRED, -360.0, 360.0, "deg")),
+    ),
+    "turn": (
+        tg.Turn,
+        (_DURATION, _SPEED, Field("turn_rate_degps", float, REQUIRED, -90.0, 90.0, "deg/s")),
+    ),
+    "stop": (tg.Stop, (_DURATION,)),
+    "reverse": (tg.Reverse, (_DURATION, _SPEED)),
+    "random_walk": (
+        tg.RandomWalk,
+        (
+            _DURATION,
+            Field("mean_speed_mps", float, REQUIRED, 0.0, 40.0, "m/s"),
+            Field("speed_sigma_mps", float, 0.0, 0.0, 20.0, "m/s"),
+            Field("heading_sigma_degps", float, 0.0, 0.0, 90.0, "deg/s"),
+            Field("speed_tau_s", float, 30.0, 0.1, 3600.0, "s"),
+            Field("turn_tau_s", float, 10.0, 0.1, 3600.0, "s"),
+            Field("max_speed_mps", float, 40.0, 0.0, 100.0, "m/s"),
+        ),
+    ),
+}
+
+
+class ScenarioError(ValueError):
+    """A scenario file that cannot be flown; the message is one line: FILE: field: reason."""
+
+
+@dataclass(frozen=True, slots=True)
+class Home:
+    lat_deg: float
+    lon_deg: float
+    alt_amsl_m: float
+
+
+@dataclass(frozen=True, slots=True)
+class OpenLoopCommand:
+    """A command held from t_s on: the 10 actuators (6-DOF) or (u, r, vd) (kinematic), SI units."""
+
+    t_s: float
+    u: tuple[float, ...]
+
+
+@dataclass(frozen=True, slots=True)
+class AirshipSpec:
+    sysid: int
+    role: str
+    start: AirshipStart
+    commands: tuple[OpenLoopCommand, ...]
+
+
+@dataclass(frozen=True, slots=True)
+class Scenario:
+    path: str
+    name: str
+    description: str
+    duration_s: float
+    model: AirshipModel
+    seed: int
+    physics_rate_hz: float
+    log_rate_hz: float
+    home: Home
+    mean_wind_ned_mps: tuple[float, float, float]
+    w20_mps: float
+    turbulence_label: str
+    turbulence_v_min_mps: float
+    airships: tuple[AirshipSpec, ...]
+    targets: tuple[tg.TargetPlan, ...]
+
+    def world_config(self, seed: int | None = None) -> WorldConfig:
+        return WorldConfig(
+            starts=tuple(a.start for a in self.airships),
+            model=self.model,
+            dt_s=1.0 / self.physics_rate_hz,
+            mean_wind_ned_mps=self.mean_wind_ned_mps,
+            w20_mps=self.w20_mps,
+            turbulence_v_min_mps=self.turbulence_v_min_mps,
+            targets=self.targets,
+            seed=self.seed if seed is None else seed,
+        )
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read and validate a scenario file; ScenarioError (one line) on any problem."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as e:
+        raise ScenarioError(f"{path}: cannot read: {e.strerror or e}") from None
+    try:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise ScenarioError(f"{path}: not valid TOML: {e}") from None
+    try:
+        return _parse(raw, str(path))
+    except SchemaError as e:
+        raise ScenarioError(f"{path}: {e}") from None
+
+
+def _parse(raw: dict[str, Any], path: str) -> Scenario:
+    parse_table(raw, (), "", extra=("scenario", "home", "wind", "airship", "target"))
+    if "scenario" not in raw:
+        raise SchemaError("scenario", "missing table [scenario]")
+    sc = parse_table(raw["scenario"], SCENARIO_FIELDS, "scenario")
+    model = AirshipModel(sc["model"])
+    home = Home(**parse_table(raw.get("home", {}), HOME_FIELDS, "home"))
+    wind = parse_table(raw.get("wind", {}), WIND_FIELDS, "wind")
+    mean_wind = WindFromDirection(wind["speed_mps"], wind["from_deg"]).wind_ned(
+        0.0, (0.0, 0.0, 0.0)
+    )
+    if wind["w20_mps"] >= 0.0:
+        w20, label = wind["w20_mps"], f"W20 = {wind['w20_mps']:g} m/s"
+    else:
+        severity = TurbulenceSeverity[wind["turbulence"].upper()]
+        w20, label = w20_for(severity), severity.name.lower()
+
+    raw_airships = raw.get("airship")
+    if not isinstance(raw_airships, list) or not raw_airships:
+        raise SchemaError("airship", "at least one [[airship]] table is needed")
+    command_fields = (
+        COMMAND_6DOF_FIELDS if model is AirshipModel.SIX_DOF else COMMAND_KINEMATIC_FIELDS
+    )
+    airships = []
+    for k, entry in enumerate(raw_airships):
+        where = f"airship[{k}]"
+        a = parse_table(entry, AIRSHIP_FIELDS, where, extra=("command",))
+        start = AirshipStart(
+            p_ned_m=(a["north_m"], a["east_m"], -a["alt_m"]),
+            yaw_rad=math.radians(a["yaw_deg"]),
+            airspeed_mps=a["airspeed_mps"],
+        )
+        commands = []
+        raw_commands = entry.get("command", [])
+        if not isinstance(raw_commands, list):
+            raise SchemaError(f"{where}.command", "expected a list of [[airship.command]] tables")
+        for j, c in enumerate(raw_commands):
+            cw = f"{where}.command[{j}]"
+            cmd = parse_table(c, command_fields, cw)
+            if commands and cmd["t_s"] <= commands[-1].t_s:
+                raise SchemaError(
+                    f"{cw}.t_s",
+                    f"commands must be in increasing time, {cmd['t_s']:g} s follows {commands[-1].t_s:g} s",
+                )
+            commands.append(OpenLoopCommand(cmd["t_s"], _command_vector(cmd, model)))
+        airships.append(AirshipSpec(k + 1, a["role"], start, tuple(commands)))
+
+    targets = []
+    raw_targets = raw.get("target", [])
+    if not isinstance(raw_targets, list):
+        raise SchemaError("target", "expected a list of [[target]] tables")
+    for k, entry in enumerate(raw_targets):
+        targets.append(_parse_target(entry, f"target[{k}]"))
+
+    return Scenario(
+        path=path,
+        name=sc["name"],
+        description=sc["description"],
+        duration_s=sc["duration_s"],
+        model=model,
+        seed=sc["seed"],
+        physics_rate_hz=sc["physics_rate_hz"],
+        log_rate_hz=sc["log_rate_hz"],
+        home=home,
+        mean_wind_ned_mps=tuple(
+            round(float(v), 9) for v in mean_wind
+        ),  # no 1e-16 residue of sin/cos
+        w20_mps=w20,
+        turbulence_label=label,
+        turbulence_v_min_mps=wind["v_min_mps"],
+        airships=tuple(airships),
+        targets=tuple(targets),
+    )
+
+
+def _command_vector(cmd: dict[str, Any], model: AirshipModel) -> tuple[float, ...]:
+    if model is AirshipModel.SIX_DOF:
+        return (
+            math.radians(cmd["elevator_deg"]),
+            math.radians(cmd["rudder_deg"]),
+            *cmd["thrust_n"],
+            *(math.radians(v) for v in cmd["tilt_deg"]),
+        )
+    return (cmd["airspeed_mps"], math.radians(cmd["yaw_rate_degps"]), -cmd["climb_rate_mps"])
+
+
+def _parse_target(entry: Any, where: str) -> tg.TargetPlan:
+    t = parse_table(entry, TARGET_FIELDS, where, extra=("leg",))
+    raw_legs = entry.get("leg")
+    if not isinstance(raw_legs, list) or not raw_legs:
+        raise SchemaError(f"{where}.leg", "at least one [[target.leg]] table is needed")
+    legs = []
+    for j, raw_leg in enumerate(raw_legs):
+        lw = f"{where}.leg[{j}]"
+        kind = raw_leg.get("kind") if isinstance(raw_leg, dict) else None
+        if kind not in LEG_FIELDS:
+            raise SchemaError(
+                f"{lw}.kind", f"expected one of {', '.join(LEG_FIELDS)}; got {kind!r}"
+            )
+        cls, fields = LEG_FIELDS[kind]
+        values = parse_table({k: v for k, v in raw_leg.items() if k != "kind"}, fields, lw)
+        legs.append(cls(**values))
+    return tg.TargetPlan(
+        legs=tuple(legs),
+        start_ned_m=(t["north_m"], t["east_m"], 0.0),
+        start_heading_deg=t["heading_deg"],
+        max_accel_mps2=t["max_accel_mps2"],
+        repeat=t["repeat"],
+    )

@@ -1,0 +1,76 @@
+"""The ``airswarm`` command as a user runs it: real processes, real files."""
+
+from __future__ import annotations
+
+import csv
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+REQUIRED_COLUMNS = {
+    "t_s", "sysid", "role", "north_m", "east_m", "down_m", "yaw_rad", "airspeed_mps",
+    "wind_north_mps", "wind_east_mps", "wind_down_mps", "error_m",
+}  # fmt: skip
+
+
+def airswarm(*args, timeout=600):
+    return subprocess.run(
+        [sys.executable, "-m", "airswarm.cli", *args],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
+
+
+@pytest.mark.parametrize(
+    "scenario", sorted((ROOT / "scenarios").glob("*.toml")), ids=lambda p: p.stem
+)
+def test_run_writes_telemetry_metrics_report_and_plots(tmp_path, scenario):
+    out = tmp_path / "out"
+    r = airswarm("run", str(scenario), "--out", str(out), "--quiet")
+    assert r.returncode == 0, r.stderr
+    assert "real time" in r.stdout
+    with (out / "telemetry.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    assert set(rows[0]) >= REQUIRED_COLUMNS
+    metrics = json.loads((out / "metrics.json").read_text())
+    for key in ("controller", "task", "airships", "duration_s", "errors_m", "min_separation_m"):
+        assert key in metrics
+    n = metrics["airships"]
+    assert len(rows) % n == 0 and {int(r["sysid"]) for r in rows} == set(range(1, n + 1))
+    assert float(rows[-1]["t_s"]) == pytest.approx(metrics["duration_s"])
+    for png in ("trajectory.png", "states.png", "controls.png", "wind.png"):
+        assert (out / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "trajectory.png" in (out / "report.md").read_text()
+
+
+def test_same_seed_same_telemetry_and_seed_option_changes_it(tmp_path):
+    scenario = str(ROOT / "scenarios" / "open_loop_cruise.toml")
+    outs = []
+    for name, seed in (("a", "11"), ("b", "11"), ("c", "12")):
+        r = airswarm("run", scenario, "--out", str(tmp_path / name), "--seed", seed, "--quiet")
+        assert r.returncode == 0, r.stderr
+        outs.append((tmp_path / name / "telemetry.csv").read_text())
+    assert outs[0] == outs[1] and outs[0] != outs[2]
+
+
+def test_a_broken_scenario_gets_one_clear_line_and_exit_code_2(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text('[scenario]\nname = "x"\nduration_s = 5.0\n[[airship]]\nalt_m = -5.0\n')
+    r = airswarm("run", str(bad), "--out", str(tmp_path / "out"))
+    assert r.returncode == 2
+    assert r.stderr.strip().count("\n") == 0
+    assert "airship[0].alt_m: -5 is outside [0, 3000] m" in r.stderr
+    assert not (tmp_path / "out").exists()
+
+
+def test_bench_json_prints_the_world_figures():
+    r = airswarm("bench", "--json", "--quick")
+    assert r.returncode == 0, r.stderr
+    figures = json.loads(r.stdout)
+    assert figures["world_rtf_6dof_7"] > 0 and figures["world_rtf_6dof_100"] > 0
