@@ -185,13 +185,18 @@ def aero_wrench(v_rel_frd, w_frd, u: np.ndarray, p: AirshipParams):
 
 
 @_jit
-def propulsion_wrench(u: np.ndarray, p: AirshipParams):
-    """F_p: four tilting thrusters; tilt rotates the thrust about the body y axis."""
+def propulsion_wrench(u: np.ndarray, v_rel_frd, p: AirshipParams):
+    """F_p: four tilting thrusters; tilt rotates the thrust about the body y axis.
+
+    Each propeller gives at most its limit at the inflow along its axis (noamay.thrust_limit_n).
+    """
     force = (0.0, 0.0, 0.0)
     moment = (0.0, 0.0, 0.0)
     for i in range(4):
-        thrust = u[2 + i]
         tilt = u[6 + i]
+        inflow = v_rel_frd[0] * math.cos(tilt) - v_rel_frd[2] * math.sin(tilt)
+        limit = p.thrust_max_n * min(1.0, max(0.0, 1.0 - inflow / p.prop_zero_thrust_mps))
+        thrust = min(u[2 + i], limit)
         f = (thrust * math.cos(tilt), 0.0, -thrust * math.sin(tilt))
         r = (p.thruster_pos_frd_m[i, 0], p.thruster_pos_frd_m[i, 1], p.thruster_pos_frd_m[i, 2])
         force = vec3.add(force, f)
@@ -208,7 +213,7 @@ def body_accelerations(x: np.ndarray, u: np.ndarray, wind_ned: np.ndarray, p: Ai
     v_rel_frd = vec3.sub(v_frd, vec3.mat_t_vec(R, (wind_ned[0], wind_ned[1], wind_ned[2])))
     tau = wrench_add(
         wrench_add(coriolis_wrench(v_frd, w_frd, v_rel_frd, p), gravity_buoyancy_wrench(R, p)),
-        wrench_add(aero_wrench(v_rel_frd, w_frd, u, p), propulsion_wrench(u, p)),
+        wrench_add(aero_wrench(v_rel_frd, w_frd, u, p), propulsion_wrench(u, v_rel_frd, p)),
     )
     v_dot, w_dot = mass_times(p.M_inv, tau[0], tau[1])
     return v_dot, w_dot, R

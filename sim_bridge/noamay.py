@@ -22,8 +22,10 @@ four electric tilting thrusters, tail surfaces, 0.3 to 15 m/s) and from textbook
    for flow separation over the aft body; viscous cross-flow drag integrated along the hull in strips;
    four fins (cruciform tail) with a low-aspect-ratio lift slope (Helmbold), body carry-over factor,
    flap effectiveness from thin-aerofoil theory, and a flat-plate limit beyond stall.
-7. Thrusters: 15 N each (so that thrust equals drag near 16 m/s, above the paper's 15 m/s top speed),
-   first-order motor lag, tilt range and rate; tail surfaces with deflection and rate limits.
+7. Thrusters: 30 N static each, falling linearly with the axial inflow to zero at the propeller's
+   pitch speed (30 m/s), the behaviour of a fixed-pitch propeller at constant rpm; full thrust then
+   equals drag at 15.9 m/s, just above the paper's 15 m/s top speed. First-order motor lag, tilt
+   range and rate; tail surfaces with deflection and rate limits.
 
 All quantities SI; positions in the body FRD frame with origin at the CV.
 ``AirshipParams`` is a NamedTuple so that the numba-compiled dynamics can take it as one argument.
@@ -90,7 +92,8 @@ class AirshipParams(NamedTuple):
     # propulsion
     thruster_pos_frd_m: np.ndarray  # (4, 3)
     thrust_min_n: float
-    thrust_max_n: float
+    thrust_max_n: float  # static thrust limit of one thruster (no inflow)
+    prop_zero_thrust_mps: float  # axial inflow at which the propeller's thrust falls to zero
     motor_tau_s: float
     tilt_min_rad: float
     tilt_max_rad: float
@@ -169,9 +172,14 @@ class NoamayDesign:
     eta_k: float = 0.6  # Jones & DeLaurier's hull efficiency on the potential-flow moment
     fin_alpha_stall_deg: float = 22.0  # low-aspect-ratio fins stall late
     fin_cn_flat_plate: float = 1.2  # flat plate normal to the flow (Hoerner ch. 3)
-    thrust_max_n: float = 15.0  # per thruster; 60 N total balances drag near 16 m/s
+    thrust_max_n: float = (
+        30.0  # static thrust per thruster (~350 W electric with a 0.6 m propeller)
+    )
+    prop_zero_thrust_mps: float = (
+        30.0  # pitch speed of the propeller: thrust falls linearly to 0 there
+    )
     motor_tau_s: float = 0.25  # electric motor and large propeller spin-up
-    tilt_min_deg: float = -90.0  # thrust straight down
+    tilt_min_deg: float = -120.0  # thrust down and partly backwards
     tilt_max_deg: float = 120.0  # thrust up and partly backwards, for braking
     tilt_rate_degps: float = 60.0  # servo-driven tilt shaft
     surface_max_deg: float = 25.0  # elevator and rudder throw
@@ -360,6 +368,7 @@ def _derive(d: NoamayDesign) -> tuple[AirshipParams, list[MassItem]]:
         thruster_pos_frd_m=thruster_pos,
         thrust_min_n=0.0,
         thrust_max_n=d.thrust_max_n,
+        prop_zero_thrust_mps=d.prop_zero_thrust_mps,
         motor_tau_s=d.motor_tau_s,
         tilt_min_rad=math.radians(d.tilt_min_deg),
         tilt_max_rad=math.radians(d.tilt_max_deg),
@@ -400,9 +409,27 @@ def predicted_pendulum_periods_s(p: AirshipParams) -> tuple[float, float]:
     return periods[0], periods[1]
 
 
+def thrust_limit_n(p: AirshipParams, axial_inflow_mps: float) -> float:
+    """Most thrust one propeller gives with this inflow along its axis: T_static (1 - V / V_zero).
+
+    Linear in the advance ratio, as a fixed-pitch propeller at constant rpm behaves below its pitch
+    speed (McCormick, *Aerodynamics, Aeronautics and Flight Mechanics*, ch. 6); no more than static
+    thrust with reversed inflow.
+    """
+    return p.thrust_max_n * min(1.0, max(0.0, 1.0 - axial_inflow_mps / p.prop_zero_thrust_mps))
+
+
 def predicted_terminal_airspeed_mps(p: AirshipParams, total_thrust_n: float) -> float:
-    """Airspeed at which level thrust equals axial drag: T = 1/2 rho V^2 S_ref C_X0."""
-    return math.sqrt(total_thrust_n / (0.5 * p.rho_air_kgpm3 * p.s_ref_m2 * p.cx0))
+    """Airspeed at which level thrust equals axial drag, 1/2 rho V^2 S_ref C_X0 = T(V).
+
+    The commanded ``total_thrust_n`` holds while the propellers can give it, T <= 4 T_static (1 - V/V0);
+    beyond, the thrust follows that limit: the smaller of the two balances is the answer.
+    """
+    k = 0.5 * p.rho_air_kgpm3 * p.s_ref_m2 * p.cx0
+    at_command = math.sqrt(total_thrust_n / k)
+    t_static, v0 = 4.0 * p.thrust_max_n, p.prop_zero_thrust_mps
+    at_limit = (-t_static / v0 + math.sqrt((t_static / v0) ** 2 + 4.0 * k * t_static)) / (2.0 * k)
+    return min(at_command, at_limit)
 
 
 def parameter_table_markdown(design: NoamayDesign | None = None) -> str:
@@ -447,7 +474,10 @@ def parameter_table_markdown(design: NoamayDesign | None = None) -> str:
             f"x = {p.fin_pos_frd_m[0, 0]:.2f} m, {p.fin_pos_frd_m[0, 1]:.2f} m off axis",
         ),
         ("flap effectiveness tau", f"{p.flap_tau:.3f}"),
-        ("thrust per thruster, motor lag", f"0..{p.thrust_max_n:g} N, {p.motor_tau_s:g} s"),
+        (
+            "static thrust per thruster, zero-thrust inflow, motor lag",
+            f"0..{p.thrust_max_n:g} N, {p.prop_zero_thrust_mps:g} m/s, {p.motor_tau_s:g} s",
+        ),
         (
             "thruster positions (x, +-y)",
             f"+-{p.thruster_pos_frd_m[0, 0]:.2f} m, {p.thruster_pos_frd_m[0, 1]:.2f} m",
@@ -463,7 +493,7 @@ def parameter_table_markdown(design: NoamayDesign | None = None) -> str:
         ),
         ("roll and pitch pendulum periods at rest", f"{roll_s:.2f} s, {pitch_s:.2f} s"),
         (
-            "terminal airspeed at full thrust (60 N)",
+            "terminal airspeed at full thrust",
             f"{predicted_terminal_airspeed_mps(p, 4 * p.thrust_max_n):.2f} m/s",
         ),
     ]

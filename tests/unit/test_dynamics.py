@@ -98,7 +98,7 @@ def test_attitude_offset_comes_back_with_the_predicted_period(axis, label):
     assert np.abs(attitude[-int(predicted / DT) :]).max() < math.radians(5.0)
 
 
-@pytest.mark.parametrize("total_thrust_n", [10.0, 30.0, 60.0])
+@pytest.mark.parametrize("total_thrust_n", [10.0, 30.0, 60.0, 120.0])
 def test_steady_thrust_gives_the_terminal_airspeed_of_thrust_equals_drag(total_thrust_n):
     u = np.zeros(10)
     u[2:6] = total_thrust_n / 4.0
@@ -182,14 +182,14 @@ class TestActuatorSigns:
     def test_cross_differential_thrust_right_more_than_left_yaws_nose_left(self):
         u = np.zeros(10)
         u[2:6] = [5.0, 0.0, 5.0, 0.0]  # thrusters 1 and 3 are on the right
-        _, moment = propulsion_wrench(u, P)
+        _, moment = propulsion_wrench(u, (0.0, 0.0, 0.0), P)
         assert moment[2] < 0.0 and abs(moment[0]) < 1e-12
 
     def test_front_back_difference_with_thrust_vectored_up_pitches(self):
         u = np.zeros(10)
         u[2:6] = [5.0, 0.0, 0.0, 5.0]  # front pair only
         u[6:10] = math.pi / 2  # all thrust up
-        force, moment = propulsion_wrench(u, P)
+        force, moment = propulsion_wrench(u, (0.0, 0.0, 0.0), P)
         assert force[2] == pytest.approx(-10.0) and moment[1] > 0.0  # nose up
 
     @pytest.mark.parametrize(("index", "axis", "sign"), [(0, 1, -1.0), (1, 2, -1.0)])
@@ -224,11 +224,26 @@ class TestActuatorDynamics:
         np.testing.assert_allclose(a[:2], P.surface_rate_radps * 0.1)
 
     def test_commands_saturate_and_nan_means_neutral(self):
-        cmd = np.array([1.0, -1.0, 99.0, -5.0, math.nan, 7.0, 9.0, -9.0, math.nan, 0.5])
+        cmd = np.array([1.0, -1.0, 99.0, -5.0, math.nan, 7.0, 9.0, -9.0, math.nan, 0.5])  # fmt: skip
         c = clamp_command(cmd, P)
         assert c[0] == P.surface_max_rad and c[1] == -P.surface_max_rad
         assert c[2] == P.thrust_max_n and c[3] == 0.0 and c[4] == 0.0 and c[5] == 7.0
         assert c[6] == P.tilt_max_rad and c[7] == P.tilt_min_rad and c[8] == 0.0 and c[9] == 0.5
+
+
+def test_propeller_thrust_falls_with_inflow_to_zero_at_its_pitch_speed():
+    u = np.zeros(10)
+    u[2:6] = P.thrust_max_n
+    static, _ = propulsion_wrench(u, (0.0, 0.0, 0.0), P)
+    half, _ = propulsion_wrench(u, (0.5 * P.prop_zero_thrust_mps, 0.0, 0.0), P)
+    none, _ = propulsion_wrench(u, (P.prop_zero_thrust_mps, 0.0, 0.0), P)
+    assert static[0] == pytest.approx(4 * P.thrust_max_n)
+    assert half[0] == pytest.approx(2 * P.thrust_max_n)
+    assert none[0] == pytest.approx(0.0)
+    # a thruster tilted straight up sees no forward inflow
+    u[6:10] = math.pi / 2
+    up, _ = propulsion_wrench(u, (0.5 * P.prop_zero_thrust_mps, 0.0, 0.0), P)
+    assert up[2] == pytest.approx(-4 * P.thrust_max_n)
 
 
 def test_state_vector_layout():

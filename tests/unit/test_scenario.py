@@ -67,7 +67,7 @@ BROKEN = [
     (
         "thrust_n = [1.0, 2.0, 3.0, 4.0]",
         "thrust_n = [1.0, 2.0, 3.0, 40.0]",
-        "airship[0].command[0].thrust_n[3]: 40 is outside [0, 15] N",
+        "airship[0].command[0].thrust_n[3]: 40 is outside [0, 30] N",
     ),
     ("north_m = 1.0", 'north_m = "one"', "airship[0].north_m: expected a number"),
     ("north_m = 1.0", "nort_m = 1.0", "airship[0].nort_m: unknown field"),
