@@ -91,11 +91,14 @@ frozen-field model.
 
 Axes
 ----
-In MIL-F-8785C the low-altitude components are along the mean wind (u_g horizontal, w_g vertical)
-and the medium/high-altitude ones along the body axes. For an airship, which flies nearly level
-(small pitch) and at small sideslip, this module applies them along the body axes: u_g along body x
-(forward), v_g along body y (right), w_g along body z (down), and returns them in FRD. The world
-rotates them to NED (``R_frd2ned @ gust_frd``) and adds the mean wind (``sim_bridge.wind``).
+In MIL-F-8785C the low-altitude components are along the mean wind (u_g horizontal along it, v_g
+horizontal across it, w_g vertical) and the medium/high-altitude ones along the body axes. This
+module returns the three components; the world applies them along the **mean-wind axes**, as the
+low-altitude model specifies (``sim_bridge.world``; along the airship's heading when there is no mean
+wind). Body axes would be wrong for an airship: it yaws through any angle while hovering, and gusts
+that turned with its nose would make the wind it tries to face turn with it.
+
+(The kernels' ``gust_frd`` names are historical: the triple is (u_g, v_g, w_g) in turbulence axes.)
 
 Scale lengths and intensities: see :func:`turbulence_scales`.
 """

@@ -34,6 +34,7 @@ from sim_bridge.vec3 import mat_t_vec, mat_vec
 
 PARALLEL_MIN_AIRSHIPS = 16  # below this the thread start-up costs more than it saves (measured)
 N_TURBULENCE_STATES = 5
+MIN_MEAN_WIND_FOR_AXES_MPS = 0.1  # below this the mean wind has no direction to align gusts with
 
 
 class AirshipModel(enum.Enum):
@@ -69,6 +70,17 @@ class WorldConfig:
 
 
 @numba.njit(cache=True)
+def _turbulence_axes(wind_mean_ned, R_frd2ned) -> tuple[float, float]:
+    """(cos, sin) of the direction the low-altitude Dryden axes point: along the mean wind
+    (MIL-F-8785C), or along the airship's heading when there is no mean wind to speak of."""
+    speed = math.hypot(wind_mean_ned[0], wind_mean_ned[1])
+    if speed > MIN_MEAN_WIND_FOR_AXES_MPS:
+        return wind_mean_ned[0] / speed, wind_mean_ned[1] / speed
+    h = math.hypot(R_frd2ned[0, 0], R_frd2ned[1, 0])
+    return (R_frd2ned[0, 0] / h, R_frd2ned[1, 0] / h) if h > 1e-9 else (1.0, 0.0)
+
+
+@numba.njit(cache=True)
 def _advance_one(
     i, X, A, U_cmd, wind_mean_ned, turb, noise_k, wind_out, dt_s, w20_mps, v_min_mps, p, work
 ):
@@ -79,10 +91,11 @@ def _advance_one(
     airspeed = math.sqrt((x[0] - v_rel[0]) ** 2 + (x[1] - v_rel[1]) ** 2 + (x[2] - v_rel[2]) ** 2)
     height_m = max(-x[X_P + 2], 0.0)
     if w20_mps > 0.0:
-        gust_frd = dryden_step_at_altitude_kernel(
+        u_g, v_g, w_g = dryden_step_at_altitude_kernel(
             turb[i], airspeed, height_m, dt_s, w20_mps, v_min_mps, noise_k[i]
         )
-        gust_ned = mat_vec(R, gust_frd)
+        c, s = _turbulence_axes(wind_mean, R)
+        gust_ned = (c * u_g - s * v_g, s * u_g + c * v_g, w_g)
     else:
         gust_ned = (0.0, 0.0, 0.0)
     for j in range(3):
@@ -251,7 +264,7 @@ class World:
         noise = self._rng.standard_normal((self.n_airships, N_TURBULENCE_STATES))
         airspeed = self.K[:, kinematic.COL_AIRSPEED_MPS]
         height = np.maximum(-self.K[:, kinematic.COL_DOWN_M], 0.0)
-        gust_frd = dryden_step_many(
+        gust = dryden_step_many(
             self._turb,
             airspeed,
             height,
@@ -260,15 +273,15 @@ class World:
             self.config.w20_mps,
             self.config.turbulence_v_min_mps,
         )
+        mean = self.wind_mean_ned_mps
+        speed = np.hypot(mean[:, 0], mean[:, 1])
         yaw = self.K[:, kinematic.COL_YAW_RAD]
-        c, s = np.cos(yaw), np.sin(yaw)
+        along_wind = speed > MIN_MEAN_WIND_FOR_AXES_MPS  # the axes of _turbulence_axes
+        safe = np.where(along_wind, speed, 1.0)
+        c = np.where(along_wind, mean[:, 0] / safe, np.cos(yaw))
+        s = np.where(along_wind, mean[:, 1] / safe, np.sin(yaw))
         return np.stack(
-            [
-                c * gust_frd[:, 0] - s * gust_frd[:, 1],
-                s * gust_frd[:, 0] + c * gust_frd[:, 1],
-                gust_frd[:, 2],
-            ],
-            axis=1,
+            [c * gust[:, 0] - s * gust[:, 1], s * gust[:, 0] + c * gust[:, 1], gust[:, 2]], axis=1
         )
 
     def _step_targets(self, n_steps: int) -> None:
