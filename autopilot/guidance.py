@@ -1,0 +1,774 @@
+"""Layer 2 of the paper: kinematic guidance (section V-A), as pure functions.
+
+Every function here maps the airship's planar pose and its goal to a `GuidanceReference`, the
+forward airspeed and yaw-rate references the layer-3 sliding-mode controller tracks (the paper's
+``u_a_ref = [u_ref 0 0 0 0 r_ref]``, eq. SFKCoutput). Altitude is not here: the SMC holds it from
+its own reference. Nothing is imported from pymavlink, zenoh, asyncio or the world model; scalars
+use plain `math`: a call costs 2 to 10 us in CPython on the 2-core development machine.
+
+Conventions (docs/conventions.md)
+---------------------------------
+Positions are ``(north_m, east_m)`` pairs on the NED tangent plane (`NePoint`), velocities
+``(north_mps, east_mps)``. Yaw and bearings are measured from north, positive toward east (nose
+right), wrapped to [-pi, pi) by `sim_bridge.frames.wrap_pi`. Wind is the air's velocity over the
+ground; an airship points "into the wind" when its nose points where the wind comes from.
+
+State feedback kinematic control (SFKC), eqs. rho, delta, epsilon
+-----------------------------------------------------------------
+With ``Delta = goal - own``, ``psi`` the airship's yaw and ``psi_j`` the goal's heading::
+
+    rho   = sqrt(Delta_E^2 + Delta_N^2) - rho_d
+    zeta  = -psi + atan2(Delta_E, Delta_N) - zeta_d        (the paper's delta, eq. delta)
+    eps   = -psi - zeta + psi_j
+
+so zeta is the bearing of the goal off the nose (positive: goal to the right) and eps the goal's
+heading off that bearing; ``zeta + eps = psi_j - psi`` is the heading error. For a goal at rest the
+errors obey the paper's polar model (eq. modCarro)::
+
+    rho_dot = -cos(zeta) u,   zeta_dot = sin(zeta) u / rho - r,   eps_dot = -sin(zeta) u / rho
+
+and the control law ``u_ref = k_rho rho + k_ff v_ff``, ``r_ref = k_zeta zeta + k_eps eps``
+linearises it into the closed loop of eq. modCinCarro (`closed_loop_matrix`), whose eigenvalues are
+``-k_rho`` and the roots of ``s^2 + (k_zeta - k_rho) s - k_rho k_eps``: stable iff k_rho > 0,
+k_eps < 0 and k_zeta > k_rho, the paper's conditions, which `SfkcGains` enforces.
+
+Two additions the paper's robot-derived law needs on an airship (`sfkc_command`):
+
+* **No flying backwards.** Siegwart's law reverses when the goal is behind; an airship cannot. The
+  airspeed command is multiplied by `behind_speed_factor`: 1 while the goal is in the front half
+  plane (the paper's law unchanged there), ``1 + cos(zeta)`` behind it, falling continuously to 0
+  with the goal dead astern, so the airship slows and turns (the yaw-rate law is unchanged and
+  saturates) instead of flying away from the goal. `GuidanceLimits.airspeed_min_mps` is the floor:
+  0 by default (the NOAMAY turns on the spot on differential thrust); 3 m/s keeps the SMC in its
+  tested 3..13 m/s range, and a goal astern is then reached through a 12 m turn (3 / 0.25).
+* **Saturation** of both references to `GuidanceLimits`.
+
+The same law serves all the paper's modes, with the goal chosen per mode: a virtual goal ahead
+of the follower's slot (`follow_slot`, which explains why not the slot itself), a carrot on the
+leg (`waypoint_reference`), the target (`target_reference`, WALK). The last two steer the course
+over the ground rather than the yaw (`course_over_ground_rad`), since their goal headings are
+ground directions and a crosswind would otherwise leave a standing offset. Hovering
+(`hover_reference`) is a velocity field, since a goal that must be held, nose into the wind, at
+zero ground speed is where the polar errors are undefined.
+
+Feed-forward (the paper's y_ref(k) and V_tref)
+----------------------------------------------
+`slot_position` is the follower's equilibrium point y_ref; `SlotVelocityEstimator.update`
+differences it, ``V_tref = (y_ref(k) - y_ref(k-1)) / T_s``, through a first-order filter. That
+velocity is over the ground; the airspeed that keeps pace with the slot is its air-relative
+magnitude `feedforward_airspeed_mps` (equal to it in calm air, larger into a headwind).
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass, field, fields
+from typing import Any
+
+import numpy as np
+
+from sim_bridge.frames import wrap_pi
+
+# The convention's own function, called without numba's dispatcher (the same code; about 0.1 us
+# less per call on Python floats, and guidance wraps two or three angles per call).
+_wrap_pi = getattr(wrap_pi, "py_func", wrap_pi)
+
+NePoint = tuple[float, float]
+"""A position ``(north_m, east_m)`` or a velocity ``(north_mps, east_mps)`` on the NED plane."""
+
+# --- Numbers from the paper (section VI-A) and the design choices documented where used ---------
+HOVER_RADIUS_M = 20.0  # radius of the hovering areas (paper VI-A: "chosen limit radius of 20 m")
+# Followers "see their given formation point as a hover point of radius 1 m" (paper VI-A).
+FOLLOWER_HOVER_RADIUS_M = 1.0
+TARGET_LIMIT_DISTANCE_M = 20.0  # WALK -> STOP distance of the walk-stop-walk target tracking
+TARGET_HYSTERESIS_FACTOR = 1.25  # STOP -> WALK when farther than limit * this (see target_phase)
+# Below this target ground speed (m/s) its course is noise (a GNSS velocity is good to about
+# 0.1-0.2 m/s; a person walks at 1.4 m/s), and target_reference fades the course out.
+TARGET_MOVING_MIN_SPEED_MPS = 0.5
+# The follower's virtual goal is max(FOLLOWER_LOOKAHEAD_MIN_M, FOLLOWER_LOOKAHEAD_S * v_ff) ahead
+# of its slot (see follow_slot): 10 s keeps its lateral loop stable with a factor 3 at any speed.
+FOLLOWER_LOOKAHEAD_S = 10.0
+FOLLOWER_LOOKAHEAD_MIN_M = 20.0
+# Time constant (s) of the slot-velocity filter (see SlotVelocityEstimator).
+SLOT_VELOCITY_TIME_CONSTANT_S = 2.0
+# Closer than this (m) the bearing to a goal is undefined (see sfkc_errors).
+_COINCIDENT_M = 1e-6
+
+
+def _spec(minimum: float, maximum: float, unit: str, description: str) -> dict[str, object]:
+    """Schema entry of one parameter: its bounds, unit and meaning (kept in the field metadata)."""
+    return {"min": minimum, "max": maximum, "unit": unit, "description": description}
+
+
+def _check_schema(obj: Any) -> None:
+    """ValueError naming the first field of a schema dataclass outside its [min, max]."""
+    for f in fields(obj):
+        value = getattr(obj, f.name)
+        lo, hi = f.metadata["min"], f.metadata["max"]
+        if not (math.isfinite(value) and lo <= value <= hi):
+            raise ValueError(
+                f"{type(obj).__name__}.{f.name} = {value} {f.metadata['unit']} is outside "
+                f"[{lo}, {hi}] ({f.metadata['description']})"
+            )
+
+
+# --- Configuration ------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, slots=True)
+class SfkcGains:
+    """Gains of the SFKC law ``u_ref = k_rho rho + k_ff v_ff``, ``r_ref = k_zeta zeta + k_eps eps``.
+
+    Validated against the paper's stability conditions k_rho > 0, k_eps < 0, k_zeta > k_rho
+    (the eigenvalues of eq. modCinCarro), then against the schema bounds.
+
+    Defaults, for the 10 m NOAMAY at 3..13 m/s (speed lag tau_u = 4 s, yaw-rate lag tau_r = 2.5 s,
+    yaw rate limited to 0.25 rad/s; sim_bridge/kinematic.py derives these):
+
+    * k_rho = 0.1 1/s: the distance error closes with a 10 s time constant; a 50 m slot error asks
+      5 m/s on top of the feed-forward, and the 13 m/s limit is reached only beyond 130 m. With the
+      4 s speed lag the distance loop 4 s^2 + s + 0.1 has a damping of 0.79. It also keeps
+      k_rho < r_max / 2 = 0.125 1/s: a goal abeam at rho then lies outside the turning circle
+      (radius k_rho rho / r_max < rho / 2), so the law never orbits a fixed goal.
+    * k_zeta = 0.35, k_eps = -0.1 1/s: the angle block s^2 + 0.25 s + 0.01 = (s + 0.05)(s + 0.2),
+      real poles (the heading does not overshoot), time constants 5 s and 20 s; all three poles
+      are {-0.05, -0.1, -0.2}. The yaw rate saturates for |zeta| > 0.25 / 0.35 rad = 41 deg.
+      With the 2.5 s yaw-rate lag the bearing loop 2.5 s^2 + s + (k_zeta - k_rho) has a damping
+      of 0.63. Siegwart's condition for the nonlinear law to converge with the goal kept ahead,
+      k_zeta + 5/3 k_eps - 2/pi k_rho > 0, holds with a margin of 0.12 1/s.
+    * k_ff = 1: the full slot speed is fed forward (the paper's u_ref ~ V_tref).
+    """
+
+    k_rho_per_s: float = field(
+        default=0.1, metadata=_spec(0.0, 5.0, "1/s", "distance gain k_rho (paper: > 0)")
+    )
+    k_zeta_per_s: float = field(
+        default=0.35, metadata=_spec(0.0, 10.0, "1/s", "bearing gain k_zeta (paper: > k_rho)")
+    )
+    k_eps_per_s: float = field(
+        default=-0.1, metadata=_spec(-10.0, 0.0, "1/s", "goal-heading gain k_eps (paper: < 0)")
+    )
+    k_ff: float = field(
+        default=1.0, metadata=_spec(0.0, 2.0, "1", "feed-forward gain on the slot speed")
+    )
+
+    def __post_init__(self) -> None:
+        kr, kz, ke = self.k_rho_per_s, self.k_zeta_per_s, self.k_eps_per_s
+        if not kr > 0.0:
+            raise ValueError(f"SfkcGains violates the stability condition k_rho > 0 (k_rho = {kr})")
+        if not ke < 0.0:
+            raise ValueError(f"SfkcGains violates the stability condition k_eps < 0 (k_eps = {ke})")
+        if not kz > kr:
+            raise ValueError(
+                f"SfkcGains violates the stability condition k_zeta > k_rho "
+                f"(k_zeta = {kz}, k_rho = {kr})"
+            )
+        _check_schema(self)
+
+
+@dataclass(frozen=True, slots=True)
+class GuidanceLimits:
+    """Saturation of the references sent to the SMC.
+
+    The SMC was tested from 3 to 13 m/s (paper V-B); the floor defaults to 0 so that hovering in
+    calm air and turning on the spot stay possible (the NOAMAY's thrusters work at zero airspeed).
+    0.25 rad/s is below the airship's 0.3 rad/s yaw-rate limit (sim_bridge/kinematic.py), leaving
+    the SMC a margin against gusts.
+    """
+
+    airspeed_min_mps: float = field(
+        default=0.0, metadata=_spec(0.0, 15.0, "m/s", "floor of the airspeed reference")
+    )
+    airspeed_max_mps: float = field(
+        default=13.0, metadata=_spec(0.0, 15.0, "m/s", "ceiling of the airspeed reference")
+    )
+    yaw_rate_max_radps: float = field(
+        default=0.25, metadata=_spec(0.0, 1.0, "rad/s", "magnitude limit of the yaw-rate reference")
+    )
+
+    def __post_init__(self) -> None:
+        _check_schema(self)
+        if self.airspeed_min_mps > self.airspeed_max_mps:
+            raise ValueError(
+                f"GuidanceLimits.airspeed_min_mps = {self.airspeed_min_mps} m/s is above "
+                f"airspeed_max_mps = {self.airspeed_max_mps} m/s"
+            )
+
+
+@dataclass(frozen=True, slots=True)
+class HoverGains:
+    """Gains of the station-keeping law `hover_reference`.
+
+    * k_pos = 0.1 1/s: the ground velocity asked toward the centre per metre off it. With the 4 s
+      speed lag the position loop 4 s^2 + s + 0.1 has a damping of 0.79.
+    * 1.5 m/s inside the circle: in the paper's 3 m/s wind the nose then stays within
+      atan(1.5 / 3) = 27 deg of the wind however the airship is displaced, and the approach to the
+      centre is gentle (2 s of braking). Outside, the limit rises linearly to 4 m/s at twice the
+      radius, so the airship comes back quickly without a step in the reference at the edge.
+    * k_psi = 0.2 1/s: the heading loop with the 2.5 s yaw-rate lag has a damping of 0.71.
+    * 0.3 m/s: below this air-relative speed the direction of the needed air velocity is
+      meaningless; the nose is pointed into the wind instead (the paper's lowest trim airspeed).
+    """
+
+    k_pos_per_s: float = field(
+        default=0.1, metadata=_spec(0.0, 2.0, "1/s", "ground velocity toward the centre per metre")
+    )
+    v_inside_max_mps: float = field(
+        default=1.5, metadata=_spec(0.0, 15.0, "m/s", "ground speed limit inside the circle")
+    )
+    v_outside_max_mps: float = field(
+        default=4.0, metadata=_spec(0.0, 15.0, "m/s", "ground speed limit at twice the radius")
+    )
+    k_psi_per_s: float = field(
+        default=0.2, metadata=_spec(0.0, 5.0, "1/s", "yaw rate per radian of heading error")
+    )
+    heading_min_airspeed_mps: float = field(
+        default=0.3,
+        metadata=_spec(0.0, 5.0, "m/s", "air speed below which the nose points into the wind"),
+    )
+
+    def __post_init__(self) -> None:
+        _check_schema(self)
+        if self.v_outside_max_mps < self.v_inside_max_mps:
+            raise ValueError(
+                f"HoverGains.v_outside_max_mps = {self.v_outside_max_mps} m/s is below "
+                f"v_inside_max_mps = {self.v_inside_max_mps} m/s"
+            )
+
+
+DEFAULT_GAINS = SfkcGains()
+DEFAULT_LIMITS = GuidanceLimits()
+DEFAULT_HOVER_GAINS = HoverGains()
+
+
+# --- Messages -----------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, slots=True)
+class SfkcErrors:
+    """The SFKC's polar errors (eqs. rho, delta, epsilon)."""
+
+    rho_m: float  # distance to the goal minus the desired distance rho_d (m)
+    zeta_rad: float  # bearing of the goal off the nose minus zeta_d, positive right, wrapped
+    eps_rad: float  # goal heading off the bearing of the goal, wrapped
+
+
+@dataclass(frozen=True, slots=True)
+class GuidanceReference:
+    """References for the layer-3 SMC (eq. SFKCoutput); the other four components are zero."""
+
+    airspeed_mps: float  # forward airspeed u_ref along the body x axis (m/s), >= 0
+    yaw_rate_radps: float  # yaw rate r_ref about body z (down) (rad/s), positive nose right
+
+
+@dataclass(frozen=True, slots=True)
+class PlanarPose:
+    """An airship's horizontal pose on the NED plane."""
+
+    north_m: float
+    east_m: float
+    yaw_rad: float  # heading of the nose from north, positive toward east
+
+    @property
+    def ne_m(self) -> NePoint:
+        return (self.north_m, self.east_m)
+
+
+@dataclass(frozen=True, slots=True)
+class FormationSlot:
+    """A follower's place relative to its leader: the paper's rho_{i,d} and zeta_{i,d}.
+
+    The slot is ``rho_d_m`` from the leader, in the direction ``leader_yaw + zeta_d_rad`` taken
+    backwards (`slot_position`): zeta_d = 0 is straight behind, zeta_d > 0 behind and to the
+    leader's left, zeta_d < 0 behind and to its right.
+    """
+
+    rho_d_m: float
+    zeta_d_rad: float
+
+
+class TargetPhase(enum.Enum):
+    """Phase of the walk-stop-walk target tracking."""
+
+    WALK = "walk"  # SFKC toward the target at the constant tracking airspeed
+    STOP = "stop"  # hover over the target's current position
+
+
+# --- SFKC ---------------------------------------------------------------------------------------
+
+
+def sfkc_errors(
+    own_ne_m: NePoint,
+    own_yaw_rad: float,
+    goal_ne_m: NePoint,
+    goal_yaw_rad: float,
+    rho_d_m: float = 0.0,
+    zeta_d_rad: float = 0.0,
+) -> SfkcErrors:
+    """The polar errors of eqs. (rho), (delta) and (epsilon), with Delta = goal - own.
+
+    When the airship is on the goal (closer than 1 um) the bearing is undefined; it is then taken
+    as ``goal_yaw + zeta_d``, the bearing of the law's converged approach, which gives
+    ``zeta = goal_yaw - own_yaw`` and ``eps = 0``: the law turns the nose to the goal heading.
+    """
+    d_n = goal_ne_m[0] - own_ne_m[0]
+    d_e = goal_ne_m[1] - own_ne_m[1]
+    dist = math.hypot(d_e, d_n)
+    bearing = math.atan2(d_e, d_n) if dist > _COINCIDENT_M else goal_yaw_rad + zeta_d_rad
+    zeta = _wrap_pi(-own_yaw_rad + bearing - zeta_d_rad)
+    return SfkcErrors(dist - rho_d_m, zeta, _wrap_pi(-own_yaw_rad - zeta + goal_yaw_rad))
+
+
+def behind_speed_factor(zeta_rad: float) -> float:
+    """Airspeed factor for a goal at zeta off the nose: 1 ahead, ``1 + cos(zeta)`` behind.
+
+    Continuous, 1 at |zeta| <= pi/2 and 0 with the goal dead astern (see the module docstring).
+    """
+    c = math.cos(zeta_rad)
+    return 1.0 if c >= 0.0 else 1.0 + c
+
+
+def _reference(
+    airspeed_mps: float, yaw_rate_radps: float, limits: GuidanceLimits
+) -> GuidanceReference:
+    """The references saturated to the limits."""
+    r_max = limits.yaw_rate_max_radps
+    return GuidanceReference(
+        min(max(airspeed_mps, limits.airspeed_min_mps), limits.airspeed_max_mps),
+        min(max(yaw_rate_radps, -r_max), r_max),
+    )
+
+
+def sfkc_command(
+    errors: SfkcErrors,
+    gains: SfkcGains = DEFAULT_GAINS,
+    v_ff_mps: float = 0.0,
+    limits: GuidanceLimits = DEFAULT_LIMITS,
+) -> GuidanceReference:
+    """The SFKC law: ``u = (k_rho rho + k_ff v_ff) behind_speed_factor(zeta)``,
+    ``r = k_zeta zeta + k_eps eps``, both saturated to the limits."""
+    zeta = errors.zeta_rad
+    u = (gains.k_rho_per_s * errors.rho_m + gains.k_ff * v_ff_mps) * behind_speed_factor(zeta)
+    return _reference(u, gains.k_zeta_per_s * zeta + gains.k_eps_per_s * errors.eps_rad, limits)
+
+
+def closed_loop_matrix(gains: SfkcGains) -> np.ndarray:
+    """The paper's linearised closed-loop dynamic matrix (eq. modCinCarro), on (rho, zeta, eps)."""
+    kr, kz, ke = gains.k_rho_per_s, gains.k_zeta_per_s, gains.k_eps_per_s
+    return np.array(
+        [
+            [-kr, 0.0, 0.0],
+            [0.0, -(kz - kr), -ke],
+            [0.0, -kr, 0.0],
+        ]
+    )
+
+
+def is_stable(gains: SfkcGains) -> bool:
+    """Whether every eigenvalue of `closed_loop_matrix` has a negative real part."""
+    return bool(np.max(np.linalg.eigvals(closed_loop_matrix(gains)).real) < 0.0)
+
+
+# --- Formation: slot and feed-forward -----------------------------------------------------------
+
+
+def slot_position(
+    leader_ne_m: NePoint, leader_yaw_rad: float, rho_d_m: float, zeta_d_rad: float
+) -> NePoint:
+    """The follower's equilibrium point, the paper's y_ref(k)::
+
+    y_ref = leader - rho_d [cos(psi_j + zeta_d), sin(psi_j + zeta_d)]
+
+    zeta_d = 0 puts it rho_d straight behind the leader; zeta_d > 0 behind and to its left.
+    """
+    a = leader_yaw_rad + zeta_d_rad
+    return (leader_ne_m[0] - rho_d_m * math.cos(a), leader_ne_m[1] - rho_d_m * math.sin(a))
+
+
+@dataclass(frozen=True, slots=True)
+class SlotVelocityEstimator:
+    """Filter state of the slot velocity V_tref = (y_ref(k) - y_ref(k-1)) / T_s.
+
+    The raw difference is passed through a first-order low-pass of time constant
+    ``time_constant_s``: a leader in turbulence jitters by centimetres about its path from one
+    sample to the next, and differencing divides that by T_s (5 cm at 10 Hz is 0.5 m/s of noise).
+    The default 2 s cuts that noise about 30 times at 10 Hz for uncorrelated jitter (the
+    differenced jitter has its power at high frequency; white velocity noise would be cut by
+    sqrt(2 tau / T_s) = 6), while staying short next to the follower's 4 s speed lag and its 10 s
+    distance loop (1 / k_rho), so it adds little lag. 0 gives the paper's raw difference.
+
+    Start with ``SlotVelocityEstimator()``: the first `update` only stores the slot (the velocity
+    stays zero), the second seeds the filter with the raw difference so a follower joining a
+    moving leader does not wait for the filter to rise from zero. Reset by starting again.
+    """
+
+    time_constant_s: float = SLOT_VELOCITY_TIME_CONSTANT_S
+    last_slot_ne_m: NePoint | None = None  # the slot at the previous update (m)
+    v_ne_mps: NePoint = (0.0, 0.0)  # filtered slot velocity over the ground, NED (m/s)
+    seeded: bool = False  # whether v_ne_mps holds an estimate yet
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.time_constant_s) and self.time_constant_s >= 0.0):
+            raise ValueError(f"time_constant_s must be finite and >= 0, got {self.time_constant_s}")
+
+    @property
+    def speed_mps(self) -> float:
+        """Magnitude of the filtered slot velocity (the norm of the filtered vector, so noise
+        averages out instead of biasing the speed upward)."""
+        return math.hypot(self.v_ne_mps[0], self.v_ne_mps[1])
+
+    def update(self, slot_ne_m: NePoint, dt_s: float) -> tuple[SlotVelocityEstimator, float]:
+        """(new state, v_ff_mps): the slot at this sample and the time since the last one.
+
+        dt_s == 0 (a duplicate frame) returns the state unchanged; dt_s < 0 raises (a reset:
+        start a new estimator). v_ff_mps is the filtered slot speed over the ground; in wind pass
+        ``feedforward_airspeed_mps(state.v_ne_mps, wind)`` to the SFKC instead.
+        """
+        if not (math.isfinite(dt_s) and dt_s >= 0.0):
+            raise ValueError(f"dt_s must be finite and >= 0, got {dt_s}")
+        last = self.last_slot_ne_m
+        slot = (float(slot_ne_m[0]), float(slot_ne_m[1]))
+        if last is None:
+            new = SlotVelocityEstimator(self.time_constant_s, slot, self.v_ne_mps, False)
+            return new, new.speed_mps
+        if dt_s == 0.0:
+            return self, self.speed_mps
+        raw_n = (slot[0] - last[0]) / dt_s
+        raw_e = (slot[1] - last[1]) / dt_s
+        if self.seeded:
+            # Exact discretisation of tau v_dot = raw - v for raw held over the step.
+            a = 1.0 if self.time_constant_s == 0.0 else -math.expm1(-dt_s / self.time_constant_s)
+            v_n, v_e = self.v_ne_mps
+            raw_n = v_n + a * (raw_n - v_n)
+            raw_e = v_e + a * (raw_e - v_e)
+        new = SlotVelocityEstimator(self.time_constant_s, slot, (raw_n, raw_e), True)
+        return new, math.hypot(raw_n, raw_e)
+
+
+def feedforward_airspeed_mps(v_ground_ne_mps: NePoint, wind_ne_mps: NePoint) -> float:
+    """Airspeed that moves with a ground velocity in a wind: ``|v_ground - wind|``."""
+    return math.hypot(v_ground_ne_mps[0] - wind_ne_mps[0], v_ground_ne_mps[1] - wind_ne_mps[1])
+
+
+def follower_lookahead_m(
+    v_ff_mps: float,
+    lookahead_s: float = FOLLOWER_LOOKAHEAD_S,
+    lookahead_min_m: float = FOLLOWER_LOOKAHEAD_MIN_M,
+) -> float:
+    """Distance L of the follower's virtual goal ahead of its slot: ``max(L_min, T v_ff)``."""
+    return max(lookahead_min_m, lookahead_s * v_ff_mps)
+
+
+def follow_slot(
+    own: PlanarPose,
+    leader: PlanarPose,
+    slot: FormationSlot,
+    v_ff_mps: float,
+    gains: SfkcGains = DEFAULT_GAINS,
+    limits: GuidanceLimits = DEFAULT_LIMITS,
+    hover_radius_m: float = FOLLOWER_HOVER_RADIUS_M,
+    lookahead_s: float = FOLLOWER_LOOKAHEAD_S,
+    lookahead_min_m: float = FOLLOWER_LOOKAHEAD_MIN_M,
+) -> GuidanceReference:
+    """The follower law: the SFKC toward the slot, goal heading the leader's yaw.
+
+    **Goal.** The SFKC's goal is a virtual goal L = `follower_lookahead_m` ahead of the slot
+    along the leader's heading, with desired distance rho_d = L and zeta_d = 0. Its equilibrium
+    (rho = zeta = eps = 0) is exactly the slot, flown at the leader's heading, and for a column
+    slot with rho_d = L it is the paper's own follower (goal = the leader at rho_d). Why not the
+    slot itself: for a follower near a goal that moves at V, a lateral offset y obeys
+    ``y_dot = V theta`` (theta the heading off the leader's) and the law steers
+    ``theta_dot = r = -k_zeta theta - (k_zeta - k_eps) y / D``, D the distance to the goal. With
+    the yaw-rate lag tau_r the loop is ``tau_r s^3 + s^2 + k_zeta s + (k_zeta - k_eps) V / D``,
+    stable (Routh) only for ``D > tau_r (k_zeta - k_eps) V / k_zeta``: 19 m at 6 m/s with the
+    default gains and the NOAMAY's 2.5 s lag. With the slot as goal D = rho -> 0 and the follower
+    weaves around its slot; with D = L = 10 s * V the condition holds with a factor 3 at any speed
+    and the lateral mode is speed-independent (natural frequency sqrt((k_zeta - k_eps) / 10 s) =
+    0.21 rad/s, damping 0.83). A follower ahead of its slot (by less than L) gets rho < 0 and
+    slows down, instead of turning back toward a goal behind it.
+
+    **Hover radius.** The slot is a hover point of radius R = ``hover_radius_m`` (paper VI-A:
+    1 m). With d the distance from the follower to the slot:
+
+    * d <= R ("inside"): match the leader, ``u = k_ff v_ff`` and
+      ``r = k_zeta wrap(leader_yaw - own_yaw)`` (heading alignment only, no position term), so
+      the follower does not amplify the leader's small lateral errors;
+    * R < d < 2 R: a linear blend, weight (d - R) / R on the SFKC, so that a follower on the edge
+      does not chatter between the two laws;
+    * d >= 2 R: the SFKC, ``u = (k_rho rho + k_ff v_ff) behind_speed_factor(zeta)``.
+
+    R = 0 gives the SFKC everywhere. Both references are then saturated to the limits.
+    ``v_ff_mps`` is the airspeed feed-forward (`SlotVelocityEstimator`,
+    `feedforward_airspeed_mps`).
+    """
+    psi_j = leader.yaw_rad
+    c, s = math.cos(psi_j), math.sin(psi_j)
+    a = psi_j + slot.zeta_d_rad
+    slot_n = leader.north_m - slot.rho_d_m * math.cos(a)  # slot_position, inlined
+    slot_e = leader.east_m - slot.rho_d_m * math.sin(a)
+    look = max(lookahead_min_m, lookahead_s * v_ff_mps)
+    e = sfkc_errors(own.ne_m, own.yaw_rad, (slot_n + look * c, slot_e + look * s), psi_j, look)
+    zeta = e.zeta_rad
+    u_ff = gains.k_ff * v_ff_mps
+    u = (gains.k_rho_per_s * e.rho_m + u_ff) * behind_speed_factor(zeta)
+    r = gains.k_zeta_per_s * zeta + gains.k_eps_per_s * e.eps_rad
+    d = math.hypot(own.north_m - slot_n, own.east_m - slot_e)
+    if d < 2.0 * hover_radius_m:
+        w = max(d - hover_radius_m, 0.0) / hover_radius_m
+        r_hold = gains.k_zeta_per_s * _wrap_pi(psi_j - own.yaw_rad)
+        u = w * u + (1.0 - w) * u_ff
+        r = w * r + (1.0 - w) * r_hold
+    return _reference(u, r, limits)
+
+
+# --- Hover (station keeping) --------------------------------------------------------------------
+
+
+def nose_into_wind_error_rad(own_yaw_rad: float, wind_ne_mps: NePoint) -> float:
+    """Angle of the nose off the direction the wind comes from, wrapped, positive nose right.
+
+    NaN in calm air (exactly zero wind), where the direction is undefined.
+    """
+    w_n, w_e = wind_ne_mps
+    if w_n == 0.0 and w_e == 0.0:
+        return math.nan
+    return _wrap_pi(own_yaw_rad - math.atan2(-w_e, -w_n))
+
+
+def hover_reference(
+    own_ne_m: NePoint,
+    own_yaw_rad: float,
+    centre_ne_m: NePoint,
+    radius_m: float,
+    wind_ne_mps: NePoint,
+    gains_hover: HoverGains = DEFAULT_HOVER_GAINS,
+    limits: GuidanceLimits = DEFAULT_LIMITS,
+) -> GuidanceReference:
+    """Station keeping within ``radius_m`` of the centre (paper: 20 m), nose into the wind.
+
+    1. Desired ground velocity ``v_g = k_pos (centre - own)``, its magnitude limited to
+       ``v_inside_max`` inside the circle, rising linearly to ``v_outside_max`` at twice the radius.
+    2. Needed air velocity ``v_a = v_g - wind`` (docs/conventions.md).
+    3. Heading command: the direction of v_a when ``|v_a| >= heading_min_airspeed``, otherwise
+       into the wind (where it comes from), or with no wind either the current yaw.
+       Near the centre v_g is small and v_a = -wind: the nose points into the wind and the
+       airspeed equals the wind speed, which holds the airship still over the ground.
+    4. Airspeed: the projection of v_a on the nose, ``|v_a| cos(angle nose to v_a)``, clamped at
+       0 (the airship does not push while pointing away; it turns first).
+    5. Yaw rate ``k_psi wrap(heading_cmd - yaw)``. Both saturated to ``limits``: a floor
+       airspeed_min > 0 turns the hover into a loiter in calm air.
+    """
+    g = gains_hover
+    d_n = centre_ne_m[0] - own_ne_m[0]
+    d_e = centre_ne_m[1] - own_ne_m[1]
+    dist = math.hypot(d_n, d_e)
+    if radius_m > 0.0:
+        blend = min(max((dist - radius_m) / radius_m, 0.0), 1.0)
+        v_lim = g.v_inside_max_mps + (g.v_outside_max_mps - g.v_inside_max_mps) * blend
+    else:
+        v_lim = g.v_outside_max_mps
+    scale = min(g.k_pos_per_s, v_lim / dist) if dist > _COINCIDENT_M else 0.0
+    w_n, w_e = wind_ne_mps
+    va_n = scale * d_n - w_n
+    va_e = scale * d_e - w_e
+    if math.hypot(va_n, va_e) >= g.heading_min_airspeed_mps:
+        heading = math.atan2(va_e, va_n)
+    elif math.hypot(w_n, w_e) >= g.heading_min_airspeed_mps:
+        heading = math.atan2(-w_e, -w_n)
+    else:
+        heading = own_yaw_rad
+    u = max(va_n * math.cos(own_yaw_rad) + va_e * math.sin(own_yaw_rad), 0.0)
+    return _reference(u, g.k_psi_per_s * _wrap_pi(heading - own_yaw_rad), limits)
+
+
+# --- Waypoint path following --------------------------------------------------------------------
+
+
+def course_over_ground_rad(own_yaw_rad: float, airspeed_mps: float, wind_ne_mps: NePoint) -> float:
+    """Direction of the ground velocity ``airspeed * nose + wind``, or the yaw when that velocity
+    is below 0.3 m/s (the heading threshold of `HoverGains`), where its direction is noise.
+
+    `waypoint_reference` and `target_reference` steer this course instead of the yaw: their goal
+    headings are directions over the ground, and with the yaw a crosswind w would leave the
+    airship flying at the crab angle asin(w / u) off its goal, a lookahead L off the track by
+    about L tan(crab) (26 m for 3 m/s across a 6 m/s leg with L = 60 m). With the course the
+    law converges onto the track and the nose takes up the crab angle by itself. The yaw rate
+    turns the course at ``d course / d yaw = u (u + w . nose) / |v_ground|^2``, 1 in calm air.
+    """
+    v_n = airspeed_mps * math.cos(own_yaw_rad) + wind_ne_mps[0]
+    v_e = airspeed_mps * math.sin(own_yaw_rad) + wind_ne_mps[1]
+    if math.hypot(v_n, v_e) < DEFAULT_HOVER_GAINS.heading_min_airspeed_mps:
+        return own_yaw_rad
+    return math.atan2(v_e, v_n)
+
+
+def _leg(leg_start_ne_m: NePoint, leg_end_ne_m: NePoint) -> tuple[float, float, float]:
+    """(unit north, unit east, length) of a leg; a zero-length leg points north."""
+    t_n = leg_end_ne_m[0] - leg_start_ne_m[0]
+    t_e = leg_end_ne_m[1] - leg_start_ne_m[1]
+    length = math.hypot(t_n, t_e)
+    if length <= _COINCIDENT_M:
+        return 1.0, 0.0, 0.0
+    return t_n / length, t_e / length, length
+
+
+def along_track_m(own_ne_m: NePoint, leg_start_ne_m: NePoint, leg_end_ne_m: NePoint) -> float:
+    """Distance from the leg's start along the leg to the projection of own position (m).
+
+    Negative before the start, beyond the leg's length past its end; 0 on a zero-length leg.
+    """
+    t_n, t_e, length = _leg(leg_start_ne_m, leg_end_ne_m)
+    if length == 0.0:
+        return 0.0
+    return (own_ne_m[0] - leg_start_ne_m[0]) * t_n + (own_ne_m[1] - leg_start_ne_m[1]) * t_e
+
+
+def cross_track_error_m(own_ne_m: NePoint, leg_start_ne_m: NePoint, leg_end_ne_m: NePoint) -> float:
+    """Signed distance of own position off the leg's line (m), positive right of track.
+
+    "Right" is as seen flying the leg from start to end: on a northbound leg, east is right.
+    0 on a zero-length leg.
+    """
+    t_n, t_e, length = _leg(leg_start_ne_m, leg_end_ne_m)
+    if length == 0.0:
+        return 0.0
+    # Right-of-track normal: the leg direction turned +90 deg (clockwise from above), (-t_e, t_n).
+    return -(own_ne_m[0] - leg_start_ne_m[0]) * t_e + (own_ne_m[1] - leg_start_ne_m[1]) * t_n
+
+
+def waypoint_reference(
+    own_ne_m: NePoint,
+    own_yaw_rad: float,
+    leg_start_ne_m: NePoint,
+    leg_end_ne_m: NePoint,
+    speed_mps: float,
+    lookahead_m: float,
+    gains: SfkcGains = DEFAULT_GAINS,
+    limits: GuidanceLimits = DEFAULT_LIMITS,
+    ramp_down_m: float = 0.0,
+    wind_ne_mps: NePoint = (0.0, 0.0),
+    turn_speed_floor: float = 1.0,
+) -> GuidanceReference:
+    """Fly a leg at the airspeed ``speed_mps``: the SFKC toward a carrot on the leg.
+
+    The carrot is own position projected on the leg (not before its start) plus ``lookahead_m``
+    along it, not beyond its end; the goal heading is the leg's bearing. The yaw rate is the
+    SFKC's ``k_zeta zeta + k_eps eps`` toward the carrot, with the errors taken from the course
+    over the ground (`course_over_ground_rad`, pass ``wind_ne_mps``) so that a crosswind leaves
+    no cross-track offset. The airspeed is the leg speed (not k_rho rho: the carrot stays a
+    lookahead away) times `behind_speed_factor` and, when ``ramp_down_m > 0`` (the next item is
+    a hover), times ``min(1, remaining / ramp_down_m)`` with ``remaining`` the along-track
+    distance left to the end, so the airship arrives slowly. Past the end the carrot is the end
+    point, behind the airship: it slows and turns back. Switching legs is the caller's (an
+    acceptance radius).
+
+    Lookahead: the cross-track loop is the one analysed in `follow_slot` with D = lookahead and
+    V the ground speed, stable for ``lookahead > tau_r (k_zeta - k_eps) / k_zeta V`` (3.2 s times
+    the ground speed with the default gains); about 10 s times the ground speed (60 m at 6 m/s)
+    gives a well-damped convergence, time constant roughly lookahead / (1.3 V), the eps term
+    adding some 30 % to the intercept angle.
+    """
+    if not lookahead_m > 0.0:
+        raise ValueError(f"lookahead_m must be > 0, got {lookahead_m}")
+    t_n, t_e, length = _leg(leg_start_ne_m, leg_end_ne_m)
+    s_n, s_e = leg_start_ne_m
+    along = (own_ne_m[0] - s_n) * t_n + (own_ne_m[1] - s_e) * t_e if length > 0.0 else 0.0
+    s_carrot = min(max(along, 0.0) + lookahead_m, length)
+    carrot = (s_n + s_carrot * t_n, s_e + s_carrot * t_e)
+    u = speed_mps
+    if ramp_down_m > 0.0:
+        u *= min(max(length - along, 0.0) / ramp_down_m, 1.0)
+    course = course_over_ground_rad(own_yaw_rad, u, wind_ne_mps)
+    e = sfkc_errors(own_ne_m, course, carrot, math.atan2(t_e, t_n))
+    u *= turn_speed_factor(e.zeta_rad, turn_speed_floor)
+    return _reference(u, gains.k_zeta_per_s * e.zeta_rad + gains.k_eps_per_s * e.eps_rad, limits)
+
+
+def turn_speed_factor(zeta_rad: float, floor: float) -> float:
+    """Airspeed factor that tightens turns onto a leg: ``max(floor, cos zeta)`` with the carrot ahead,
+    falling from ``floor`` to 0 as it moves astern (``floor (1 + cos zeta)``).
+
+    A turn's radius is V / r; with the yaw rate at its limit the only way to turn tighter is to fly
+    slower, so the airship slows while its course points well away from the carrot (a leg that leaves
+    a hover point at 150 deg to the wind, say) and speeds up as it comes onto it. ``floor = 1``
+    gives `behind_speed_factor`, the law without this.
+    """
+    c = math.cos(zeta_rad)
+    return max(floor, c) if c >= 0.0 else floor * (1.0 + c)
+
+
+# --- Target tracking: walk-stop-walk ------------------------------------------------------------
+
+
+def target_phase(
+    previous_phase: TargetPhase,
+    distance_m: float,
+    limit_distance_m: float = TARGET_LIMIT_DISTANCE_M,
+    hysteresis_factor: float = TARGET_HYSTERESIS_FACTOR,
+) -> TargetPhase:
+    """The walk-stop-walk phase from the previous one and the horizontal distance to the target.
+
+    WALK -> STOP when ``distance <= limit``; STOP -> WALK when ``distance > limit * factor``
+    (default 1.25: 25 m for the 20 m limit). In between the phase is kept: the hover keeps the
+    airship within the limit of a target at rest, and a target must draw 5 m further away before
+    the airship walks again, so the phase does not chatter with the hover's excursions.
+    """
+    if previous_phase is TargetPhase.WALK:
+        return TargetPhase.STOP if distance_m <= limit_distance_m else TargetPhase.WALK
+    if distance_m > limit_distance_m * hysteresis_factor:
+        return TargetPhase.WALK
+    return TargetPhase.STOP
+
+
+def target_reference(
+    own_ne_m: NePoint,
+    own_yaw_rad: float,
+    target_ne_m: NePoint,
+    target_v_ne_mps: NePoint,
+    wind_ne_mps: NePoint,
+    limit_distance_m: float,
+    track_airspeed_mps: float,
+    gains: SfkcGains = DEFAULT_GAINS,
+    limits: GuidanceLimits = DEFAULT_LIMITS,
+    hover_gains: HoverGains = DEFAULT_HOVER_GAINS,
+    *,
+    previous_phase: TargetPhase,
+    hysteresis_factor: float = TARGET_HYSTERESIS_FACTOR,
+) -> tuple[GuidanceReference, TargetPhase]:
+    """(reference, phase) of the walk-stop-walk tracking of a ground target (paper V-A).
+
+    The phase comes from `target_phase` (pass the phase returned at the previous step; start
+    with WALK). Distances are horizontal (the paper's "projected distance").
+
+    * WALK: the SFKC toward the target's current position at the constant ``track_airspeed_mps``
+      (times `behind_speed_factor`; equal to it when the nose points at the target). Goal
+      heading: the bearing to the target turned toward the target's course by
+      ``w wrap(course - bearing)`` with ``w = min(speed / 0.5 m/s, 1) max(cos(course - bearing),
+      0)``. A target moving away is thus approached from behind, along its course, so that when
+      it draws away again after a STOP the airship already points the right way; a target coming
+      toward the airship (course more than 90 deg off the line of sight) or a slow one is met by
+      pure pursuit (eps = 0), not looped around. The weight is continuous in the target's
+      velocity, so the reference has no steps.
+    * STOP: `hover_reference` over the target's current position with radius = the limit.
+    """
+    d_n = target_ne_m[0] - own_ne_m[0]
+    d_e = target_ne_m[1] - own_ne_m[1]
+    phase = target_phase(previous_phase, math.hypot(d_n, d_e), limit_distance_m, hysteresis_factor)
+    if phase is TargetPhase.STOP:
+        ref = hover_reference(
+            own_ne_m, own_yaw_rad, target_ne_m, limit_distance_m, wind_ne_mps, hover_gains, limits
+        )
+        return ref, phase
+    bearing = math.atan2(d_e, d_n)
+    v_n, v_e = target_v_ne_mps
+    speed = math.hypot(v_n, v_e)
+    goal_yaw = bearing
+    if speed > 0.0:
+        off = _wrap_pi(math.atan2(v_e, v_n) - bearing)
+        goal_yaw += min(speed / TARGET_MOVING_MIN_SPEED_MPS, 1.0) * max(math.cos(off), 0.0) * off
+    course = course_over_ground_rad(own_yaw_rad, track_airspeed_mps, wind_ne_mps)
+    e = sfkc_errors(own_ne_m, course, target_ne_m, goal_yaw)
+    u = track_airspeed_mps * behind_speed_factor(e.zeta_rad)
+    r = gains.k_zeta_per_s * e.zeta_rad + gains.k_eps_per_s * e.eps_rad
+    return _reference(u, r, limits), phase
