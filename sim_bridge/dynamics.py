@@ -196,7 +196,7 @@ def propulsion_wrench(u: np.ndarray, v_rel_frd, p: AirshipParams):
         tilt = u[6 + i]
         inflow = v_rel_frd[0] * math.cos(tilt) - v_rel_frd[2] * math.sin(tilt)
         limit = p.thrust_max_n * min(1.0, max(0.0, 1.0 - inflow / p.prop_zero_thrust_mps))
-        thrust = min(u[2 + i], limit)
+        thrust = min(u[2 + i], limit)  # reverse thrust (negative) is limited by thrust_min_n alone
         f = (thrust * math.cos(tilt), 0.0, -thrust * math.sin(tilt))
         r = (p.thruster_pos_frd_m[i, 0], p.thruster_pos_frd_m[i, 1], p.thruster_pos_frd_m[i, 2])
         force = vec3.add(force, f)

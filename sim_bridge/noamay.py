@@ -172,12 +172,12 @@ class NoamayDesign:
     eta_k: float = 0.6  # Jones & DeLaurier's hull efficiency on the potential-flow moment
     fin_alpha_stall_deg: float = 22.0  # low-aspect-ratio fins stall late
     fin_cn_flat_plate: float = 1.2  # flat plate normal to the flow (Hoerner ch. 3)
-    thrust_max_n: float = (
-        30.0  # static thrust per thruster (~350 W electric with a 0.6 m propeller)
-    )
-    prop_zero_thrust_mps: float = (
-        30.0  # pitch speed of the propeller: thrust falls linearly to 0 there
-    )
+    # static thrust per thruster (~350 W electric with a 0.6 m propeller)
+    thrust_max_n: float = 30.0
+    # pitch speed of the propeller: thrust falls linearly to 0 there
+    prop_zero_thrust_mps: float = 30.0
+    # reversible ESC: a fixed-pitch propeller gives about half its thrust spun backwards
+    reverse_thrust_fraction: float = 0.5
     motor_tau_s: float = 0.25  # electric motor and large propeller spin-up
     tilt_min_deg: float = -120.0  # thrust down and partly backwards
     tilt_max_deg: float = 120.0  # thrust up and partly backwards, for braking
@@ -366,7 +366,7 @@ def _derive(d: NoamayDesign) -> tuple[AirshipParams, list[MassItem]]:
         fin_cn_flat_plate=d.fin_cn_flat_plate,
         flap_tau=flap_effectiveness(d.flap_chord_ratio),
         thruster_pos_frd_m=thruster_pos,
-        thrust_min_n=0.0,
+        thrust_min_n=-d.reverse_thrust_fraction * d.thrust_max_n,
         thrust_max_n=d.thrust_max_n,
         prop_zero_thrust_mps=d.prop_zero_thrust_mps,
         motor_tau_s=d.motor_tau_s,
@@ -417,6 +417,11 @@ def thrust_limit_n(p: AirshipParams, axial_inflow_mps: float) -> float:
     thrust with reversed inflow.
     """
     return p.thrust_max_n * min(1.0, max(0.0, 1.0 - axial_inflow_mps / p.prop_zero_thrust_mps))
+
+
+def reverse_thrust_limit_n(p: AirshipParams) -> float:
+    """Most reverse thrust (a positive number) one propeller gives, spun backwards."""
+    return -p.thrust_min_n
 
 
 def predicted_terminal_airspeed_mps(p: AirshipParams, total_thrust_n: float) -> float:

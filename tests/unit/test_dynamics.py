@@ -227,7 +227,7 @@ class TestActuatorDynamics:
         cmd = np.array([1.0, -1.0, 99.0, -5.0, math.nan, 7.0, 9.0, -9.0, math.nan, 0.5])  # fmt: skip
         c = clamp_command(cmd, P)
         assert c[0] == P.surface_max_rad and c[1] == -P.surface_max_rad
-        assert c[2] == P.thrust_max_n and c[3] == 0.0 and c[4] == 0.0 and c[5] == 7.0
+        assert c[2] == P.thrust_max_n and c[3] == -5.0 and c[4] == 0.0 and c[5] == 7.0
         assert c[6] == P.tilt_max_rad and c[7] == P.tilt_min_rad and c[8] == 0.0 and c[9] == 0.5
 
 
