@@ -10,17 +10,28 @@ from __future__ import annotations
 import math
 import sys
 import time
-from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from airswarm.scenario import Scenario
+from airswarm.scenario import Controller, Scenario, Task
+from autopilot.core import (
+    Autopilot,
+    AutopilotOutput,
+    CruiseSetpoint,
+    FlightMode,
+    InnerLoop,
+    Measurement,
+    TargetSetpoint,
+)
+from autopilot.guidance import nose_into_wind_error_rad
+from autopilot.params import AutopilotParams
+from autopilot.trim import load_trim_table
 from sim_bridge.frames import quat_to_euler
 from sim_bridge.world import AirshipModel, World
 
 TELEMETRY_COLUMNS = (
-    "t_s", "sysid", "role",
+    "t_s", "sysid", "role", "mode",
     "north_m", "east_m", "down_m", "roll_rad", "pitch_rad", "yaw_rad",
     "v_north_mps", "v_east_mps", "v_down_mps", "p_radps", "q_radps", "r_radps",
     "airspeed_mps", "sideslip_rad", "aoa_rad",
@@ -29,8 +40,10 @@ TELEMETRY_COLUMNS = (
     "thrust1_n", "thrust2_n", "thrust3_n", "thrust4_n",
     "tilt1_rad", "tilt2_rad", "tilt3_rad", "tilt4_rad",
     "cmd_airspeed_mps", "cmd_yaw_rate_radps", "cmd_vd_mps",
+    "ref_airspeed_mps", "ref_yaw_rate_radps", "ref_down_m", "goal_distance_m", "xtrack_m",
+    "nose_wind_err_rad", "mission_seq",
 )  # fmt: skip
-_NUMERIC = TELEMETRY_COLUMNS[3:]
+_NUMERIC = TELEMETRY_COLUMNS[4:]
 
 
 @dataclass
@@ -45,6 +58,7 @@ class RunResult:
     target_ned_m: np.ndarray  # (T, n_targets, 3)
     wall_s: float
     seed: int
+    modes: np.ndarray | None = None  # (T, N) flight-mode names
     notes: list[str] = field(default_factory=list)
 
     @property
@@ -94,62 +108,201 @@ class Progress:
             sys.stderr.write("\n")
 
 
-def run_open_loop(
-    scenario: Scenario,
-    seed: int | None = None,
-    progress: bool = True,
-    on_sample: Callable[[float], None] | None = None,
-) -> RunResult:
-    """Fly a scenario whose airships follow their open-loop command schedules."""
+def run_scenario(scenario: Scenario, seed: int | None = None, progress: bool = True) -> RunResult:
+    """Fly a scenario with its controller: open-loop schedules, or each airship's autopilot."""
     seed = scenario.seed if seed is None else seed
     world = World(scenario.world_config(seed))
     dt = world.dt_s
     n = world.n_airships
     end_frame = round(scenario.duration_s / dt)
     log_every = max(1, round(1.0 / (scenario.log_rate_hz * dt)))
-    schedule = sorted({round(c.t_s / dt) for a in scenario.airships for c in a.commands} | {0})
     samples = list(range(0, end_frame + 1, log_every))
-    n_samples = len(samples)
-    data = {name: np.full((n_samples, n), np.nan) for name in _NUMERIC}
-    target_ned = np.zeros((n_samples, len(scenario.targets), 3))
-    bar = Progress(scenario.duration_s, scenario.name, progress)
-
-    def apply_commands(frame: int) -> None:
-        t = frame * dt
-        for i, spec in enumerate(scenario.airships):
-            active = [c for c in spec.commands if round(c.t_s / dt) <= frame]
-            if active:
-                world.command(i, np.asarray(active[-1].u))
-            elif t == 0.0 and world.model is AirshipModel.KINEMATIC:
-                pass  # keep the start airspeed command set by the world
-
-    wall0 = time.perf_counter()
-    events = sorted(set(samples) | set(schedule))
+    data = {name: np.full((len(samples), n), np.nan) for name in _NUMERIC}
+    modes = np.full((len(samples), n), "", dtype=object)
+    target_ned = np.zeros((len(samples), len(scenario.targets), 3))
+    if scenario.controller is Controller.AUTOPILOT:
+        pilot = _AutopilotFleet(scenario, world)
+        control_every = max(1, round(1.0 / (scenario.control_rate_hz * dt)))
+        control_frames = set(range(0, end_frame + 1, control_every))
+    else:
+        pilot = _OpenLoopFleet(scenario, world)
+        control_frames = pilot.schedule_frames()
     sample_index = {frame: k for k, frame in enumerate(samples)}
-    schedule_set = set(schedule)
-    for frame in events:
+    bar = Progress(scenario.duration_s, scenario.name, progress)
+    wall0 = time.perf_counter()
+    for frame in sorted(control_frames | set(samples)):
         if frame > end_frame:
             break
         world.step(frame - world.frame)
-        if frame in schedule_set:
-            apply_commands(frame)
+        if frame in control_frames:
+            pilot.control(frame)
         k = sample_index.get(frame)
         if k is not None:
             _record(world, data, k)
+            pilot.record(data, modes, k)
             for j, target in enumerate(world.targets):
                 target_ned[k, j] = target.p_ned_m
             bar.update(world.t_s)
-            if on_sample is not None:
-                on_sample(world.t_s)
     bar.done()
     wall = time.perf_counter() - wall0
+    _fill_errors(scenario, data, target_ned)
+    _fill_nose_into_wind(data, np.array(samples, dtype=float) * dt)
     return RunResult(
-        scenario=scenario, controller="open_loop", task="open_loop",
+        scenario=scenario, controller=scenario.controller.value, task=scenario.task.value,
         t_s=np.array(samples, dtype=float) * dt, data=data, target_ned_m=target_ned,
-        wall_s=wall, seed=seed,
-        notes=["Open-loop run: airships follow their command schedules, so there is no reference and "
-               "error_m is empty."],
+        wall_s=wall, seed=seed, modes=modes, notes=pilot.notes(),
     )  # fmt: skip
+
+
+def run_open_loop(scenario: Scenario, seed: int | None = None, progress: bool = True) -> RunResult:
+    """Fly a scenario whose airships follow their open-loop command schedules."""
+    return run_scenario(replace(scenario, controller=Controller.OPEN_LOOP), seed, progress)
+
+
+class _OpenLoopFleet:
+    """Applies each airship's command schedule at its times."""
+
+    def __init__(self, scenario: Scenario, world: World) -> None:
+        self.scenario = scenario
+        self.world = world
+
+    def schedule_frames(self) -> set[int]:
+        dt = self.world.dt_s
+        return {round(c.t_s / dt) for a in self.scenario.airships for c in a.commands} | {0}
+
+    def control(self, frame: int) -> None:
+        dt = self.world.dt_s
+        for i, spec in enumerate(self.scenario.airships):
+            active = [c for c in spec.commands if round(c.t_s / dt) <= frame]
+            if active:
+                self.world.command(i, np.asarray(active[-1].u))
+
+    def record(self, data, modes, k) -> None:
+        modes[k, :] = "OPEN_LOOP"
+
+    def notes(self) -> list[str]:
+        return [
+            "Open-loop run: airships follow their command schedules, so there is no reference and error_m is empty."
+        ]
+
+
+class _AutopilotFleet:
+    """One autopilot per airship, each updated at the control rate from its own sensors."""
+
+    def __init__(self, scenario: Scenario, world: World) -> None:
+        self.scenario = scenario
+        self.world = world
+        self.dt_control = 1.0 / scenario.control_rate_hz
+        params = AutopilotParams.from_values(dict(scenario.autopilot_params))
+        table = load_trim_table(world.params)
+        inner = InnerLoop.SMC if world.model is AirshipModel.SIX_DOF else InnerLoop.KINEMATIC
+        self.autopilots = [Autopilot(world.params, table, params, inner) for _ in scenario.airships]
+        self.outputs: list[AutopilotOutput | None] = [None] * len(scenario.airships)
+        self.event_log: list[str] = []
+        for ap, spec in zip(self.autopilots, scenario.airships, strict=True):
+            self._start(ap, spec)
+
+    def _start(self, ap: Autopilot, spec) -> None:
+        mode = spec.mode
+        if mode == "mission":
+            ap.set_mission(self.scenario.mission)
+            ap.set_mode(FlightMode.MISSION)
+        elif mode == "target":
+            ap.set_mode(FlightMode.TARGET, self._target_setpoint())
+        elif mode == "cruise":
+            first = spec.setpoints[0]
+            ap.set_mode(
+                FlightMode.CRUISE,
+                CruiseSetpoint(first.airspeed_mps, first.heading_rad, first.down_m),
+            )
+        elif mode == "return":
+            ap.set_mode(FlightMode.RETURN)
+        elif mode == "land":
+            ap.set_mode(FlightMode.LAND)
+        else:
+            ap.set_mode(FlightMode.HOLD)
+
+    def _target_setpoint(self) -> TargetSetpoint:
+        t = self.world.targets[0]
+        return TargetSetpoint(
+            float(t.p_ned_m[0]), float(t.p_ned_m[1]), float(t.v_ned_mps[0]), float(t.v_ned_mps[1])
+        )
+
+    def control(self, frame: int) -> None:
+        t_s = frame * self.world.dt_s
+        for i, (ap, spec) in enumerate(zip(self.autopilots, self.scenario.airships, strict=True)):
+            if ap.mode is FlightMode.TARGET:
+                ap.update_setpoint(self._target_setpoint())
+            elif ap.mode is FlightMode.CRUISE and spec.setpoints:
+                active = [sp for sp in spec.setpoints if sp.t_s <= t_s + 1e-9][-1]
+                ap.update_setpoint(
+                    CruiseSetpoint(active.airspeed_mps, active.heading_rad, active.down_m)
+                )
+            out = ap.update(Measurement.from_sensors(self.world.sensors(i)), self.dt_control)
+            self.outputs[i] = out
+            for ev in out.events:
+                self.event_log.append(f"t = {t_s:7.1f} s  airship {spec.sysid}: {ev.text}")
+            if out.command is not None:
+                self.world.command(i, out.command.to_array())
+            else:
+                self.world.command(i, np.asarray(out.kinematic_command))
+
+    def record(self, data, modes, k) -> None:
+        for i, (ap, out) in enumerate(zip(self.autopilots, self.outputs, strict=True)):
+            modes[k, i] = ap.mode.value
+            if out is None:
+                continue
+            data["ref_airspeed_mps"][k, i] = out.reference.airspeed_mps
+            data["ref_yaw_rate_radps"][k, i] = out.reference.yaw_rate_radps
+            data["ref_down_m"][k, i] = out.reference.down_m
+            data["goal_distance_m"][k, i] = out.status.distance_to_goal_m
+            data["xtrack_m"][k, i] = out.status.cross_track_m
+            data["mission_seq"][k, i] = (
+                out.status.mission_seq if out.status.mission_seq >= 0 else np.nan
+            )
+            mean_wind = self.scenario.mean_wind_ned_mps[
+                :2
+            ]  # "into the wind": the mean wind, not its gusts
+            data["nose_wind_err_rad"][k, i] = nose_into_wind_error_rad(
+                data["yaw_rad"][k, i], mean_wind
+            )
+
+    def notes(self) -> list[str]:
+        return self.event_log[:200]
+
+
+NOSE_WIND_AVERAGE_S = 10.0  # "into the wind": the wind the airship feels, averaged this long
+
+
+def _fill_nose_into_wind(data: dict[str, np.ndarray], t_s: np.ndarray) -> None:
+    """Angle between each nose and the wind it feels, averaged over NOSE_WIND_AVERAGE_S.
+
+    A 10 m airship turns in about that time; gusts faster than that it cannot, and should not, face.
+    """
+    if len(t_s) < 2:
+        return
+    width = min(len(t_s), max(1, round(NOSE_WIND_AVERAGE_S / (t_s[1] - t_s[0]))))
+    kernel = np.ones(width) / width
+    for i in range(data["yaw_rad"].shape[1]):
+        w_n = np.convolve(data["wind_north_mps"][:, i], kernel, mode="same")
+        w_e = np.convolve(data["wind_east_mps"][:, i], kernel, mode="same")
+        data["nose_wind_err_rad"][:, i] = [
+            nose_into_wind_error_rad(y, (a, b))
+            for y, a, b in zip(data["yaw_rad"][:, i], w_n, w_e, strict=True)
+        ]
+
+
+def _fill_errors(scenario: Scenario, data: dict[str, np.ndarray], target_ned: np.ndarray) -> None:
+    """error_m per the task (DESIGN.md): metres, Euclidean, against the task's reference."""
+    task = scenario.task
+    if task is Task.WAYPOINT:
+        data["error_m"] = np.abs(data["xtrack_m"])
+    elif task is Task.HOVER:
+        data["error_m"] = data["goal_distance_m"].copy()
+    elif task is Task.TARGET and target_ned.shape[1]:
+        d_n = data["north_m"] - target_ned[:, 0, 0:1]
+        d_e = data["east_m"] - target_ned[:, 0, 1:2]
+        data["error_m"] = np.hypot(d_n, d_e)
 
 
 def _record(world: World, data: dict[str, np.ndarray], k: int) -> None:

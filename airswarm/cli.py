@@ -9,7 +9,7 @@ from pathlib import Path
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from airswarm.batch import run_open_loop
+    from airswarm.batch import run_scenario
     from airswarm.report import write_outputs
     from airswarm.scenario import ScenarioError, load_scenario
 
@@ -19,7 +19,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         print(f"airswarm: {e}", file=sys.stderr)
         return 2
     out = Path(args.out)
-    result = run_open_loop(scenario, seed=args.seed, progress=not args.quiet)
+    result = run_scenario(scenario, seed=args.seed, progress=not args.quiet)
     metrics = write_outputs(result, out)
     print(
         f"{scenario.name}: {metrics['airships']} airships, {scenario.duration_s:g} s flown in "

@@ -41,11 +41,13 @@ def write_telemetry_csv(result: RunResult, path: Path) -> None:
     with path.open("w", newline="", encoding="utf-8") as f:
         w = csv.writer(f)
         w.writerow(TELEMETRY_COLUMNS)
-        numeric = TELEMETRY_COLUMNS[3:]
+        numeric = TELEMETRY_COLUMNS[4:]
         columns = [data[name] for name in numeric]
+        modes = result.modes
         for k, t in enumerate(result.t_s):
             for i, (sysid, role) in enumerate(zip(result.sysids, result.roles, strict=True)):
-                w.writerow([f"{t:.3f}", sysid, role, *(_cell(col[k, i]) for col in columns)])
+                mode = modes[k, i] if modes is not None else ""
+                w.writerow([f"{t:.3f}", sysid, role, mode, *(_cell(col[k, i]) for col in columns)])
 
 
 def _cell(v: float) -> str:
@@ -53,7 +55,7 @@ def _cell(v: float) -> str:
 
 
 def _stats(values: np.ndarray) -> dict[str, float] | None:
-    finite = values[np.isfinite(values)]
+    finite = values[np.isfinite(values)] if np.ndim(values) else np.array([])
     if finite.size == 0:
         return None
     return {"mean": float(finite.mean()), "std": float(finite.std()), "max": float(finite.max())}
@@ -81,6 +83,7 @@ def compute_metrics(result: RunResult) -> dict:
     if positions.shape[1] >= 2:
         min_sep = float(min(pdist(p).min() for p in positions))
     airspeed = result.data["airspeed_mps"]
+    task_metrics = _task_metrics(result)
     return {
         "scenario": result.scenario.name,
         "controller": result.controller,
@@ -93,10 +96,86 @@ def compute_metrics(result: RunResult) -> dict:
         "mean_wind_ned_mps": list(result.scenario.mean_wind_ned_mps),
         "errors_m": errors_m,
         "min_separation_m": min_sep,
+        "task_metrics": task_metrics,
         "max_airspeed_mps": float(np.nanmax(airspeed)),
         "wall_s": result.wall_s,
         "real_time_factor": result.real_time_factor,
     }
+
+
+LEG_CAPTURE_M = 5.0  # a leg counts as captured once the airship is this close to its line
+HOVER_SETTLE_S = 60.0  # hover statistics start after this
+NOSE_INTO_WIND_RAD = np.radians(30.0)
+
+
+def _task_metrics(result: RunResult) -> dict:
+    """Figures particular to the task: leg capture, hover containment, speed-step responses."""
+    d = result.data
+    task = result.task
+    out: dict = {}
+    if task == "waypoint":
+        xt = np.abs(d["xtrack_m"])
+        seq = d["mission_seq"]
+        captured = np.zeros_like(xt, dtype=bool)
+        for i in range(xt.shape[1]):
+            done: set[float] = set()
+            for k in range(xt.shape[0]):
+                s = seq[k, i]
+                if np.isfinite(xt[k, i]) and (s in done or xt[k, i] <= LEG_CAPTURE_M):
+                    done.add(s)
+                    captured[k, i] = True
+        out["cross_track_all_m"] = _stats(xt)
+        out["cross_track_captured_m"] = _stats(np.where(captured, xt, np.nan))
+        out["leg_capture_m"] = LEG_CAPTURE_M
+    elif task == "hover":
+        settled = result.t_s >= HOVER_SETTLE_S
+        dist = d["goal_distance_m"][settled]
+        nose = np.abs(d["nose_wind_err_rad"][settled])
+        radius = 20.0
+        out["inside_radius_fraction"] = float(np.mean(dist <= radius))
+        out["nose_into_wind_fraction"] = float(np.mean(nose <= NOSE_INTO_WIND_RAD))
+        out["radius_m"] = radius
+        out["after_s"] = HOVER_SETTLE_S
+    elif task == "speed_steps":
+        out["steps"] = _speed_steps(result)
+    return out
+
+
+SPEED_SMOOTHING_S = 3.0  # turbulence moves the airspeed by tenths of m/s within seconds
+SPEED_BAND_MPS = 0.5  # settled: within 10 % of the step or this, whichever is larger
+
+
+def _speed_steps(result: RunResult) -> list[dict]:
+    """Overshoot and settling time of each airspeed step (the reference's jumps).
+
+    Both are read off the airspeed averaged over SPEED_SMOOTHING_S: in moderate turbulence the raw
+    airspeed jitters by a few tenths of m/s, which is the gust, not the loop's response.
+    """
+    ref = result.data["ref_airspeed_mps"][:, 0]
+    t = result.t_s
+    dt = float(t[1] - t[0]) if len(t) > 1 else 1.0
+    width = min(len(t), max(1, round(SPEED_SMOOTHING_S / dt)))
+    u = np.convolve(result.data["airspeed_mps"][:, 0], np.ones(width) / width, mode="same")
+    jumps = [
+        k for k in range(1, len(ref)) if np.isfinite(ref[k - 1]) and abs(ref[k] - ref[k - 1]) > 0.5
+    ]
+    steps = []
+    for a, b in zip(jumps, [*jumps[1:], len(ref)], strict=True):
+        v0, v1 = float(ref[a - 1]), float(ref[a])
+        seg_u, seg_t = u[a:b], t[a:b] - t[a]
+        size = v1 - v0
+        peak = float(np.max(seg_u) if size > 0 else np.min(seg_u))
+        overshoot = max(0.0, (peak - v1) / size)
+        band = max(0.1 * abs(size), SPEED_BAND_MPS)
+        outside = np.where(np.abs(seg_u[: len(seg_u) - width // 2] - v1) > band)[0]
+        settle = float(seg_t[outside[-1] + 1]) if outside.size else 0.0
+        tail = result.data["airspeed_mps"][a + (b - a) // 2 : b, 0]
+        steps.append({
+            "t_s": float(t[a]), "from_mps": v0, "to_mps": v1,
+            "overshoot_pct": 100.0 * overshoot, "settling_s": settle,
+            "steady_error_mps": float(np.mean(tail) - v1), "steady_std_mps": float(np.std(tail)),
+        })  # fmt: skip
+    return steps
 
 
 def _colours(n: int):
@@ -219,6 +298,12 @@ def _plot_controls(r: RunResult, path: Path) -> str:
         axes[1].set_ylabel("[deg/s]")
         axes[2].plot(r.t_s, d["cmd_vd_mps"][:, i], lw=1, label="down-speed command")
         axes[2].set_ylabel("[m/s]")
+    if np.isfinite(d["ref_airspeed_mps"][:, i]).any():
+        ax_u = axes[3].twinx()
+        ax_u.plot(r.t_s, d["airspeed_mps"][:, i], color="tab:blue", lw=0.8, alpha=0.6, label="u_a")
+        ax_u.plot(r.t_s, d["ref_airspeed_mps"][:, i], color="tab:red", lw=1.2, label="u_ref")
+        ax_u.set_ylabel("airspeed [m/s]")
+        ax_u.legend(loc="upper left", fontsize=7)
     axes[3].plot(r.t_s, np.degrees(d["sideslip_rad"][:, i]), lw=1, label="sideslip beta")
     axes[3].plot(r.t_s, np.degrees(d["aoa_rad"][:, i]), lw=1, label="angle of attack")
     axes[3].set_ylabel("[deg]")
@@ -274,6 +359,35 @@ def _plot_errors(r: RunResult, path: Path) -> str:
     return "Euclidean error of each airship against its reference."
 
 
+def _task_lines(tm: dict) -> list[str]:
+    lines: list[str] = []
+    if tm.get("cross_track_all_m"):
+        a, c = (
+            tm["cross_track_all_m"],
+            tm["cross_track_captured_m"] or {"mean": float("nan"), "std": float("nan")},
+        )
+        lines += ["", f"Cross-track error on the legs: mean {a['mean']:.2f} m, std {a['std']:.2f} m over all leg time; "
+                  f"mean {c['mean']:.2f} m, std {c['std']:.2f} m once each leg was captured (within "
+                  f"{tm['leg_capture_m']:g} m of its line)."]  # fmt: skip
+    if "inside_radius_fraction" in tm:
+        lines += ["", f"Hover after {tm['after_s']:g} s: inside {tm['radius_m']:g} m for "
+                  f"{100 * tm['inside_radius_fraction']:.1f} % of the time, nose within 30 deg of the wind for "
+                  f"{100 * tm['nose_into_wind_fraction']:.1f} %."]  # fmt: skip
+    if tm.get("steps"):
+        lines += ["", "| step [m/s] | overshoot [%] | settling (10 %) [s] | steady error [m/s] | steady std [m/s] |",
+                  "|---|---|---|---|---|"]  # fmt: skip
+        for st in tm["steps"]:
+            cells = (
+                f"{st['from_mps']:.0f} -> {st['to_mps']:.0f}",
+                f"{st['overshoot_pct']:.1f}",
+                f"{st['settling_s']:.1f}",
+                f"{st['steady_error_mps']:+.2f}",
+                f"{st['steady_std_mps']:.2f}",
+            )
+            lines.append("| " + " | ".join(cells) + " |")
+    return lines
+
+
 def write_report(
     result: RunResult, metrics: dict, plots: list[tuple[str, str]], path: Path
 ) -> None:
@@ -298,6 +412,7 @@ def write_report(
             lines.append(f"| {role} | {st['mean']:.2f} | {st['std']:.2f} | {st['max']:.2f} |")
     else:
         lines.append("No reference in this run (open loop), so no error is reported.")
+    lines += _task_lines(metrics.get("task_metrics", {}))
     sep = metrics["min_separation_m"]
     lines += [
         "",

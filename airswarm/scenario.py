@@ -7,6 +7,7 @@ See docs/scenarios.md for the format, and scenarios/ for examples.
 
 from __future__ import annotations
 
+import enum
 import math
 import tomllib
 from dataclasses import dataclass
@@ -14,11 +15,29 @@ from pathlib import Path
 from typing import Any
 
 from airswarm.schema import REQUIRED, Field, SchemaError, parse_table
+from autopilot.mission import MissionCommand, MissionItem
+from autopilot.params import PARAM_DEFS
 from sim_bridge import targets as tg
 from sim_bridge.noamay import noamay_params
 from sim_bridge.turbulence import TurbulenceSeverity, w20_for
 from sim_bridge.wind import WindFromDirection
 from sim_bridge.world import AirshipModel, AirshipStart, WorldConfig
+
+
+class Controller(enum.Enum):
+    OPEN_LOOP = "open_loop"  # the airships follow their command schedules
+    AUTOPILOT = "autopilot"  # each airship's autopilot flies its mode and the mission
+
+
+class Task(enum.Enum):
+    """What a run's error_m measures (DESIGN.md: metres, Euclidean)."""
+
+    NONE = "none"
+    SPEED_STEPS = "speed_steps"  # airspeed minus its reference, m/s (reported in error_m)
+    WAYPOINT = "waypoint"  # distance off the mission leg (cross-track), on legs only
+    HOVER = "hover"  # distance to the hover centre
+    TARGET = "target"  # horizontal distance to the target
+
 
 _P = noamay_params()
 _THRUST_MAX = _P.thrust_max_n
@@ -35,6 +54,21 @@ SCENARIO_FIELDS = (
     Field("seed", int, 0, 0, 2**63 - 1, description="seed of every random process"),
     Field("physics_rate_hz", float, 100.0, 10.0, 1000.0, "Hz", "physics steps per second"),
     Field("log_rate_hz", float, 10.0, 0.1, 100.0, "Hz", "telemetry rows per airship per second"),
+    Field(
+        "controller",
+        str,
+        "open_loop",
+        choices=tuple(c.value for c in Controller),
+        description="who flies",
+    ),
+    Field(
+        "task",
+        str,
+        "none",
+        choices=tuple(t.value for t in Task),
+        description="what the error measures",
+    ),
+    Field("control_rate_hz", float, 10.0, 1.0, 100.0, "Hz", "autopilot updates per second"),
 )
 HOME_FIELDS = (
     Field("lat_deg", float, -22.8184, -90.0, 90.0, "deg", "home latitude, WGS-84"),
@@ -54,6 +88,13 @@ WIND_FIELDS = (
 )
 AIRSHIP_FIELDS = (
     Field("role", str, "member", choices=("leader", "follower", "member")),
+    Field(
+        "mode",
+        str,
+        "hold",
+        choices=("hold", "mission", "target", "cruise", "return", "land"),
+        description="the autopilot's flight mode at the start (controller = autopilot)",
+    ),
     Field("north_m", float, 0.0, -1e6, 1e6, "m"),
     Field("east_m", float, 0.0, -1e6, 1e6, "m"),
     Field("alt_m", float, 100.0, 0.0, 3000.0, "m", "height above home"),
@@ -72,6 +113,27 @@ COMMAND_KINEMATIC_FIELDS = (
     Field("airspeed_mps", float, 0.0, 0.0, 15.0, "m/s"),
     Field("yaw_rate_degps", float, 0.0, -90.0, 90.0, "deg/s"),
     Field("climb_rate_mps", float, 0.0, -10.0, 10.0, "m/s"),
+)
+SETPOINT_FIELDS = (
+    Field("t_s", float, 0.0, 0.0, 86400.0, "s", "time from which the setpoint holds"),
+    Field("airspeed_mps", float, REQUIRED, 0.0, 15.0, "m/s"),
+    Field("heading_deg", float, 0.0, -360.0, 360.0, "deg"),
+    Field("alt_m", float, -1.0, -1.0, 3000.0, "m", "height above home; -1 keeps the start height"),
+)
+MISSION_ITEM_FIELDS = (
+    Field("kind", str, REQUIRED, choices=tuple(c.value for c in MissionCommand)),
+    Field("north_m", float, math.nan, -1e6, 1e6, "m", "NaN or absent: where the airship is"),
+    Field("east_m", float, math.nan, -1e6, 1e6, "m"),
+    Field(
+        "alt_m", float, -1.0, -1.0, 3000.0, "m", "height above home; -1 keeps the present height"
+    ),
+    Field("acceptance_m", float, 10.0, 0.5, 1000.0, "m"),
+    Field("hold_s", float, 0.0, 0.0, 86400.0, "s"),
+    Field("hover_radius_m", float, 20.0, 1.0, 1000.0, "m"),
+    Field("speed_mps", float, math.nan, 0.0, 15.0, "m/s"),
+    Field("jump_to", int, -1, -1, 10000),
+    Field("repeat", int, 0, 0, 10000),
+    Field("turns", float, 0.0, 0.0, 1000.0),
 )
 TARGET_FIELDS = (
     Field("north_m", float, 0.0, -1e6, 1e6, "m"),
@@ -128,11 +190,23 @@ class OpenLoopCommand:
 
 
 @dataclass(frozen=True, slots=True)
+class CruiseSchedule:
+    """A cruise setpoint held from t_s on: airspeed, heading, height (NaN keeps the start height)."""
+
+    t_s: float
+    airspeed_mps: float
+    heading_rad: float
+    down_m: float
+
+
+@dataclass(frozen=True, slots=True)
 class AirshipSpec:
     sysid: int
     role: str
     start: AirshipStart
     commands: tuple[OpenLoopCommand, ...]
+    mode: str = "hold"
+    setpoints: tuple[CruiseSchedule, ...] = ()
 
 
 @dataclass(frozen=True, slots=True)
@@ -152,6 +226,11 @@ class Scenario:
     turbulence_v_min_mps: float
     airships: tuple[AirshipSpec, ...]
     targets: tuple[tg.TargetPlan, ...]
+    controller: Controller = Controller.OPEN_LOOP
+    task: Task = Task.NONE
+    control_rate_hz: float = 10.0
+    mission: tuple[MissionItem, ...] = ()
+    autopilot_params: tuple[tuple[str, float], ...] = ()  # overrides of the parameter schema
 
     def world_config(self, seed: int | None = None) -> WorldConfig:
         return WorldConfig(
@@ -184,7 +263,9 @@ def load_scenario(path: str | Path) -> Scenario:
 
 
 def _parse(raw: dict[str, Any], path: str) -> Scenario:
-    parse_table(raw, (), "", extra=("scenario", "home", "wind", "airship", "target"))
+    parse_table(
+        raw, (), "", extra=("scenario", "home", "wind", "airship", "target", "mission", "autopilot")
+    )
     if "scenario" not in raw:
         raise SchemaError("scenario", "missing table [scenario]")
     sc = parse_table(raw["scenario"], SCENARIO_FIELDS, "scenario")
@@ -209,7 +290,7 @@ def _parse(raw: dict[str, Any], path: str) -> Scenario:
     airships = []
     for k, entry in enumerate(raw_airships):
         where = f"airship[{k}]"
-        a = parse_table(entry, AIRSHIP_FIELDS, where, extra=("command",))
+        a = parse_table(entry, AIRSHIP_FIELDS, where, extra=("command", "setpoint"))
         start = AirshipStart(
             p_ned_m=(a["north_m"], a["east_m"], -a["alt_m"]),
             yaw_rad=math.radians(a["yaw_deg"]),
@@ -228,7 +309,29 @@ def _parse(raw: dict[str, Any], path: str) -> Scenario:
                     f"commands must be in increasing time, {cmd['t_s']:g} s follows {commands[-1].t_s:g} s",
                 )
             commands.append(OpenLoopCommand(cmd["t_s"], _command_vector(cmd, model)))
-        airships.append(AirshipSpec(k + 1, a["role"], start, tuple(commands)))
+        setpoints = []
+        raw_setpoints = entry.get("setpoint", [])
+        if not isinstance(raw_setpoints, list):
+            raise SchemaError(f"{where}.setpoint", "expected a list of [[airship.setpoint]] tables")
+        for j, c in enumerate(raw_setpoints):
+            sw = f"{where}.setpoint[{j}]"
+            sp = parse_table(c, SETPOINT_FIELDS, sw)
+            if setpoints and sp["t_s"] <= setpoints[-1].t_s:
+                raise SchemaError(
+                    f"{sw}.t_s",
+                    f"setpoints must be in increasing time, {sp['t_s']:g} s follows {setpoints[-1].t_s:g} s",
+                )
+            down = start.p_ned_m[2] if sp["alt_m"] < 0 else -sp["alt_m"]
+            setpoints.append(
+                CruiseSchedule(sp["t_s"], sp["airspeed_mps"], math.radians(sp["heading_deg"]), down)
+            )
+        if a["mode"] == "cruise" and not setpoints:
+            raise SchemaError(
+                f"{where}.setpoint", "mode cruise needs at least one [[airship.setpoint]]"
+            )
+        airships.append(
+            AirshipSpec(k + 1, a["role"], start, tuple(commands), a["mode"], tuple(setpoints))
+        )
 
     targets = []
     raw_targets = raw.get("target", [])
@@ -237,7 +340,21 @@ def _parse(raw: dict[str, Any], path: str) -> Scenario:
     for k, entry in enumerate(raw_targets):
         targets.append(_parse_target(entry, f"target[{k}]"))
 
+    mission = _parse_mission(raw.get("mission", []))
+    autopilot_params = _parse_autopilot_params(raw.get("autopilot", {}))
+    controller = Controller(sc["controller"])
+    if controller is Controller.AUTOPILOT:
+        for k, a in enumerate(airships):
+            if a.mode == "mission" and not mission:
+                raise SchemaError(f"airship[{k}].mode", "mode mission needs [[mission]] items")
+            if a.mode == "target" and not targets:
+                raise SchemaError(f"airship[{k}].mode", "mode target needs a [[target]]")
     return Scenario(
+        controller=controller,
+        task=Task(sc["task"]),
+        control_rate_hz=sc["control_rate_hz"],
+        mission=mission,
+        autopilot_params=autopilot_params,
         path=path,
         name=sc["name"],
         description=sc["description"],
@@ -256,6 +373,52 @@ def _parse(raw: dict[str, Any], path: str) -> Scenario:
         airships=tuple(airships),
         targets=tuple(targets),
     )
+
+
+def _parse_mission(raw_items: Any) -> tuple[MissionItem, ...]:
+    if not isinstance(raw_items, list):
+        raise SchemaError("mission", "expected a list of [[mission]] tables")
+    items = []
+    for j, raw_item in enumerate(raw_items):
+        where = f"mission[{j}]"
+        it = parse_table(raw_item, MISSION_ITEM_FIELDS, where)
+        command = MissionCommand(it["kind"])
+        if command is MissionCommand.WAYPOINT and (
+            math.isnan(it["north_m"]) or math.isnan(it["east_m"])
+        ):
+            raise SchemaError(where, "a waypoint needs north_m and east_m")
+        if command is MissionCommand.JUMP and not 0 <= it["jump_to"] < len(raw_items):
+            raise SchemaError(f"{where}.jump_to", f"must name an item 0..{len(raw_items) - 1}")
+        items.append(
+            MissionItem(
+                command=command,
+                north_m=it["north_m"],
+                east_m=it["east_m"],
+                down_m=math.nan if it["alt_m"] < 0 else -it["alt_m"],
+                acceptance_radius_m=it["acceptance_m"],
+                hold_s=it["hold_s"],
+                hover_radius_m=it["hover_radius_m"],
+                speed_mps=it["speed_mps"],
+                jump_to=it["jump_to"],
+                repeat=it["repeat"],
+                turns=it["turns"],
+            )
+        )
+    return tuple(items)
+
+
+def _parse_autopilot_params(raw: Any) -> tuple[tuple[str, float], ...]:
+    if not isinstance(raw, dict):
+        raise SchemaError("autopilot", "expected a table of parameter names and values")
+    out = []
+    for name, value in raw.items():
+        if name not in PARAM_DEFS:
+            raise SchemaError(f"autopilot.{name}", "unknown parameter (see docs/parameters.md)")
+        try:
+            out.append((name, PARAM_DEFS[name].check(value)))
+        except ValueError as e:
+            raise SchemaError(f"autopilot.{name}", str(e).split(": ", 1)[-1]) from None
+    return tuple(out)
 
 
 def _command_vector(cmd: dict[str, Any], model: AirshipModel) -> tuple[float, ...]:

@@ -8,9 +8,9 @@ from __future__ import annotations
 
 from typing import TextIO
 
-from bench import world
+from bench import control, world
 
-BENCHMARKS = (world,)
+BENCHMARKS = (world, control)
 
 
 def run_all(quick: bool = False, log: TextIO | None = None) -> dict[str, float]:
