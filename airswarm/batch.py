@@ -117,7 +117,7 @@ def run_scenario(scenario: Scenario, seed: int | None = None, progress: bool = T
     end_frame = round(scenario.duration_s / dt)
     log_every = max(1, round(1.0 / (scenario.log_rate_hz * dt)))
     samples = list(range(0, end_frame + 1, log_every))
-    data = {name: np.full((len(samples), n), np.nan) for name in _NUMERIC}
+    buf, data = _telemetry_buffer(len(samples), n)
     modes = np.full((len(samples), n), "", dtype=object)
     target_ned = np.zeros((len(samples), len(scenario.targets), 3))
     if scenario.controller is Controller.AUTOPILOT:
@@ -138,7 +138,7 @@ def run_scenario(scenario: Scenario, seed: int | None = None, progress: bool = T
             pilot.control(frame)
         k = sample_index.get(frame)
         if k is not None:
-            _record(world, data, k)
+            _record(world, buf, k)
             pilot.record(data, modes, k)
             for j, target in enumerate(world.targets):
                 target_ned[k, j] = target.p_ned_m
@@ -305,31 +305,40 @@ def _fill_errors(scenario: Scenario, data: dict[str, np.ndarray], target_ned: np
         data["error_m"] = np.hypot(d_n, d_e)
 
 
-def _record(world: World, data: dict[str, np.ndarray], k: int) -> None:
+_TRUTH_COLUMNS = (
+    "north_m", "east_m", "down_m", "roll_rad", "pitch_rad", "yaw_rad",
+    "v_north_mps", "v_east_mps", "v_down_mps", "p_radps", "q_radps", "r_radps",
+    "airspeed_mps", "sideslip_rad", "aoa_rad", "wind_north_mps", "wind_east_mps", "wind_down_mps",
+)  # fmt: skip
+_ACTUATOR_COLUMNS = (
+    "elevator_rad", "rudder_rad", "thrust1_n", "thrust2_n", "thrust3_n", "thrust4_n",
+    "tilt1_rad", "tilt2_rad", "tilt3_rad", "tilt4_rad",
+)  # fmt: skip
+_KINEMATIC_COLUMNS = ("cmd_airspeed_mps", "cmd_yaw_rate_radps", "cmd_vd_mps")
+
+
+def _telemetry_buffer(n_samples: int, n_airships: int) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """One (T, N, C) array for the numeric columns, and a view per column name into it."""
+    buf = np.full((n_samples, n_airships, len(_NUMERIC)), np.nan)
+    return buf, {name: buf[:, :, j] for j, name in enumerate(_NUMERIC)}
+
+
+_TRUTH_SLICE = slice(_NUMERIC.index("north_m"), _NUMERIC.index("wind_down_mps") + 1)
+_ACTUATOR_SLICE = slice(_NUMERIC.index("elevator_rad"), _NUMERIC.index("tilt4_rad") + 1)
+_KINEMATIC_SLICE = slice(_NUMERIC.index("cmd_airspeed_mps"), _NUMERIC.index("cmd_vd_mps") + 1)
+assert _NUMERIC[_TRUTH_SLICE] == _TRUTH_COLUMNS and _NUMERIC[_ACTUATOR_SLICE] == _ACTUATOR_COLUMNS
+assert _NUMERIC[_KINEMATIC_SLICE] == _KINEMATIC_COLUMNS
+
+
+def _record(world: World, buf: np.ndarray, k: int) -> None:
+    """Every airship's truth at sample k, one row assignment per airship."""
+    six_dof = world.model is AirshipModel.SIX_DOF
     for i in range(world.n_airships):
         s = world.sensors(i)
         roll, pitch, yaw = quat_to_euler(s.q_wxyz)
-        row = data
-        row["north_m"][k, i], row["east_m"][k, i], row["down_m"][k, i] = s.p_ned_m
-        row["roll_rad"][k, i], row["pitch_rad"][k, i], row["yaw_rad"][k, i] = roll, pitch, yaw
-        row["v_north_mps"][k, i], row["v_east_mps"][k, i], row["v_down_mps"][k, i] = s.v_ned_mps
-        row["p_radps"][k, i], row["q_radps"][k, i], row["r_radps"][k, i] = s.w_frd_radps
-        row["airspeed_mps"][k, i] = s.airspeed_mps
-        row["sideslip_rad"][k, i] = s.sideslip_rad
-        row["aoa_rad"][k, i] = s.angle_of_attack_rad
-        row["wind_north_mps"][k, i], row["wind_east_mps"][k, i], row["wind_down_mps"][k, i] = (
-            s.wind_ned_mps
-        )
-        if world.model is AirshipModel.SIX_DOF:
-            a = s.actuators
-            row["elevator_rad"][k, i], row["rudder_rad"][k, i] = a[0], a[1]
-            for j in range(4):
-                row[f"thrust{j + 1}_n"][k, i] = a[2 + j]
-                row[f"tilt{j + 1}_rad"][k, i] = a[6 + j]
-        else:
-            c = s.actuators
-            (
-                row["cmd_airspeed_mps"][k, i],
-                row["cmd_yaw_rate_radps"][k, i],
-                row["cmd_vd_mps"][k, i],
-            ) = c
+        p, v, w, wind = s.p_ned_m, s.v_ned_mps, s.w_frd_radps, s.wind_ned_mps
+        buf[k, i, _TRUTH_SLICE] = (
+            p[0], p[1], p[2], roll, pitch, yaw, v[0], v[1], v[2], w[0], w[1], w[2],
+            s.airspeed_mps, s.sideslip_rad, s.angle_of_attack_rad, wind[0], wind[1], wind[2],
+        )  # fmt: skip
+        buf[k, i, _ACTUATOR_SLICE if six_dof else _KINEMATIC_SLICE] = s.actuators

@@ -36,8 +36,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numba
+import numpy as np
+
 from sim_bridge.messages import ActuatorCommand
-from sim_bridge.noamay import AirshipParams, reverse_thrust_limit_n, thrust_limit_n
+from sim_bridge.noamay import AirshipParams, reverse_thrust_limit_n
 
 TILT_HOLD_FORCE_N = (
     0.3  # below this wanted force a thruster keeps its tilt (about 2 % of full thrust)
@@ -76,10 +79,6 @@ def surface_moment_per_rad(params: AirshipParams, airspeed_mps: float) -> float:
     )
 
 
-def _clip(x: float, lo: float, hi: float) -> float:
-    return lo if x < lo else hi if x > hi else x
-
-
 class Allocator:
     """Geometry and limits taken once from the airship parameters; ``allocate`` is then pure."""
 
@@ -94,101 +93,134 @@ class Allocator:
         self.y_m = [float(pos[i, 1]) for i in range(4)]
         self.sum_x2 = sum(x * x for x in self.x_m)
         self.sum_y2 = sum(y * y for y in self.y_m)
-        self.t_max = params.thrust_max_n
-        self.tilt_min = params.tilt_min_rad
-        self.tilt_max = params.tilt_max_rad
-        self.surface_max = params.surface_max_rad
+        self.t_static = float(params.thrust_max_n)
+        self.v_zero_thrust = float(params.prop_zero_thrust_mps)
+        self.t_reverse = float(reverse_thrust_limit_n(params))
+        self.tilt_min = float(params.tilt_min_rad)
+        self.tilt_max = float(params.tilt_max_rad)
+        self.surface_max = float(params.surface_max_rad)
+        self.surface_per_rad_per_v2 = float(surface_moment_per_rad(params, 1.0))  # scales with V^2
+        self._geometry = (
+            _four(self.x_m), _four(self.y_m), float(self.sum_x2), float(self.sum_y2), self.t_static,
+            self.v_zero_thrust, self.t_reverse, self.tilt_min, self.tilt_max, self.surface_per_rad_per_v2,
+            self.surface_max, float(surface_share), float(vertical_reserve), TILT_HOLD_FORCE_N,
+        )  # fmt: skip
 
     def allocate(self, want: VirtualCommand, airspeed_mps: float, tilt_now_rad: tuple[float, ...],
                  tilt_prev_cmd_rad: tuple[float, ...]) -> AllocationResult:  # fmt: skip
         """Actuator command for ``want`` at this airspeed, given the tilts now and last commanded."""
-        self.t_max = thrust_limit_n(self.params, max(airspeed_mps, 0.0))  # at the present airspeed
-        # 1. surfaces
-        per_rad = surface_moment_per_rad(self.params, airspeed_mps)
-        authority = self.surface_share * per_rad * self.surface_max
-        # positive elevator pitches nose down, positive rudder yaws nose left: both negative slopes
-        m_surface = _clip(want.pitch_moment_nm, -authority, authority)
-        n_surface = _clip(want.yaw_moment_nm, -authority, authority)
-        elevator = -m_surface / per_rad if per_rad > 1e-9 else 0.0
-        rudder = -n_surface / per_rad if per_rad > 1e-9 else 0.0
-        m_rest = want.pitch_moment_nm - m_surface
-        n_rest = want.yaw_moment_nm - n_surface
-
-        # 2. thrusters: N = sum(-y_i X_i), M = sum(-x_i Z_i)
-        z_want = [want.z_force_n / 4.0 - x * m_rest / self.sum_x2 for x in self.x_m]
-        d_i = [-y * n_rest / self.sum_y2 for y in self.y_m]
-        # 3. priorities: a reserved share of each thruster for vertical force first, then yaw and
-        #    surge in what is left, then the rest of the vertical demand in what surge left over.
-        reserve = self.vertical_reserve * self.t_max
-        z_i = [_clip(z, -reserve, reserve) for z in z_want]
-        x_lim = [math.sqrt(max(self.t_max * self.t_max - z * z, 0.0)) for z in z_i]
-        yaw_scale = 1.0
-        lo, hi = self._surge_interval(x_lim, d_i, 1.0)
-        if lo > hi:
-            a, b = 0.0, 1.0
-            for _ in range(30):
-                mid = 0.5 * (a + b)
-                lo_m, hi_m = self._surge_interval(x_lim, d_i, mid)
-                a, b = (mid, b) if lo_m <= hi_m else (a, mid)
-            yaw_scale = a
-            lo, hi = self._surge_interval(x_lim, d_i, yaw_scale)
-        x_common = _clip(want.x_force_n / 4.0, lo, hi)
-        surge_limited = abs(x_common - want.x_force_n / 4.0) > 1e-9
-        x_i = [x_common + yaw_scale * d for d in d_i]
-        vertical_limited = False
-        for i in range(4):
-            room = math.sqrt(max(self.t_max * self.t_max - x_i[i] * x_i[i], 0.0))
-            z = _clip(z_want[i], -room, room)
-            vertical_limited = vertical_limited or abs(z - z_want[i]) > 1e-9
-            z_i[i] = z
-
-        # 4./5. tilt toward the wanted direction (reachable), thrust = projection on the present tilt
-        thrust = [0.0] * 4
-        tilt_cmd = [0.0] * 4
-        ax = az = am = an = 0.0
-        t_rev = reverse_thrust_limit_n(self.params)
-        for i in range(4):
-            fx, fz = x_i[i], z_i[i]
-            magnitude = math.hypot(fx, fz)
-            now = tilt_now_rad[i]
-            if magnitude < TILT_HOLD_FORCE_N:
-                tilt_cmd[i] = tilt_prev_cmd_rad[i]
-            else:
-                tilt_cmd[i] = self._tilt_for(math.atan2(-fz, fx), now, t_rev > 0.0)
-            along = fx * math.cos(now) - fz * math.sin(now)
-            thrust[i] = _clip(along, -t_rev, self.t_max)
-            gx, gz = thrust[i] * math.cos(now), -thrust[i] * math.sin(now)
-            ax += gx
-            az += gz
-            am -= self.x_m[i] * gz
-            an -= self.y_m[i] * gx
+        r = _allocate(
+            float(want.x_force_n), float(want.z_force_n), float(want.pitch_moment_nm), float(want.yaw_moment_nm),
+            float(airspeed_mps), _four(tilt_now_rad), _four(tilt_prev_cmd_rad), self._geometry,
+        )  # fmt: skip
         command = ActuatorCommand(
-            elevator_rad=_clip(elevator, -self.surface_max, self.surface_max),
-            rudder_rad=_clip(rudder, -self.surface_max, self.surface_max),
-            thrust_n=thrust,
-            tilt_rad=tilt_cmd,
+            elevator_rad=r[0], rudder_rad=r[1], thrust_n=r[2:6], tilt_rad=r[6:10]
         )
-        achieved = VirtualCommand(ax, az, am + m_surface, an + n_surface)
-        return AllocationResult(command, achieved, surge_limited, yaw_scale < 1.0, vertical_limited)
+        achieved = VirtualCommand(r[10], r[11], r[12], r[13])
+        return AllocationResult(command, achieved, r[14] > 0.5, r[15] > 0.5, r[16] > 0.5)
 
-    def _tilt_for(self, direction_rad: float, now_rad: float, reversible: bool) -> float:
-        """The tilt that makes a force along ``direction_rad``: the direction itself (forward thrust)
-        or its opposite (reverse thrust), whichever is reachable and nearer the present tilt."""
-        options = [direction_rad]
-        if reversible:
-            options.append(
-                direction_rad - math.pi if direction_rad > 0.0 else direction_rad + math.pi
-            )
-        reachable = [a for a in options if self.tilt_min <= a <= self.tilt_max]
-        if reachable:
-            return min(reachable, key=lambda a: abs(a - now_rad))
-        return min(
-            (_clip(a, self.tilt_min, self.tilt_max) for a in options),
-            key=lambda a: abs(a - now_rad),
-        )
 
-    @staticmethod
-    def _surge_interval(x_lim: list[float], d_i: list[float], scale: float) -> tuple[float, float]:
-        lo = max(-x_lim[i] - scale * d_i[i] for i in range(4))
-        hi = min(x_lim[i] - scale * d_i[i] for i in range(4))
-        return lo, hi
+def _four(values) -> tuple[float, float, float, float]:
+    return (float(values[0]), float(values[1]), float(values[2]), float(values[3]))
+
+
+@numba.njit(cache=True)
+def _clip_nb(x, lo, hi):
+    return lo if x < lo else hi if x > hi else x
+
+
+@numba.njit(cache=True)
+def _tilt_for(direction, now, tilt_min, tilt_max, reversible):
+    """The tilt that makes a force along ``direction``: the direction itself (forward thrust) or
+    its opposite (reverse thrust), whichever is reachable and nearer the present tilt."""
+    forward = direction
+    if not reversible:
+        return _clip_nb(forward, tilt_min, tilt_max)
+    reverse = direction - math.pi if direction > 0.0 else direction + math.pi
+    f_ok = tilt_min <= forward <= tilt_max
+    r_ok = tilt_min <= reverse <= tilt_max
+    if f_ok != r_ok:
+        return forward if f_ok else reverse
+    if not f_ok:
+        forward = _clip_nb(forward, tilt_min, tilt_max)
+        reverse = _clip_nb(reverse, tilt_min, tilt_max)
+    return forward if abs(forward - now) <= abs(reverse - now) else reverse
+
+
+@numba.njit(cache=True)
+def _allocate(x_force, z_force, pitch_moment, yaw_moment, airspeed, tilt_now, tilt_prev, g):
+    """The allocation of the module docstring, compiled; g is Allocator._geometry.
+
+    Returns (elevator, rudder, thrust x4, tilt x4, achieved X, Z, M, N, surge_limited, yaw_limited,
+    vertical_limited) as one tuple of floats.
+    """
+    (x_m, y_m, sum_x2, sum_y2, t_static, v_zero, t_rev, tilt_min, tilt_max, surf_k, surf_max,
+     surface_share, vertical_reserve, hold_force) = g  # fmt: skip
+    # the thrust limit at the present airspeed (noamay.thrust_limit_n), and the surfaces' authority
+    t_max = t_static * min(1.0, max(0.0, 1.0 - max(airspeed, 0.0) / v_zero))
+    # 1. surfaces; positive elevator pitches nose down, positive rudder yaws nose left
+    per_rad = surf_k * airspeed * airspeed
+    authority = surface_share * per_rad * surf_max
+    m_surface = _clip_nb(pitch_moment, -authority, authority)
+    n_surface = _clip_nb(yaw_moment, -authority, authority)
+    elevator = -m_surface / per_rad if per_rad > 1e-9 else 0.0
+    rudder = -n_surface / per_rad if per_rad > 1e-9 else 0.0
+    m_rest = pitch_moment - m_surface
+    n_rest = yaw_moment - n_surface
+    # 2. thrusters: N = sum(-y_i X_i), M = sum(-x_i Z_i)
+    z_want = np.empty(4)
+    d = np.empty(4)
+    x_lim = np.empty(4)
+    reserve = vertical_reserve * t_max
+    for i in range(4):
+        z_want[i] = z_force / 4.0 - x_m[i] * m_rest / sum_x2
+        d[i] = -y_m[i] * n_rest / sum_y2
+        z_first = _clip_nb(z_want[i], -reserve, reserve)
+        x_lim[i] = math.sqrt(max(t_max * t_max - z_first * z_first, 0.0))
+    # 3. every thruster needs |c + s d_i| <= x_lim_i for the common surge part c; some c exists iff
+    #    s (d_j - d_i) <= x_lim_i + x_lim_j for every pair: the largest yaw scale s
+    yaw_scale = 1.0
+    for i in range(4):
+        for j in range(4):
+            spread = d[j] - d[i]
+            if spread > 1e-12:
+                yaw_scale = min(yaw_scale, (x_lim[i] + x_lim[j]) / spread)
+    lo = -1e300
+    hi = 1e300
+    for i in range(4):
+        lo = max(lo, -x_lim[i] - yaw_scale * d[i])
+        hi = min(hi, x_lim[i] - yaw_scale * d[i])
+    hi = max(hi, lo)  # equal up to rounding when the yaw scale is at its limit
+    x_common = _clip_nb(x_force / 4.0, lo, hi)
+    surge_limited = abs(x_common - x_force / 4.0) > 1e-9
+    # then the rest of the vertical demand in what surge left over; 4./5. tilt and thrust
+    vertical_limited = False
+    out = np.empty(17)
+    ax = az = am = an = 0.0
+    for i in range(4):
+        fx = x_common + yaw_scale * d[i]
+        room = math.sqrt(max(t_max * t_max - fx * fx, 0.0))
+        fz = _clip_nb(z_want[i], -room, room)
+        if abs(fz - z_want[i]) > 1e-9:
+            vertical_limited = True
+        now = tilt_now[i]
+        if math.hypot(fx, fz) < hold_force:
+            tilt = tilt_prev[i]
+        else:
+            tilt = _tilt_for(math.atan2(-fz, fx), now, tilt_min, tilt_max, t_rev > 0.0)
+        c, s = math.cos(now), math.sin(now)
+        thrust = _clip_nb(fx * c - fz * s, -t_rev, t_max)
+        gx, gz = thrust * c, -thrust * s
+        ax += gx
+        az += gz
+        am -= x_m[i] * gz
+        an -= y_m[i] * gx
+        out[2 + i] = thrust
+        out[6 + i] = tilt
+    out[0] = _clip_nb(elevator, -surf_max, surf_max)
+    out[1] = _clip_nb(rudder, -surf_max, surf_max)
+    out[10], out[11], out[12], out[13] = ax, az, am + m_surface, an + n_surface
+    out[14] = 1.0 if surge_limited else 0.0
+    out[15] = 1.0 if yaw_scale < 1.0 else 0.0
+    out[16] = 1.0 if vertical_limited else 0.0
+    return out

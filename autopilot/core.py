@@ -84,14 +84,14 @@ class Measurement:
         )
         return cls(
             t_s=s.t_s,
-            p_ned_m=tuple(float(v) for v in s.p_ned_m),
-            v_ned_mps=tuple(float(v) for v in s.v_ned_mps),
+            p_ned_m=tuple(s.p_ned_m.tolist()),
+            v_ned_mps=tuple(s.v_ned_mps.tolist()),
             roll_rad=roll,
             pitch_rad=pitch,
             yaw_rad=yaw,
-            w_frd_radps=tuple(float(v) for v in s.w_frd_radps),
-            v_air_frd_mps=tuple(float(v) for v in s.v_air_frd_mps),
-            wind_ned_mps=tuple(float(v) for v in s.wind_ned_mps),
+            w_frd_radps=tuple(s.w_frd_radps.tolist()),
+            v_air_frd_mps=tuple(s.v_air_frd_mps.tolist()),
+            wind_ned_mps=tuple(s.wind_ned_mps.tolist()),
             tilt_rad=tilt,
         )
 
@@ -209,6 +209,7 @@ class Autopilot:
         self.inner_loop = inner_loop
         self.smc = SlidingModeController(trim_table, airship_params, self.params.smc_gains())
         self._hover_gains = self.params.hover_gains()
+        self._limits = gd.GuidanceLimits(airspeed_max_mps=HOVER_AIRSPEED_CAP_MPS)
         self.armed = True
         self.mode = FlightMode.HOLD
         self.mission: tuple[MissionItem, ...] = ()
@@ -351,7 +352,7 @@ class Autopilot:
         p = self.params
         st = self._state
         hover_radius = p["GDN_HOVER_RAD"]
-        limits = gd.GuidanceLimits(airspeed_max_mps=HOVER_AIRSPEED_CAP_MPS)
+        limits = self._limits
         nan = math.nan
 
         hover_gains = self._hover_gains

@@ -64,13 +64,14 @@ MATLAB's ``min`` (the paper's implementation) and ``numpy.argmin`` return the fi
 
 from __future__ import annotations
 
+import bisect
 import dataclasses
 import hashlib
 import logging
 import math
 import os
 import tempfile
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numba
@@ -256,6 +257,7 @@ class TrimTable:
     points: tuple[TrimPoint, ...]
     airspeeds_mps: np.ndarray
     params_key: str  # trim_table_key(params, airspeeds_mps): the cache key of this table
+    _grid: tuple[float, ...] = field(default=(), init=False, repr=False)  # the airspeeds as floats
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "points", tuple(self.points))
@@ -270,6 +272,7 @@ class TrimTable:
             raise ValueError("each trim point's airspeed must equal its entry in airspeeds_mps")
         v.setflags(write=False)
         object.__setattr__(self, "airspeeds_mps", v)
+        object.__setattr__(self, "_grid", tuple(float(a) for a in v))
 
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, TrimTable):
@@ -300,8 +303,16 @@ class TrimTable:
             raise ValueError("the airspeed reference is NaN")
         # Clamping changes no finite answer (outside the grid the end point is the nearest) and
         # makes +-inf well defined (|inf - V_te| would be inf everywhere).
-        v_ref = min(max(v_ref, float(self.airspeeds_mps[0])), float(self.airspeeds_mps[-1]))
-        return int(np.argmin(np.abs(self.airspeeds_mps - v_ref)))
+        grid = self._grid
+        v_ref = min(max(v_ref, grid[0]), grid[-1])
+        # The grid is sorted, so the minimum of |V_te - V_ref| is at one of the two neighbours of
+        # the insertion point: the same index as argmin over the grid, at a bisection's cost.
+        k = bisect.bisect_left(grid, v_ref)
+        if k == 0:
+            return 0
+        if k == len(grid) or abs(grid[k - 1] - v_ref) <= abs(grid[k] - v_ref):
+            return k - 1
+        return k
 
     def nearest(self, airspeed_ref_mps: float) -> TrimPoint:
         """The trim point trimMinimization selects for this airspeed reference."""

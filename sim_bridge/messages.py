@@ -65,7 +65,8 @@ class AirshipSensors:
 
     @property
     def airspeed_mps(self) -> float:
-        return float(np.linalg.norm(self.v_air_frd_mps))
+        u, v, w = self.v_air_frd_mps
+        return math.sqrt(u * u + v * v + w * w)
 
     @property
     def sideslip_rad(self) -> float:

@@ -205,6 +205,7 @@ class World:
             self.U_cmd = np.zeros((n, kinematic.COMMAND_SIZE))
             self.U_cmd[:, kinematic.CMD_AIRSPEED_MPS] = [s.airspeed_mps for s in config.starts]
         self.targets: list[TargetState] = [target_init(plan) for plan in config.targets]
+        self._sensor_cache: dict[int, AirshipSensors] = {}
 
     # --- commands -------------------------------------------------------------------------------
     def command(self, i: int, u: np.ndarray) -> None:
@@ -295,7 +296,15 @@ class World:
 
     # --- truth out ------------------------------------------------------------------------------
     def sensors(self, i: int) -> AirshipSensors:
-        """Airship i's truth at the current frame."""
+        """Airship i's truth at the current frame (built once per frame and airship)."""
+        cached = self._sensor_cache.get(i)
+        if cached is not None and cached.frame == self.frame:
+            return cached
+        s = self._make_sensors(i)
+        self._sensor_cache[i] = s
+        return s
+
+    def _make_sensors(self, i: int) -> AirshipSensors:
         if self.model is AirshipModel.SIX_DOF:
             x = self.X[i]
             q = x[X_Q : X_Q + 4].copy()
