@@ -395,10 +395,17 @@ class Autopilot:
         if mode is FlightMode.TARGET:
             sp = st.setpoint
             target = (sp.north_m, sp.east_m)
-            ref, st.target_phase = gd.target_reference(
-                own, m.yaw_rad, target, (sp.v_north_mps, sp.v_east_mps), wind, p["GDN_TGT_LIMIT"],
-                p["GDN_TGT_SPD"], limits=limits, hover_gains=hover_gains, previous_phase=st.target_phase,
-            )  # fmt: skip
+            target_v = (sp.v_north_mps, sp.v_east_mps)
+            if p["GDN_TGT_LAW"] == TARGET_LAW_PAPER:
+                ref, st.target_phase = gd.target_reference(
+                    own, m.yaw_rad, target, target_v, wind, p["GDN_TGT_LIMIT"], p["GDN_TGT_SPD"],
+                    limits=limits, hover_gains=hover_gains, previous_phase=st.target_phase,
+                )  # fmt: skip
+            else:
+                ref, st.target_phase = pursuit_reference(
+                    own, m.yaw_rad, target, target_v, wind, p["GDN_TGT_LIMIT"], p["GDN_TGT_KPOS"],
+                    p["GDN_TGT_SPD"], limits, hover_gains, st.target_phase,
+                )  # fmt: skip
             down = st.hold_down_m if math.isnan(sp.down_m) else sp.down_m
             return ref, down, status(target, phase=st.target_phase.value)
         if mode is FlightMode.FOLLOW:
@@ -503,13 +510,57 @@ class Autopilot:
             )
             cross = math.nan
         else:
+            speed = leg_airspeed_mps(st.leg_start_ne_m, goal, self._wind_ne, self.progress.cruise_speed_mps,
+                                     self.params["GDN_MIN_GSPD"], limits.airspeed_max_mps)  # fmt: skip
             ref = gd.waypoint_reference(
-                own, m.yaw_rad, st.leg_start_ne_m, goal, self.progress.cruise_speed_mps,
+                own, m.yaw_rad, st.leg_start_ne_m, goal, speed,
                 self.params["GDN_LOOKAHEAD"], limits=limits, wind_ne_mps=self._wind_ne,
                 turn_speed_floor=self.params["GDN_TURN_FLOOR"],
             )  # fmt: skip
             cross = gd.cross_track_error_m(own, st.leg_start_ne_m, goal)
         return ref, down, status(goal, cross, seq=self.progress.current)
+
+
+TARGET_LAW_PAPER = 0  # GDN_TGT_LAW: the paper's constant-airspeed walk, hover inside the limit
+TARGET_LAW_PURSUIT = 1  # the walk flies the target's velocity plus a closing speed
+
+
+def pursuit_reference(own, yaw_rad, target, target_v, wind, limit_m, k_pos_per_s, walk_airspeed_mps,
+                      limits, hover_gains, previous_phase):  # fmt: skip
+    """Walk-stop-walk with a velocity-matching walk.
+
+    STOP as in the paper (hover over the target inside ``limit_m``, `guidance.target_phase` with its
+    hysteresis). WALK asks for the ground velocity ``v_target + k_pos (target - own)``, its closing
+    part limited so the airspeed stays within ``walk_airspeed_mps`` plus the target's own speed: the
+    airship keeps pace with the target instead of overtaking it at a constant airspeed and looping
+    back, which is what makes the paper's leader error of 21 m (its hover radius) hard to beat.
+    """
+    d_n, d_e = target[0] - own[0], target[1] - own[1]
+    distance = math.hypot(d_n, d_e)
+    phase = gd.target_phase(previous_phase, distance, limit_m)
+    if phase is gd.TargetPhase.STOP:
+        return gd.hover_reference(own, yaw_rad, target, limit_m, wind, hover_gains, limits), phase
+    closing = min(k_pos_per_s * (distance - limit_m), walk_airspeed_mps)
+    scale = max(closing, 0.0) / distance if distance > 1e-6 else 0.0
+    v_g = (target_v[0] + scale * d_n, target_v[1] + scale * d_e)
+    return velocity_reference(yaw_rad, v_g, wind, limits), phase
+
+
+def leg_airspeed_mps(
+    start, end, wind_ne, cruise_mps: float, min_ground_mps: float, max_mps: float
+) -> float:
+    """The cruise airspeed, raised where the wind would leave less than ``min_ground_mps`` along the leg.
+
+    The air velocity that gives a ground velocity g along the leg's direction d is g d - wind; its
+    magnitude is the airspeed needed (ArduPlane's minimum-groundspeed idea). Capped at ``max_mps``.
+    """
+    d_n, d_e = end[0] - start[0], end[1] - start[1]
+    length = math.hypot(d_n, d_e)
+    if length < 1e-6:
+        return cruise_mps
+    t_n, t_e = d_n / length, d_e / length
+    needed = math.hypot(min_ground_mps * t_n - wind_ne[0], min_ground_mps * t_e - wind_ne[1])
+    return min(max(cruise_mps, needed), max_mps)
 
 
 def velocity_reference(yaw_rad: float, v_ground_ne_mps: tuple[float, float], wind_ne_mps: tuple[float, float],
