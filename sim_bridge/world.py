@@ -158,6 +158,27 @@ def _advance_parallel(
             )
 
 
+@numba.njit(cache=True)
+def _sensor_block_6dof(x, wind_ned, actuators):
+    """p_ned, v_ned, q_wxyz, w_frd, v_air_frd, wind_ned, actuators: the 29 numbers of a 6-DOF message."""
+    out = np.empty(29)
+    R = quat_to_dcm(x[X_Q : X_Q + 4])
+    v_frd = (x[X_V], x[X_V + 1], x[X_V + 2])
+    v_ned = mat_vec(R, v_frd)
+    wind_frd = mat_t_vec(R, (wind_ned[0], wind_ned[1], wind_ned[2]))
+    for j in range(3):
+        out[j] = x[X_P + j]
+        out[3 + j] = v_ned[j]
+        out[10 + j] = x[X_W + j]
+        out[13 + j] = v_frd[j] - wind_frd[j]
+        out[16 + j] = wind_ned[j]
+    for j in range(4):
+        out[6 + j] = x[X_Q + j]
+    for j in range(10):
+        out[19 + j] = actuators[j]
+    return out
+
+
 class World:
     """N airships, the wind and the targets, advanced in fixed steps on a frame counter."""
 
@@ -306,21 +327,19 @@ class World:
 
     def _make_sensors(self, i: int) -> AirshipSensors:
         if self.model is AirshipModel.SIX_DOF:
-            x = self.X[i]
-            q = x[X_Q : X_Q + 4].copy()
-            R = quat_to_dcm(q)
-            v_frd = x[X_V : X_V + 3]
-            v_air_frd = v_frd - R.T @ self.wind_ned_mps[i]
+            # one read-only array, the message's fields are views of it (one allocation, not seven)
+            b = _sensor_block_6dof(self.X[i], self.wind_ned_mps[i], self.A[i])
+            b.setflags(write=False)
             return AirshipSensors(
                 frame=self.frame,
                 t_s=self.t_s,
-                p_ned_m=_ro(x[X_P : X_P + 3]),
-                v_ned_mps=_ro(R @ v_frd),
-                q_wxyz=_ro(q),
-                w_frd_radps=_ro(x[X_W : X_W + 3]),
-                v_air_frd_mps=_ro(v_air_frd),
-                wind_ned_mps=_ro(self.wind_ned_mps[i]),
-                actuators=_ro(self.A[i]),
+                p_ned_m=b[0:3],
+                v_ned_mps=b[3:6],
+                q_wxyz=b[6:10],
+                w_frd_radps=b[10:13],
+                v_air_frd_mps=b[13:16],
+                wind_ned_mps=b[16:19],
+                actuators=b[19:29],
             )
         k = self.K[i]
         yaw = float(k[kinematic.COL_YAW_RAD])
