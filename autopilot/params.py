@@ -197,3 +197,17 @@ def check_param(name: str, value: float) -> float:
     if definition is None:
         raise KeyError(f"unknown parameter {name!r}")
     return definition.check(value)
+
+
+def parameter_table_markdown() -> str:
+    """Every parameter as a Markdown table (docs/parameters.md embeds it; a test keeps it current)."""
+    lines = ["| name | default | min | max | unit | meaning |", "|---|---|---|---|---|---|"]
+    for d in PARAM_DEFS.values():
+        lines.append(
+            f"| `{d.name}` | {d.default:g} | {d.min:g} | {d.max:g} | {d.unit} | {d.description} |"
+        )
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    print(parameter_table_markdown())

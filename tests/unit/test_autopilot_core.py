@@ -154,3 +154,12 @@ def test_set_current_item_out_of_range_is_refused(seq):
     ap = Autopilot(P, TABLE)
     ap.set_mission(MISSION)
     assert not ap.set_current_item(seq)
+
+
+def test_the_documented_parameter_table_is_current():
+    from pathlib import Path
+
+    from autopilot.params import parameter_table_markdown
+
+    doc = (Path(__file__).resolve().parents[2] / "docs" / "parameters.md").read_text()
+    assert parameter_table_markdown() in doc, "regenerate with: python -m autopilot.params"
