@@ -1,0 +1,101 @@
+"""One autopilot's I/O shell toward the world: lockstep sensor frames in, actuator frames out.
+
+The node holds a liveliness token (the world's sign that this airship is controlled), takes the
+newest sensor frame from its Zenoh callback through a one-slot hand-over, runs ``Autopilot.update``
+with a dt computed from the frames' sim times (clamped, as PX4's modules clamp theirs), and answers
+with the command stamped with the frame it answers. A duplicate frame is answered again without
+stepping the controller; a frame older than the last one is dropped; a payload that is not a sensor
+message is counted and dropped.
+
+The MAVLink endpoint will sit beside this in the same process (autopilot/mavlink/).
+"""
+
+from __future__ import annotations
+
+import threading
+from dataclasses import dataclass
+
+from autopilot.core import Autopilot, AutopilotOutput, Measurement
+from sim_bridge import lockstep
+
+DT_DEFAULT_S = 0.1  # the first frame, or a reset, has no previous frame to take dt from
+
+
+@dataclass
+class NodeStats:
+    frames: int = 0
+    duplicates: int = 0
+    stale: int = 0
+    malformed: int = 0
+
+
+class AutopilotNode:
+    """Connects an ``Autopilot`` to the world server; ``run()`` blocks until ``stop()``."""
+
+    def __init__(
+        self, autopilot: Autopilot, session, sysid: int, world_id: str = "default"
+    ) -> None:
+        self.autopilot = autopilot
+        self.sysid = sysid
+        self.world_id = world_id
+        self.stats = NodeStats()
+        self.last_output: AutopilotOutput | None = None
+        self._slot = None  # newest sensor frame not yet processed
+        self._cond = threading.Condition()
+        self._stop = threading.Event()
+        self._last_frame = -1
+        self._last_t = None
+        self._last_answer: bytes | None = None
+        self._pub = session.declare_publisher(lockstep.actuators_key(world_id, sysid))
+        self._sub = session.declare_subscriber(
+            lockstep.sensors_key(world_id, sysid), self._on_sensors
+        )
+        self._token = session.liveliness().declare_token(
+            lockstep.autopilot_token_key(world_id, sysid)
+        )
+
+    def _on_sensors(self, sample) -> None:
+        try:
+            sysid, sensors = lockstep.decode_sensors(bytes(sample.payload.to_bytes()))
+        except lockstep.WireError:
+            with self._cond:
+                self.stats.malformed += 1
+            return
+        if sysid != self.sysid:
+            return
+        with self._cond:
+            self._slot = sensors  # latest wins: a controller late by a frame skips, never queues
+            self._cond.notify()
+
+    def stop(self) -> None:
+        self._stop.set()
+        with self._cond:
+            self._cond.notify_all()
+
+    def run(self) -> None:
+        while not self._stop.is_set():
+            with self._cond:
+                while self._slot is None and not self._stop.is_set():
+                    self._cond.wait(0.5)
+                sensors, self._slot = self._slot, None
+            if sensors is None:
+                continue
+            self.handle(sensors)
+
+    def handle(self, sensors) -> bytes | None:
+        """Process one sensor frame; returns the answer sent (None if the frame was dropped)."""
+        if sensors.frame == self._last_frame and self._last_answer is not None:
+            self.stats.duplicates += 1
+            self._pub.put(self._last_answer)
+            return self._last_answer
+        if sensors.frame < self._last_frame:
+            self.stats.stale += 1
+            return None
+        dt = DT_DEFAULT_S if self._last_t is None else sensors.t_s - self._last_t
+        out = self.autopilot.update(Measurement.from_sensors(sensors), dt)
+        self.last_output = out
+        answer = lockstep.encode_actuators(self.sysid, sensors.frame, out.command.to_array())
+        self._pub.put(answer)
+        self._last_frame, self._last_t, self._last_answer = sensors.frame, sensors.t_s, answer
+        self.stats.frames += 1
+        return answer

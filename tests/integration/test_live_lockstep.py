@@ -1,0 +1,124 @@
+"""World and autopilot processes in lockstep over a real Zenoh mesh on loopback.
+
+Children are started with subprocess and always killed at teardown, also when a test fails.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+SPEEDUP = 20.0
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class Live:
+    """The processes of one live world, with the world's status lines collected as they come."""
+
+    def __init__(self, n: int) -> None:
+        self.endpoint = f"tcp/127.0.0.1:{_free_port()}"
+        self.procs: dict[str, subprocess.Popen] = {}
+        self.status: list[dict] = []
+        self._start(
+            "world",
+            "world",
+            "--airships",
+            str(n),
+            "--listen",
+            self.endpoint,
+            "--speedup",
+            str(SPEEDUP),
+        )
+        threading.Thread(target=self._read_world, daemon=True).start()
+        for k in range(1, n + 1):
+            self._start(f"ap{k}", "autopilot", "--sysid", str(k), "--connect", self.endpoint)
+
+    def _start(self, name: str, *args: str) -> None:
+        self.procs[name] = subprocess.Popen(
+            [sys.executable, "-m", "airswarm.live", *args], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+            text=True, env={**os.environ, "PYTHONUNBUFFERED": "1"},
+        )  # fmt: skip
+
+    def _read_world(self) -> None:
+        for line in self.procs["world"].stdout:
+            if line.startswith("{"):
+                self.status.append(json.loads(line)["world"])
+
+    def wait_for(self, predicate, timeout_s: float, what: str) -> dict:
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            if self.status and predicate(self.status[-1]):
+                return self.status[-1]
+            time.sleep(0.1)
+        last = self.status[-1] if self.status else None
+        stderr = ""
+        if self.procs["world"].poll() is not None:
+            stderr = self.procs["world"].stderr.read()
+        raise AssertionError(
+            f"timed out waiting for {what}; last status {last}; world stderr {stderr[-2000:]}"
+        )
+
+    def close(self) -> None:
+        for p in self.procs.values():
+            if p.poll() is None:
+                p.kill()
+        for p in self.procs.values():
+            p.wait(timeout=10)
+
+
+@pytest.fixture
+def live():
+    worlds: list[Live] = []
+
+    def start(n: int) -> Live:
+        worlds.append(Live(n))
+        return worlds[-1]
+
+    yield start
+    for w in worlds:
+        w.close()
+
+
+def test_world_and_autopilots_step_in_lockstep_and_a_killed_autopilot_leaves_its_airship_drifting(
+    live,
+):
+    w = live(2)
+    first = w.wait_for(
+        lambda s: not s["uncontrolled"] and s["answered"] > 20, 60.0, "both autopilots answering"
+    )
+    # held: airship 1 stays near where its HOLD began
+    held_from = first["positions_ned_m"][0]
+    later = w.wait_for(lambda s: s["t_s"] > first["t_s"] + 60.0, 30.0, "60 s of sim time")
+    assert later["frame"] > first["frame"]
+    assert abs(later["positions_ned_m"][0][1] - held_from[1]) < 30.0
+    assert later["malformed"] == 0
+
+    w.procs["ap2"].send_signal(signal.SIGKILL)
+    killed_at = time.monotonic()
+    gone = w.wait_for(lambda s: s["uncontrolled"] == [2], 10.0, "the world to see autopilot 2 gone")
+    assert time.monotonic() - killed_at < 3.0
+    drift = w.wait_for(lambda s: s["t_s"] > gone["t_s"] + 60.0, 30.0, "60 s more of sim time")
+    # the world kept stepping, and the uncontrolled airship drifts east with the 3 m/s wind
+    assert drift["frame"] > gone["frame"]
+    assert drift["positions_ned_m"][1][1] - gone["positions_ned_m"][1][1] > 60.0
+    assert abs(drift["positions_ned_m"][0][1] - held_from[1]) < 30.0  # airship 1 is still held
+
+    for name in ("world", "ap1"):
+        w.procs[name].send_signal(signal.SIGTERM)
+    assert w.procs["world"].wait(timeout=15) == 0
+    assert w.procs["ap1"].wait(timeout=15) == 0

@@ -1,0 +1,69 @@
+"""Lockstep wire messages: round trips, and everything else refused."""
+
+from __future__ import annotations
+
+import math
+import struct
+
+import numpy as np
+import pytest
+
+from sim_bridge import lockstep
+from sim_bridge.world import AirshipStart, World, WorldConfig
+
+
+def _sensors():
+    w = World(
+        WorldConfig(
+            starts=(AirshipStart((1.0, 2.0, -100.0), 0.3, 4.0),), mean_wind_ned_mps=(0.0, 3.0, 0.0)
+        )
+    )
+    w.step(7)
+    return w.sensors(0)
+
+
+def test_sensor_message_round_trip():
+    s = _sensors()
+    sysid, back = lockstep.decode_sensors(lockstep.encode_sensors(3, s))
+    assert sysid == 3 and back.frame == 7 and back.t_s == s.t_s
+    for name in (
+        "p_ned_m",
+        "v_ned_mps",
+        "q_wxyz",
+        "w_frd_radps",
+        "v_air_frd_mps",
+        "wind_ned_mps",
+        "actuators",
+    ):
+        np.testing.assert_array_equal(getattr(back, name), getattr(s, name))
+    with pytest.raises(ValueError):
+        back.p_ned_m[0] = 0.0  # read-only like the world's own messages
+
+
+def test_actuator_message_round_trip():
+    frame = lockstep.decode_actuators(lockstep.encode_actuators(2, 99, range(10)))
+    assert frame.sysid == 2 and frame.frame == 99 and frame.u == tuple(float(v) for v in range(10))
+
+
+@pytest.mark.parametrize(
+    "payload",
+    [b"", b"junk", b"x" * 500, struct.pack("<4sIQ10d", b"NOPE", 1, 1, *range(10))],
+    ids=["empty", "short", "long", "foreign-magic"],
+)
+def test_foreign_or_partial_payloads_are_refused(payload):
+    with pytest.raises(lockstep.WireError):
+        lockstep.decode_actuators(payload)
+    with pytest.raises(lockstep.WireError):
+        lockstep.decode_sensors(payload)
+
+
+def test_sensor_message_with_nan_is_refused():
+    good = bytearray(lockstep.encode_sensors(1, _sensors()))
+    struct.pack_into("<d", good, 4 + 4 + 8 + 8, math.nan)  # the first position component
+    with pytest.raises(lockstep.WireError, match="non-finite"):
+        lockstep.decode_sensors(bytes(good))
+
+
+def test_wrong_sized_commands_cannot_be_sent():
+    with pytest.raises(lockstep.WireError):
+        lockstep.encode_actuators(1, 0, [0.0] * 3)
