@@ -88,14 +88,36 @@ def autopilot_main(args: argparse.Namespace) -> int:
         spec = next((a for a in scenario.airships if a.sysid == args.sysid), None)
         if spec is not None and spec.mode == "mission":
             autopilot.set_mode(FlightMode.MISSION)
+    from autopilot.mavlink.endpoint import MavlinkEndpoint
+    from autopilot.mavlink.geo import Home
+
+    home = Home(*scenario_home(scenario))
+    endpoint = MavlinkEndpoint(
+        args.sysid,
+        home,
+        api_port=args.api_port,
+        gcs_port=args.gcs_port or None,
+        params_path=args.params_file,
+    )
+    autopilot.set_params(endpoint.param_store.params)  # the values a previous run saved
+    if scenario and scenario.mission:
+        endpoint.missions.load_mission(scenario.mission)
     with zenoh.open(zenoh_peer_config(["tcp/127.0.0.1:0"], [args.connect])) as session:
-        node = AutopilotNode(autopilot, session, args.sysid, args.world_id)
+        node = AutopilotNode(autopilot, session, args.sysid, args.world_id, mavlink=endpoint)
         _stop_on_signals(node.stop)
         worker = threading.Thread(target=node.run, name=f"autopilot-{args.sysid}", daemon=True)
         worker.start()
         while worker.is_alive():
             worker.join(0.2)
+    endpoint.close()
     return 0
+
+
+def scenario_home(scenario: Scenario | None) -> tuple[float, float, float]:
+    if scenario is None:
+        return (-22.8184, -47.0647, 600.0)  # DESIGN.md's default home, near Campinas
+    h = scenario.home
+    return (h.lat_deg, h.lon_deg, h.alt_amsl_m)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -116,6 +138,11 @@ def build_parser() -> argparse.ArgumentParser:
     a.add_argument("--scenario", default=None)
     a.add_argument("--connect", default="tcp/127.0.0.1:7447")
     a.add_argument("--world-id", default=DEFAULT_WORLD_ID)
+    a.add_argument(
+        "--api-port", type=int, default=None, help="MAVLink API port (default 14540 + sysid - 1)"
+    )
+    a.add_argument("--gcs-port", type=int, default=14550, help="MAVLink GCS port (0: none)")
+    a.add_argument("--params-file", default=None, help="JSON file the parameters persist in")
     a.set_defaults(func=autopilot_main)
     return parser
 

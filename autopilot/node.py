@@ -7,7 +7,7 @@ with the command stamped with the frame it answers. A duplicate frame is answere
 stepping the controller; a frame older than the last one is dropped; a payload that is not a sensor
 message is counted and dropped.
 
-The MAVLink endpoint will sit beside this in the same process (autopilot/mavlink/).
+The MAVLink endpoint (autopilot/mavlink/endpoint.py), when given, is polled from this thread.
 """
 
 from __future__ import annotations
@@ -19,6 +19,17 @@ from autopilot.core import Autopilot, AutopilotOutput, Measurement
 from sim_bridge import lockstep
 
 DT_DEFAULT_S = 0.1  # the first frame, or a reset, has no previous frame to take dt from
+MAVLINK_POLL_S = 0.01  # between frames the MAVLink links are read at least this often
+# STATUSTEXT severities of the autopilot's events (MAV_SEVERITY: 4 warning, 5 notice, 6 info)
+EVENT_SEVERITY = {
+    "refused": 4,
+    "landed": 5,
+    "mode": 6,
+    "reached": 6,
+    "finished": 5,
+    "armed": 5,
+    "disarmed": 5,
+}
 
 
 @dataclass
@@ -33,9 +44,11 @@ class AutopilotNode:
     """Connects an ``Autopilot`` to the world server; ``run()`` blocks until ``stop()``."""
 
     def __init__(
-        self, autopilot: Autopilot, session, sysid: int, world_id: str = "default"
+        self, autopilot: Autopilot, session, sysid: int, world_id: str = "default", mavlink=None
     ) -> None:
         self.autopilot = autopilot
+        self.mavlink = mavlink  # a MavlinkEndpoint, polled from this thread between control steps
+        self._last_p_ned = (float("nan"),) * 3
         self.sysid = sysid
         self.world_id = world_id
         self.stats = NodeStats()
@@ -75,12 +88,14 @@ class AutopilotNode:
     def run(self) -> None:
         while not self._stop.is_set():
             with self._cond:
-                while self._slot is None and not self._stop.is_set():
-                    self._cond.wait(0.5)
+                if self._slot is None and not self._stop.is_set():
+                    self._cond.wait(MAVLINK_POLL_S if self.mavlink else 0.5)
                 sensors, self._slot = self._slot, None
-            if sensors is None:
-                continue
-            self.handle(sensors)
+            if self.mavlink is not None:
+                self.mavlink.poll(self._last_t or 0.0, self.autopilot, self._last_p_ned)
+                self.mavlink.tick(self._last_t or 0.0)
+            if sensors is not None:
+                self.handle(sensors)
 
     def handle(self, sensors) -> bytes | None:
         """Process one sensor frame; returns the answer sent (None if the frame was dropped)."""
@@ -92,8 +107,16 @@ class AutopilotNode:
             self.stats.stale += 1
             return None
         dt = DT_DEFAULT_S if self._last_t is None else sensors.t_s - self._last_t
-        out = self.autopilot.update(Measurement.from_sensors(sensors), dt)
+        m = Measurement.from_sensors(sensors)
+        out = self.autopilot.update(m, dt)
         self.last_output = out
+        self._last_p_ned = m.p_ned_m
+        if self.mavlink is not None:
+            self.mavlink.send_telemetry(m, self.autopilot)
+            for event in out.events:
+                self.mavlink.send_event(
+                    EVENT_SEVERITY.get(event.kind, 6), event.text, event.kind, event.seq
+                )
         answer = lockstep.encode_actuators(self.sysid, sensors.frame, out.command.to_array())
         self._pub.put(answer)
         self._last_frame, self._last_t, self._last_answer = sensors.frame, sensors.t_s, answer

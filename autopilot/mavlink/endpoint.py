@@ -1,0 +1,189 @@
+"""The MAVLink I/O shell of one airship: UDP links, parsing, dispatch to the protocols, telemetry.
+
+As PX4's SITL does, the airship sends to fixed ground ports on loopback, the API port 14540 + k - 1
+(MAVSDK listens there with ``udpin://0.0.0.0:14540``) and the GCS port 14550 (QGroundControl), from
+a socket of its own, and answers on the link each request came from. Bytes that are not MAVLink, or
+fail their checksum, are dropped and counted; nothing a ground station sends can stop the loop.
+
+The shell is polled from the autopilot's own thread between control steps, so protocol effects are
+applied to the ``Autopilot`` without locks.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import socket
+from dataclasses import dataclass, field
+
+from autopilot.core import Autopilot, Measurement
+from autopilot.mavlink import command_protocol as cp
+from autopilot.mavlink.effects import (
+    Outcome,
+    RequestMessage,
+    SetMessageInterval,
+    SetParams,
+    apply_effect,
+)
+from autopilot.mavlink.geo import Home
+from autopilot.mavlink.messages import AUTOPILOT_COMPONENT, Address, is_for, mavlink, statustext
+from autopilot.mavlink.mission_protocol import (
+    MissionProtocol,
+    mission_current_for,
+    mission_item_reached_message,
+)
+from autopilot.mavlink.param_protocol import ParamProtocol, ParamStore
+from autopilot.mavlink.telemetry import TelemetryBuilder, TelemetrySchedule
+
+API_BASE_PORT = 14540
+GCS_PORT = 14550
+MAX_DATAGRAM = 65535
+
+
+@dataclass
+class EndpointStats:
+    received: int = 0
+    sent: int = 0
+    malformed_bytes: int = 0  # bytes pymavlink could not make a message of
+    not_for_us: int = 0
+
+
+class UdpLink:
+    """One UDP conversation with a ground port: a socket of ours, sending to ``remote``."""
+
+    def __init__(self, remote: tuple[str, int], sysid: int) -> None:
+        self.remote = remote
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", 0))
+        self.sock.setblocking(False)
+        self.mav = mavlink.MAVLink(None, srcSystem=sysid, srcComponent=AUTOPILOT_COMPONENT)
+        self.mav.robust_parsing = True
+        self.peer: tuple[str, int] | None = None  # where replies go: the last sender, else remote
+
+    def send(self, msg) -> None:
+        with contextlib.suppress(OSError):  # nobody listening yet is not an error on a UDP link
+            self.sock.sendto(msg.pack(self.mav), self.peer or self.remote)
+
+    def receive(self, stats: EndpointStats) -> list:
+        out = []
+        while True:
+            try:
+                data, addr = self.sock.recvfrom(MAX_DATAGRAM)
+            except (BlockingIOError, InterruptedError):
+                return out
+            except OSError:
+                return out  # ICMP port unreachable from an earlier send, and the like
+            self.peer = addr
+            try:
+                msgs = self.mav.parse_buffer(data) or []
+            except Exception:  # pymavlink raises a variety of errors on hostile input
+                stats.malformed_bytes += len(data)
+                continue
+            for msg in msgs:
+                if msg.get_type() == "BAD_DATA":
+                    stats.malformed_bytes += len(getattr(msg, "data", b""))
+                    continue
+                out.append(msg)
+
+    def close(self) -> None:
+        self.sock.close()
+
+
+@dataclass
+class MavlinkEndpoint:
+    """All MAVLink of one airship: links, protocols, telemetry."""
+
+    sysid: int
+    home: Home = field(default_factory=Home)
+    api_port: int | None = None  # default API_BASE_PORT + sysid - 1
+    gcs_port: int | None = GCS_PORT
+    autopilot_type: int = mavlink.MAV_AUTOPILOT_PX4
+    params_path: str | None = None  # where PARAM_SETs persist (JSON); None keeps them in memory
+
+    def __post_init__(self) -> None:
+        self.own = Address(self.sysid, AUTOPILOT_COMPONENT)
+        api = self.api_port if self.api_port is not None else API_BASE_PORT + self.sysid - 1
+        self.links = [UdpLink(("127.0.0.1", api), self.sysid)]
+        if self.gcs_port:
+            self.links.append(UdpLink(("127.0.0.1", self.gcs_port), self.sysid))
+        self.stats = EndpointStats()
+        self.commands = cp.CommandProtocol(self.own, self.home)
+        self.missions = MissionProtocol(self.own, self.home)
+        self.param_store = ParamStore.load(self.params_path) if self.params_path else ParamStore()
+        self.params = ParamProtocol(self.param_store, self.own)
+        self._mission_seq = -1  # the last MISSION_CURRENT sent
+        self.schedule = TelemetrySchedule()
+        self.telemetry = TelemetryBuilder(self.home, self.autopilot_type, cp.heartbeat_modes)
+        self._requested: list[int] = []  # REQUEST_MESSAGE ids to send once
+
+    def close(self) -> None:
+        for link in self.links:
+            link.close()
+
+    def poll(self, now_s: float, autopilot: Autopilot, p_ned_m) -> None:
+        """Read every pending message, answer it, and apply what it asks of the autopilot."""
+        for link in self.links:
+            for msg in link.receive(self.stats):
+                self.stats.received += 1
+                if not is_for(msg, self.own):
+                    self.stats.not_for_us += 1
+                    continue
+                outcome = self._dispatch(msg, now_s, autopilot, p_ned_m)
+                for reply in outcome.messages:
+                    link.send(reply)
+                    self.stats.sent += 1
+                self._apply(outcome, autopilot, link)
+
+    def _dispatch(self, msg, now_s: float, autopilot: Autopilot, p_ned_m) -> Outcome:
+        kind = msg.get_type()
+        if kind in ("COMMAND_LONG", "COMMAND_INT", "SET_MODE"):
+            return self.commands.handle(msg, now_s, cp.VehicleState.of(autopilot, p_ned_m))
+        if kind.startswith("MISSION_"):
+            return self.missions.handle(msg, now_s)
+        if kind.startswith("PARAM_"):
+            return self.params.handle(msg, now_s)
+        return Outcome()
+
+    def tick(self, now_s: float) -> None:
+        """Timers of the protocols (a mission upload's retries), answered on every link."""
+        outcome = self.missions.tick(now_s)
+        for link in self.links:
+            for msg in outcome.messages:
+                link.send(msg)
+
+    def _apply(self, outcome: Outcome, autopilot: Autopilot, link: UdpLink) -> None:
+        for effect in outcome.effects:
+            if isinstance(effect, SetMessageInterval):
+                self.schedule.set_interval(effect.msg_id, effect.interval_us)
+            elif isinstance(effect, RequestMessage):
+                self._requested.append(effect.msg_id)
+            elif not apply_effect(autopilot, effect):
+                link.send(
+                    statustext(mavlink.MAV_SEVERITY_WARNING, f"refused: {type(effect).__name__}")
+                )
+            elif isinstance(effect, SetParams) and self.params_path:
+                self.param_store.save(self.params_path)  # a restart keeps them
+
+    def send_telemetry(self, m: Measurement, autopilot: Autopilot) -> None:
+        """Every stream due at the measurement's sim time, and any one-off requested messages."""
+        due = self.schedule.due(m.t_s) + self._requested
+        self._requested = []
+        if autopilot.mode.value == "MISSION" and autopilot.progress.current != self._mission_seq:
+            self._mission_seq = autopilot.progress.current
+            due.append(mavlink.MAVLINK_MSG_ID_MISSION_CURRENT)
+        for msg_id in due:
+            if msg_id == mavlink.MAVLINK_MSG_ID_MISSION_CURRENT:
+                msg = mission_current_for(autopilot)
+            else:
+                msg = self.telemetry.build(msg_id, m, autopilot)
+            if msg is None:
+                continue
+            for link in self.links:
+                link.send(msg)
+                self.stats.sent += 1
+
+    def send_event(self, severity: int, text: str, kind: str = "", seq: int = -1) -> None:
+        """An autopilot event as STATUSTEXT (and MISSION_ITEM_REACHED for a reached item)."""
+        for link in self.links:
+            link.send(statustext(severity, text))
+            if kind == "reached" and seq >= 0:
+                link.send(mission_item_reached_message(seq))

@@ -1,0 +1,200 @@
+"""Telemetry: the messages an airship streams, built from its measurement, and when each is due.
+
+Rates follow PX4's SITL defaults on its API link and can be changed per message by
+SET_MESSAGE_INTERVAL (``TelemetrySchedule.set_interval``). Time is the simulation's: ``time_boot_ms``
+and ``time_usec`` count sim time since the world started, so a ground station sees a consistent
+clock at any speed-up.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from autopilot.core import Autopilot, FlightMode, Measurement
+from autopilot.mavlink.geo import Home, deg_to_e7, ned_to_global_int
+from autopilot.mavlink.messages import mavlink
+
+M = mavlink
+SENSORS = (
+    M.MAV_SYS_STATUS_SENSOR_3D_GYRO
+    | M.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+    | M.MAV_SYS_STATUS_SENSOR_3D_MAG
+    | M.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
+    | M.MAV_SYS_STATUS_SENSOR_DIFFERENTIAL_PRESSURE
+    | M.MAV_SYS_STATUS_SENSOR_GPS
+    | M.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL
+    | M.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION
+    | M.MAV_SYS_STATUS_SENSOR_YAW_POSITION
+    | M.MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL
+    | M.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL
+    | M.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
+    | M.MAV_SYS_STATUS_SENSOR_BATTERY
+)  # what the emulated airship carries; all present, enabled and healthy
+
+DEFAULT_RATES_HZ = {
+    M.MAVLINK_MSG_ID_HEARTBEAT: 1.0,
+    M.MAVLINK_MSG_ID_SYS_STATUS: 1.0,
+    M.MAVLINK_MSG_ID_GPS_RAW_INT: 5.0,
+    M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 10.0,
+    M.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 10.0,
+    M.MAVLINK_MSG_ID_ATTITUDE: 10.0,
+    M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: 10.0,
+    M.MAVLINK_MSG_ID_VFR_HUD: 4.0,
+    M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 1.0,
+    M.MAVLINK_MSG_ID_BATTERY_STATUS: 1.0,
+    M.MAVLINK_MSG_ID_WIND_COV: 1.0,
+    M.MAVLINK_MSG_ID_HOME_POSITION: 0.5,
+}
+
+
+@dataclass
+class TelemetrySchedule:
+    """Which messages are due at a sim time; intervals per message id (<= 0 disables one)."""
+
+    intervals_s: dict[int, float] = field(
+        default_factory=lambda: {k: 1.0 / v for k, v in DEFAULT_RATES_HZ.items()}
+    )
+    _next_s: dict[int, float] = field(default_factory=dict)
+
+    def set_interval(self, msg_id: int, interval_us: float) -> None:
+        """SET_MESSAGE_INTERVAL semantics: -1 disables, 0 restores the default, > 0 sets it."""
+        if interval_us < 0:
+            self.intervals_s[msg_id] = -1.0
+        elif interval_us == 0:
+            rate = DEFAULT_RATES_HZ.get(msg_id)
+            self.intervals_s[msg_id] = 1.0 / rate if rate else -1.0
+        else:
+            self.intervals_s[msg_id] = interval_us * 1e-6
+        self._next_s.pop(msg_id, None)
+
+    def due(self, now_s: float) -> list[int]:
+        out = []
+        for msg_id, interval in self.intervals_s.items():
+            if interval <= 0:
+                continue
+            if now_s >= self._next_s.get(msg_id, -math.inf):
+                out.append(msg_id)
+                # a hair early, so that a sample at exactly the interval is not missed by rounding
+                self._next_s[msg_id] = now_s + interval - 1e-9
+        return out
+
+
+class TelemetryBuilder:
+    """Builds the telemetry messages of one airship from its measurement and autopilot state."""
+
+    def __init__(self, home: Home, autopilot_type: int, heartbeat_modes) -> None:
+        self.home = home
+        self.autopilot_type = autopilot_type
+        self.heartbeat_modes = heartbeat_modes  # (FlightMode, armed) -> (base_mode, custom_mode)
+        self.battery_remaining = (
+            1.0  # fraction; a simple energy count from the thrust (see battery)
+        )
+
+    def build(self, msg_id: int, m: Measurement, ap: Autopilot):
+        """The message with this id, or None if this builder does not make it."""
+        method = _BUILDERS.get(msg_id)
+        return method(self, m, ap) if method else None
+
+    def heartbeat(self, m: Measurement, ap: Autopilot):
+        base, custom = self.heartbeat_modes(ap.mode, ap.armed)
+        status = M.MAV_STATE_ACTIVE if ap.armed else M.MAV_STATE_STANDBY
+        return M.MAVLink_heartbeat_message(
+            M.MAV_TYPE_AIRSHIP, self.autopilot_type, base, custom, status, 3
+        )
+
+    def sys_status(self, m: Measurement, ap: Autopilot):
+        volts_mv, amps_ca, remaining = self._battery()
+        return M.MAVLink_sys_status_message(SENSORS, SENSORS, SENSORS, 100, volts_mv, amps_ca, remaining,
+                                            0, 0, 0, 0, 0, 0)  # fmt: skip
+
+    def gps_raw_int(self, m: Measurement, ap: Autopilot):
+        g = ned_to_global_int(m.p_ned_m, self.home)
+        v_n, v_e, _ = m.v_ned_mps
+        speed_cms = round(100 * math.hypot(v_n, v_e))
+        cog_cdeg = round(math.degrees(math.atan2(v_e, v_n)) % 360 * 100) % 36000
+        return M.MAVLink_gps_raw_int_message(_usec(m), M.GPS_FIX_TYPE_3D_FIX, g.lat_e7, g.lon_e7, g.alt_amsl_mm,
+                                             80, 120, speed_cms, cog_cdeg, 14)  # fmt: skip
+
+    def global_position_int(self, m: Measurement, ap: Autopilot):
+        g = ned_to_global_int(m.p_ned_m, self.home)
+        v_n, v_e, v_d = (round(100 * v) for v in m.v_ned_mps)
+        hdg = round(math.degrees(m.yaw_rad) % 360 * 100) % 36000
+        return M.MAVLink_global_position_int_message(_ms(m), g.lat_e7, g.lon_e7, g.alt_amsl_mm, g.relative_alt_mm,
+                                                     v_n, v_e, v_d, hdg)  # fmt: skip
+
+    def local_position_ned(self, m: Measurement, ap: Autopilot):
+        return M.MAVLink_local_position_ned_message(_ms(m), *m.p_ned_m, *m.v_ned_mps)
+
+    def attitude(self, m: Measurement, ap: Autopilot):
+        return M.MAVLink_attitude_message(
+            _ms(m), m.roll_rad, m.pitch_rad, m.yaw_rad, *m.w_frd_radps
+        )
+
+    def attitude_quaternion(self, m: Measurement, ap: Autopilot):
+        from sim_bridge.frames import euler_to_quat
+
+        q = euler_to_quat(m.roll_rad, m.pitch_rad, m.yaw_rad)
+        return M.MAVLink_attitude_quaternion_message(
+            _ms(m), *(float(v) for v in q), *m.w_frd_radps, [0.0] * 4
+        )
+
+    def vfr_hud(self, m: Measurement, ap: Autopilot):
+        v_n, v_e, v_d = m.v_ned_mps
+        heading = round(math.degrees(m.yaw_rad)) % 360
+        alt = self.home.alt_amsl_m - m.p_ned_m[2]
+        return M.MAVLink_vfr_hud_message(
+            m.airspeed_mps, math.hypot(v_n, v_e), heading, 0, alt, -v_d
+        )
+
+    def extended_sys_state(self, m: Measurement, ap: Autopilot):
+        on_ground = -m.p_ned_m[2] < 0.5
+        landed = M.MAV_LANDED_STATE_ON_GROUND if on_ground else M.MAV_LANDED_STATE_IN_AIR
+        if ap.mode is FlightMode.LAND and not on_ground:
+            landed = M.MAV_LANDED_STATE_LANDING
+        return M.MAVLink_extended_sys_state_message(M.MAV_VTOL_STATE_UNDEFINED, landed)
+
+    def battery_status(self, m: Measurement, ap: Autopilot):
+        volts_mv, amps_ca, remaining = self._battery()
+        cells = [volts_mv // 12] * 10  # 12 cells reported in the first ten slots (MAVLink: mV each)
+        return M.MAVLink_battery_status_message(0, M.MAV_BATTERY_FUNCTION_ALL, M.MAV_BATTERY_TYPE_LIPO, 2500,
+                                                cells, amps_ca, -1, -1, remaining)  # fmt: skip
+
+    def wind_cov(self, m: Measurement, ap: Autopilot):
+        w_n, w_e = ap.wind_estimate_ne_mps
+        return M.MAVLink_wind_cov_message(_usec(m), w_n, w_e, m.wind_ned_mps[2], 0.5, 0.5,
+                                          -m.p_ned_m[2], 1.0, 1.0)  # fmt: skip
+
+    def home_position(self, m: Measurement, ap: Autopilot):
+        return M.MAVLink_home_position_message(deg_to_e7(self.home.lat_deg), deg_to_e7(self.home.lon_deg),
+                                               round(self.home.alt_amsl_m * 1000), 0.0, 0.0, 0.0,
+                                               [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0)  # fmt: skip
+
+    def _battery(self) -> tuple[int, int, int]:
+        """12S lithium pack: 50.4 V full to 42 V empty, linear in the remaining charge."""
+        remaining = max(0.0, min(1.0, self.battery_remaining))
+        return round(1000 * (42.0 + 8.4 * remaining)), 500, round(100 * remaining)
+
+
+def _ms(m: Measurement) -> int:
+    return round(m.t_s * 1000) & 0xFFFFFFFF
+
+
+def _usec(m: Measurement) -> int:
+    return round(m.t_s * 1e6)
+
+
+_BUILDERS = {
+    M.MAVLINK_MSG_ID_HEARTBEAT: TelemetryBuilder.heartbeat,
+    M.MAVLINK_MSG_ID_SYS_STATUS: TelemetryBuilder.sys_status,
+    M.MAVLINK_MSG_ID_GPS_RAW_INT: TelemetryBuilder.gps_raw_int,
+    M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: TelemetryBuilder.global_position_int,
+    M.MAVLINK_MSG_ID_LOCAL_POSITION_NED: TelemetryBuilder.local_position_ned,
+    M.MAVLINK_MSG_ID_ATTITUDE: TelemetryBuilder.attitude,
+    M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: TelemetryBuilder.attitude_quaternion,
+    M.MAVLINK_MSG_ID_VFR_HUD: TelemetryBuilder.vfr_hud,
+    M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: TelemetryBuilder.extended_sys_state,
+    M.MAVLINK_MSG_ID_BATTERY_STATUS: TelemetryBuilder.battery_status,
+    M.MAVLINK_MSG_ID_WIND_COV: TelemetryBuilder.wind_cov,
+    M.MAVLINK_MSG_ID_HOME_POSITION: TelemetryBuilder.home_position,
+}

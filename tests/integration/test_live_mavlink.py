@@ -1,0 +1,196 @@
+"""A live airship's MAVLink endpoint, spoken to by real ground tools: pymavlink and MAVSDK 4.x."""
+
+from __future__ import annotations
+
+import asyncio
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from pymavlink import mavutil
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def _free_port(kind=socket.SOCK_STREAM) -> int:
+    with socket.socket(socket.AF_INET, kind) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _autopilot(world_port: int, api_port: int, *extra: str) -> subprocess.Popen:
+    return subprocess.Popen(
+        [sys.executable, "-m", "airswarm.live", "autopilot", "--sysid", "1", "--connect",
+         f"tcp/127.0.0.1:{world_port}", "--api-port", str(api_port), "--gcs-port", "0", *extra],
+        cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+    )  # fmt: skip
+
+
+@pytest.fixture
+def airship(request, tmp_path):
+    """One world and one autopilot process (sysid 1), MAVLink to a free API port; always stopped."""
+    speedup = getattr(request, "param", 1.0)
+    world_port = _free_port()
+    api_port = _free_port(socket.SOCK_DGRAM)
+    params_file = tmp_path / "params.json"
+    procs = [
+        subprocess.Popen([sys.executable, "-m", "airswarm.live", "world", "--airships", "1", "--speedup",
+                          str(speedup), "--listen", f"tcp/127.0.0.1:{world_port}"], cwd=ROOT,
+                         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE),
+        _autopilot(world_port, api_port, "--params-file", str(params_file)),
+    ]  # fmt: skip
+
+    def restart_autopilot():
+        procs[1].terminate()
+        procs[1].wait(timeout=15)
+        procs.append(_autopilot(world_port, api_port, "--params-file", str(params_file)))
+        procs[1] = procs.pop()
+
+    yield api_port, procs, restart_autopilot
+    for p in procs:
+        if p.poll() is None:
+            p.kill()
+        p.wait(timeout=10)
+
+
+def test_pymavlink_sees_an_airship_with_its_streams_and_gets_every_command_answered(airship):
+    api_port, procs, _ = airship
+    gcs = mavutil.mavlink_connection(f"udpin:127.0.0.1:{api_port}", source_system=255)
+    try:
+        hb = gcs.wait_heartbeat(timeout=60)
+        assert (
+            hb is not None
+            and hb.type == mavutil.mavlink.MAV_TYPE_AIRSHIP
+            and hb.get_srcComponent() == 1
+        )
+        seen = set()
+        deadline = time.monotonic() + 3.0
+        while time.monotonic() < deadline:
+            m = gcs.recv_match(blocking=True, timeout=0.5)
+            if m is not None:
+                seen.add(m.get_type())
+        for stream in ("SYS_STATUS", "GPS_RAW_INT", "GLOBAL_POSITION_INT", "LOCAL_POSITION_NED", "ATTITUDE",
+                       "ATTITUDE_QUATERNION", "VFR_HUD", "HOME_POSITION", "EXTENDED_SYS_STATE", "BATTERY_STATUS",
+                       "WIND_COV"):  # fmt: skip
+            assert stream in seen, (stream, sorted(seen))
+
+        gcs.mav.command_long_send(1, 1, 31999, 0, 0, 0, 0, 0, 0, 0, 0)  # no such command
+        ack = gcs.recv_match(type="COMMAND_ACK", blocking=True, timeout=5)
+        assert (
+            ack is not None
+            and ack.command == 31999
+            and ack.result == mavutil.mavlink.MAV_RESULT_UNSUPPORTED
+        )
+
+        # junk, truncated frames and a foreign-looking header do not stop the airship
+        gcs.write(b"\xfd\x09\x00\x00\x00garbage-not-mavlink" * 20 + b"\xfe\xff" * 50)
+        assert gcs.recv_match(type="HEARTBEAT", blocking=True, timeout=5) is not None
+        assert all(p.poll() is None for p in procs)
+    finally:
+        gcs.close()
+    for p in procs:
+        p.terminate()
+    assert [p.wait(timeout=15) for p in procs] == [0, 0]
+
+
+def test_mavsdk_connects_and_reads_position_and_flight_mode(airship):
+    from mavsdk.asyncio import Configuration, Mavsdk
+    from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
+    from mavsdk.component_type import ComponentType
+
+    api_port, _, _ = airship
+
+    async def run():
+        config = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
+        async with Mavsdk(config) as sdk:
+            await sdk.add_any_connection(f"udpin://0.0.0.0:{api_port}")
+            system = await sdk.first_autopilot(timeout_s=60.0)
+            assert await system.get_system_id() == 1
+            telemetry = TelemetryAsync(system)
+            async for pos in telemetry.subscribe_position():
+                assert pos.relative_altitude_m == pytest.approx(150.0, abs=30.0)
+                assert pos.latitude_deg == pytest.approx(-22.8184, abs=0.01)
+                break
+            async for mode in telemetry.subscribe_flight_mode():
+                assert mode.name == "HOLD"
+                break
+
+    asyncio.run(asyncio.wait_for(run(), 90))
+
+
+def _param(gcs, name: str) -> float | None:
+    gcs.mav.param_request_read_send(1, 1, name.encode(), -1)
+    msg = gcs.recv_match(type="PARAM_VALUE", blocking=True, timeout=5)
+    return msg.param_value if msg is not None else None
+
+
+def test_parameters_list_set_refuse_and_persist_across_a_restart(airship):
+    api_port, _, restart_autopilot = airship
+    gcs = mavutil.mavlink_connection(f"udpin:127.0.0.1:{api_port}", source_system=255)
+    try:
+        assert gcs.wait_heartbeat(timeout=60) is not None
+        gcs.mav.param_request_list_send(1, 1)
+        first = gcs.recv_match(type="PARAM_VALUE", blocking=True, timeout=5)
+        assert first is not None and first.param_count >= 30
+        indices = {first.param_index}
+        while len(indices) < first.param_count:  # the whole list, as QGroundControl waits for it
+            msg = gcs.recv_match(type="PARAM_VALUE", blocking=True, timeout=5)
+            assert msg is not None, f"list stopped after {len(indices)} of {first.param_count}"
+            indices.add(msg.param_index)
+        gcs.mav.param_set_send(1, 1, b"GDN_CRUISE_SPD", 8.5, mavutil.mavlink.MAV_PARAM_TYPE_REAL32)
+        echo = gcs.recv_match(type="PARAM_VALUE", condition="PARAM_VALUE.param_id=='GDN_CRUISE_SPD'",
+                              blocking=True, timeout=5)  # fmt: skip
+        assert echo is not None and echo.param_value == pytest.approx(8.5)
+        gcs.mav.param_set_send(
+            1, 1, b"GDN_CRUISE_SPD", 99.0, mavutil.mavlink.MAV_PARAM_TYPE_REAL32
+        )  # out of range
+        echo = gcs.recv_match(type="PARAM_VALUE", condition="PARAM_VALUE.param_id=='GDN_CRUISE_SPD'",
+                              blocking=True, timeout=5)  # fmt: skip
+        assert echo is not None and echo.param_value == pytest.approx(8.5)  # unchanged
+        restart_autopilot()
+        assert gcs.wait_heartbeat(timeout=60) is not None
+        deadline = time.monotonic() + 20
+        value = None
+        while time.monotonic() < deadline and value is None:
+            value = _param(gcs, "GDN_CRUISE_SPD")
+        assert value == pytest.approx(8.5)
+    finally:
+        gcs.close()
+
+
+@pytest.mark.parametrize("airship", [10.0], indirect=True)
+def test_mavsdk_uploads_downloads_and_flies_a_mission(airship):
+    from mavsdk.asyncio import Configuration, Mavsdk
+    from mavsdk.asyncio.plugins.mission import MissionAsync
+    from mavsdk.component_type import ComponentType
+    from mavsdk.plugins.mission import MissionItem, MissionPlan
+
+    api_port, _, _ = airship
+
+    def item(north_m: float) -> MissionItem:
+        return MissionItem(latitude_deg=-22.8184 + north_m / 110_700.0, longitude_deg=-47.0647,
+                           relative_altitude_m=150.0, speed_m_s=6.0, is_fly_through=True,
+                           acceptance_radius_m=15.0)  # fmt: skip
+
+    async def run():
+        config = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
+        async with Mavsdk(config) as sdk:
+            await sdk.add_any_connection(f"udpin://0.0.0.0:{api_port}")
+            system = await sdk.first_autopilot(timeout_s=60.0)
+            mission = MissionAsync(system)
+            plan = MissionPlan([item(150.0), item(300.0)])
+            await mission.upload_mission(plan)
+            back = await mission.download_mission()
+            assert len(back.mission_items) == 2
+            assert back.mission_items[1].latitude_deg == pytest.approx(
+                plan.mission_items[1].latitude_deg, abs=1e-6
+            )
+            await mission.start_mission()
+            async for progress in mission.subscribe_mission_progress():
+                if progress.current >= 1:
+                    break
+
+    asyncio.run(asyncio.wait_for(run(), 120))
