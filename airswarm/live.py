@@ -91,7 +91,7 @@ def autopilot_main(args: argparse.Namespace) -> int:
     from autopilot.mavlink.endpoint import MavlinkEndpoint
     from autopilot.mavlink.geo import Home
 
-    home = Home(*scenario_home(scenario))
+    home = Home(*(args.home if args.home else scenario_home(scenario)))
     endpoint = MavlinkEndpoint(
         args.sysid,
         home,
@@ -120,6 +120,19 @@ def scenario_home(scenario: Scenario | None) -> tuple[float, float, float]:
     return (h.lat_deg, h.lon_deg, h.alt_amsl_m)
 
 
+def parse_home(text: str) -> tuple[float, float, float]:
+    """LAT,LON,ALT_AMSL in degrees and metres, checked."""
+    try:
+        lat, lon, alt = (float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"home must be LAT,LON,ALT_AMSL, got {text!r}") from None
+    if not (-89.0 <= lat <= 89.0 and -180.0 <= lon <= 180.0 and -400.0 <= alt <= 9000.0):
+        raise argparse.ArgumentTypeError(
+            f"home {text!r} is out of range (|lat| <= 89, |lon| <= 180)"
+        )
+    return lat, lon, alt
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m airswarm.live")
     sub = parser.add_subparsers(dest="role", required=True)
@@ -143,6 +156,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     a.add_argument("--gcs-port", type=int, default=14550, help="MAVLink GCS port (0: none)")
     a.add_argument("--params-file", default=None, help="JSON file the parameters persist in")
+    a.add_argument(
+        "--home", type=parse_home, default=None, help="LAT,LON,ALT_AMSL (default: the scenario's)"
+    )
     a.set_defaults(func=autopilot_main)
     return parser
 

@@ -1,0 +1,120 @@
+"""``airswarm up``: the world, N autopilot processes and the mesh, until SIGINT or SIGTERM.
+
+Every child is started here and stopped here: on a signal, on the world's exit, and when this
+process is killed it takes its children with it at the next chance (they are also in its process
+group, so Ctrl-C at a terminal reaches them directly). An autopilot that crashes leaves its airship
+uncontrolled in the world, as a real one would; the rest fly on.
+"""
+
+from __future__ import annotations
+
+import json
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+from airswarm.live import parse_home
+from autopilot.mavlink.endpoint import API_BASE_PORT, GCS_PORT
+
+STOP_TIMEOUT_S = 10.0
+
+
+def _free_tcp_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def run_up(args) -> int:
+    scenario_args = ["--scenario", args.scenario] if args.scenario else []
+    world_port = args.world_port or _free_tcp_port()
+    endpoint = f"tcp/127.0.0.1:{world_port}"
+    state_dir = Path(args.state_dir)
+    state_dir.mkdir(parents=True, exist_ok=True)
+    python = sys.executable
+    children: list[tuple[str, subprocess.Popen]] = []
+    stop = threading.Event()
+
+    def on_signal(signum, _frame):
+        stop.set()
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+    try:
+        world = subprocess.Popen(
+            [python, "-m", "airswarm.live", "world", "--airships", str(args.airships), "--listen", endpoint,
+             "--speedup", str(args.speedup), *scenario_args],
+            stdout=subprocess.DEVNULL if args.json else None,
+        )  # fmt: skip
+        children.append(("world", world))
+        for k in range(1, args.airships + 1):
+            api_port = args.api_base_port + k - 1
+            cmd = [python, "-m", "airswarm.live", "autopilot", "--sysid", str(k), "--connect", endpoint,
+                   "--api-port", str(api_port), "--gcs-port", str(args.gcs_port),
+                   "--params-file", str(state_dir / f"params_{k}.json"), *scenario_args]  # fmt: skip
+            if args.home:
+                cmd += ["--home", ",".join(str(v) for v in args.home)]
+            p = subprocess.Popen(cmd)
+            children.append((f"autopilot {k}", p))
+            line = {"sysid": k, "pid": p.pid, "mavlink": f"udpin://0.0.0.0:{api_port}"}
+            if args.json:
+                print(json.dumps(line), flush=True)
+            else:
+                print(f"airship {k}: pid {p.pid}, MAVLink {line['mavlink']} (QGroundControl: udp {args.gcs_port})",
+                      flush=True)  # fmt: skip
+        reported: set[str] = set()
+        while not stop.is_set():
+            if world.poll() is not None:
+                print(
+                    f"airswarm up: the world exited ({world.returncode}); stopping", file=sys.stderr
+                )
+                return 1
+            for name, p in children[1:]:
+                if p.poll() is not None and name not in reported:
+                    reported.add(name)
+                    print(f"airswarm up: {name} exited ({p.returncode}); its airship is uncontrolled",
+                          file=sys.stderr)  # fmt: skip
+            stop.wait(0.2)
+        return 0
+    finally:
+        _stop_all(children)
+
+
+def _stop_all(children) -> None:
+    for _, p in children:
+        if p.poll() is None:
+            p.send_signal(signal.SIGTERM)
+    deadline = time.monotonic() + STOP_TIMEOUT_S
+    for _, p in children:
+        try:
+            p.wait(timeout=max(0.1, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait()
+
+
+def add_parser(sub) -> None:
+    up = sub.add_parser(
+        "up", help="start the world and one autopilot process per airship, until Ctrl-C"
+    )
+    up.add_argument("scenario", nargs="?", default=None, help="scenario file (optional)")
+    up.add_argument("--airships", type=int, default=3)
+    up.add_argument("--controller", choices=("formation", "boids", "rpso"), default="formation",
+                    help="swarm controller (the swarm layer comes next: until then each airship holds "
+                         "its own mode)")  # fmt: skip
+    up.add_argument("--speedup", type=float, default=1.0)
+    up.add_argument("--home", type=parse_home, default=None, help="LAT,LON,ALT_AMSL")
+    up.add_argument("--json", action="store_true", help="one JSON line per airship once it is up")
+    up.add_argument("--api-base-port", type=int, default=API_BASE_PORT)
+    up.add_argument("--gcs-port", type=int, default=GCS_PORT)
+    up.add_argument(
+        "--world-port", type=int, default=0, help="the world's Zenoh port (0: any free one)"
+    )
+    up.add_argument(
+        "--state-dir", default="out/state", help="where each airship keeps its parameters"
+    )
+    up.set_defaults(func=run_up)

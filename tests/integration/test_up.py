@@ -1,0 +1,82 @@
+"""``airswarm up``: three airships, each on its own MAVLink port and all on the shared GCS port."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from pymavlink import mavutil
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def _free_udp_ports(n: int) -> list[int]:
+    """n consecutive free UDP ports (the API ports are base + k - 1)."""
+    for base in range(20000, 60000, 97):
+        socks = []
+        try:
+            for k in range(n):
+                s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+                s.bind(("127.0.0.1", base + k))
+                socks.append(s)
+            return [base + k for k in range(n)]
+        except OSError:
+            continue
+        finally:
+            for s in socks:
+                s.close()
+    raise RuntimeError("no free port range")
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    return True
+
+
+def test_up_starts_three_distinct_vehicles_and_stops_every_child(tmp_path):
+    *api_ports, gcs_port = _free_udp_ports(4)
+    gcs = mavutil.mavlink_connection(f"udpin:127.0.0.1:{gcs_port}", source_system=255)
+    up = subprocess.Popen(
+        [sys.executable, "-m", "airswarm.cli", "up", "--airships", "3", "--json", "--api-base-port",
+         str(api_ports[0]), "--gcs-port", str(gcs_port), "--state-dir", str(tmp_path), "--speedup", "5"],
+        cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    pids = []
+    try:
+        lines = [json.loads(up.stdout.readline()) for _ in range(3)]
+        assert [line["sysid"] for line in lines] == [1, 2, 3]
+        assert [line["mavlink"] for line in lines] == [f"udpin://0.0.0.0:{p}" for p in api_ports]
+        pids = [line["pid"] for line in lines]
+
+        # each on its own API port
+        for k, port in enumerate(api_ports, start=1):
+            link = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255)
+            try:
+                hb = link.wait_heartbeat(timeout=60)
+                assert hb is not None and link.target_system == k
+            finally:
+                link.close()
+        # and all three on the shared GCS port at once, as QGroundControl sees them
+        seen = set()
+        deadline = time.monotonic() + 30
+        while len(seen) < 3 and time.monotonic() < deadline:
+            msg = gcs.recv_match(type="HEARTBEAT", blocking=True, timeout=1)
+            if msg is not None and msg.get_srcComponent() == 1:
+                seen.add(msg.get_srcSystem())
+        assert seen == {1, 2, 3}
+    finally:
+        gcs.close()
+        up.send_signal(signal.SIGTERM)
+        code = up.wait(timeout=30)
+    assert code == 0
+    time.sleep(0.5)
+    assert not [pid for pid in pids if _alive(pid)], "children left behind"
