@@ -70,7 +70,6 @@ import hashlib
 import logging
 import math
 import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -78,6 +77,7 @@ import numba
 import numpy as np
 from scipy import optimize
 
+from autopilot.files import write_atomically
 from sim_bridge.dynamics import (
     N_STATE,
     X_P,
@@ -698,17 +698,7 @@ def _table_arrays(table: TrimTable) -> dict[str, np.ndarray]:
 
 
 def _write_atomically(path: Path, table: TrimTable) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=path.stem + ".", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            np.savez(f, **_table_arrays(table))
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    write_atomically(path, lambda f: np.savez(f, **_table_arrays(table)))
 
 
 def _read(path: Path, key: str) -> TrimTable:

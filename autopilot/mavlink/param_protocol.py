@@ -30,9 +30,9 @@ import json
 import logging
 import math
 import os
-import tempfile
 from pathlib import Path
 
+from autopilot.files import write_atomically
 from autopilot.mavlink.effects import NOTHING, Outcome, SetParams
 from autopilot.mavlink.messages import (
     DEFAULT_ADDRESS,
@@ -131,17 +131,7 @@ class ParamStore:
         }
         document = {"format": FILE_FORMAT, "version": FILE_VERSION, "values": changed}
         text = json.dumps(document, indent=2, sort_keys=True) + "\n"
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-        try:
-            with os.fdopen(fd, "w", encoding="utf-8") as f:
-                f.write(text)
-                f.flush()
-                os.fsync(f.fileno())
-            os.replace(tmp, path)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
+        write_atomically(path, lambda f: f.write(text.encode("utf-8")))
 
 
 class ParamProtocol:
