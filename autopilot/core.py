@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import enum
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from autopilot import guidance as gd
 from autopilot.mission import (
@@ -209,6 +209,8 @@ class Autopilot:
         self.inner_loop = inner_loop
         self.smc = SlidingModeController(trim_table, airship_params, self.params.smc_gains())
         self._hover_gains = self.params.hover_gains()
+        # over a moving target the hover keeps close rather than keeping the nose in the wind
+        self._target_hover_gains = replace(self._hover_gains, max_nose_off_wind_rad=math.pi / 2)
         self._limits = gd.GuidanceLimits(airspeed_max_mps=HOVER_AIRSPEED_CAP_MPS)
         self.armed = True
         self.mode = FlightMode.HOLD
@@ -226,6 +228,7 @@ class Autopilot:
         self.params = params
         self.smc.gains = params.smc_gains()
         self._hover_gains = params.hover_gains()
+        self._target_hover_gains = replace(self._hover_gains, max_nose_off_wind_rad=math.pi / 2)
 
     def arm(self) -> None:
         if not self.armed:
@@ -399,12 +402,12 @@ class Autopilot:
             if p["GDN_TGT_LAW"] == TARGET_LAW_PAPER:
                 ref, st.target_phase = gd.target_reference(
                     own, m.yaw_rad, target, target_v, wind, p["GDN_TGT_LIMIT"], p["GDN_TGT_SPD"],
-                    limits=limits, hover_gains=hover_gains, previous_phase=st.target_phase,
+                    limits=limits, hover_gains=self._target_hover_gains, previous_phase=st.target_phase,
                 )  # fmt: skip
             else:
                 ref, st.target_phase = pursuit_reference(
                     own, m.yaw_rad, target, target_v, wind, p["GDN_TGT_LIMIT"], p["GDN_TGT_KPOS"],
-                    p["GDN_TGT_SPD"], limits, hover_gains, st.target_phase,
+                    p["GDN_TGT_SPD"], limits, self._target_hover_gains, st.target_phase,
                 )  # fmt: skip
             down = st.hold_down_m if math.isnan(sp.down_m) else sp.down_m
             return ref, down, status(target, phase=st.target_phase.value)

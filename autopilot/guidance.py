@@ -223,6 +223,12 @@ class HoverGains:
     k_psi_per_s: float = field(
         default=0.2, metadata=_spec(0.0, 5.0, "1/s", "yaw rate per radian of heading error")
     )
+    max_nose_off_wind_rad: float = field(
+        default=math.pi / 2,
+        metadata=_spec(
+            0.0, math.pi / 2, "rad", "inside the circle, the nose stays this close to the wind"
+        ),
+    )
     heading_min_airspeed_mps: float = field(
         default=0.3,
         metadata=_spec(0.0, 5.0, "m/s", "air speed below which the nose points into the wind"),
@@ -570,8 +576,23 @@ def hover_reference(
         v_lim = g.v_outside_max_mps
     scale = min(g.k_pos_per_s, v_lim / dist) if dist > _COINCIDENT_M else 0.0
     w_n, w_e = wind_ne_mps
-    va_n = scale * d_n - w_n
-    va_e = scale * d_e - w_e
+    vg_n, vg_e = scale * d_n, scale * d_e
+    wind_speed = math.hypot(w_n, w_e)
+    if (
+        g.max_nose_off_wind_rad < math.pi / 2
+        and wind_speed > g.heading_min_airspeed_mps
+        and dist <= radius_m
+    ):
+        # Inside the circle, limit the crosswind part of the asked ground velocity so the needed air
+        # velocity (and so the nose) stays within max_nose_off_wind of the wind's direction.
+        u_n, u_e = w_n / wind_speed, w_e / wind_speed
+        along = vg_n * u_n + vg_e * u_e
+        cross = -vg_n * u_e + vg_e * u_n
+        limit = max(wind_speed - along, 0.0) * math.tan(g.max_nose_off_wind_rad)
+        cross = max(-limit, min(limit, cross))
+        vg_n, vg_e = along * u_n - cross * u_e, along * u_e + cross * u_n
+    va_n = vg_n - w_n
+    va_e = vg_e - w_e
     if math.hypot(va_n, va_e) >= g.heading_min_airspeed_mps:
         heading = math.atan2(va_e, va_n)
     elif math.hypot(w_n, w_e) >= g.heading_min_airspeed_mps:

@@ -142,6 +142,14 @@ GUIDANCE_DEFS = [
     ParamDef(
         "GDN_HOV_VOUT", 5.0, 0.1, 13.0, "m/s", "hover: ground speed limit at twice the radius"
     ),
+    ParamDef(
+        "GDN_HOV_NOSE",
+        10.0,
+        0.0,
+        90.0,
+        "deg",
+        "hover: the nose stays this close to the wind inside the circle",
+    ),
     ParamDef("GDN_WIND_TAU", 1.0, 0.1, 60.0, "s", "time constant of the wind estimate"),
     ParamDef("RTL_ALT", 100.0, 5.0, 1000.0, "m", "return-to-launch height above home"),
     ParamDef("LND_SPEED", 0.5, 0.1, 2.0, "m/s", "landing descent rate"),
@@ -186,6 +194,7 @@ class AutopilotParams:
             k_pos_per_s=self.values["GDN_HOV_KPOS"],
             v_inside_max_mps=self.values["GDN_HOV_VIN"],
             v_outside_max_mps=max(self.values["GDN_HOV_VOUT"], self.values["GDN_HOV_VIN"]),
+            max_nose_off_wind_rad=math.radians(self.values["GDN_HOV_NOSE"]),
         )
 
     def smc_gains(self) -> SmcGains:
