@@ -55,7 +55,8 @@ def run_up(args) -> int:
             api_port = args.api_base_port + k - 1
             cmd = [python, "-m", "airswarm.live", "autopilot", "--sysid", str(k), "--connect", endpoint,
                    "--api-port", str(api_port), "--gcs-port", str(args.gcs_port),
-                   "--params-file", str(state_dir / f"params_{k}.json"), *scenario_args]  # fmt: skip
+                   "--params-file", str(state_dir / f"params_{k}.json"), "--tlog", str(state_dir / f"airship_{k}.tlog"),
+                   *scenario_args]  # fmt: skip
             if args.home:
                 cmd += ["--home", ",".join(str(v) for v in args.home)]
             p = subprocess.Popen(cmd)

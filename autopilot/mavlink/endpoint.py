@@ -13,7 +13,10 @@ from __future__ import annotations
 
 import contextlib
 import socket
+import struct
+import time
 from dataclasses import dataclass, field
+from pathlib import Path
 
 from autopilot.core import Autopilot, Measurement
 from autopilot.mavlink import command_protocol as cp
@@ -47,11 +50,35 @@ class EndpointStats:
     not_for_us: int = 0
 
 
+class Tlog:
+    """A telemetry log as MAVProxy and QGroundControl write it: per message, an 8-byte big-endian
+    Unix time in microseconds, then the message's bytes. Flushed at least once a second, so a
+    SIGKILL loses at most the last second."""
+
+    FLUSH_EVERY_S = 1.0
+
+    def __init__(self, path: str) -> None:
+        Path(path).parent.mkdir(parents=True, exist_ok=True)
+        self._file = open(path, "ab")  # noqa: SIM115  (held open for the process's life)
+        self._last_flush = time.monotonic()
+
+    def write(self, raw: bytes) -> None:
+        self._file.write(struct.pack(">Q", int(time.time() * 1e6)) + raw)
+        now = time.monotonic()
+        if now - self._last_flush >= self.FLUSH_EVERY_S:
+            self._file.flush()
+            self._last_flush = now
+
+    def close(self) -> None:
+        self._file.close()
+
+
 class UdpLink:
     """One UDP conversation with a ground port: a socket of ours, sending to ``remote``."""
 
-    def __init__(self, remote: tuple[str, int], sysid: int) -> None:
+    def __init__(self, remote: tuple[str, int], sysid: int, tlog: Tlog | None = None) -> None:
         self.remote = remote
+        self.tlog = tlog
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.bind(("127.0.0.1", 0))
         self.sock.setblocking(False)
@@ -60,8 +87,11 @@ class UdpLink:
         self.peer: tuple[str, int] | None = None  # where replies go: the last sender, else remote
 
     def send(self, msg) -> None:
+        raw = msg.pack(self.mav)
+        if self.tlog is not None:
+            self.tlog.write(raw)
         with contextlib.suppress(OSError):  # nobody listening yet is not an error on a UDP link
-            self.sock.sendto(msg.pack(self.mav), self.peer or self.remote)
+            self.sock.sendto(raw, self.peer or self.remote)
 
     def receive(self, stats: EndpointStats) -> list:
         out = []
@@ -82,6 +112,8 @@ class UdpLink:
                 if msg.get_type() == "BAD_DATA":
                     stats.malformed_bytes += len(getattr(msg, "data", b""))
                     continue
+                if self.tlog is not None:
+                    self.tlog.write(bytes(msg.get_msgbuf()))
                 out.append(msg)
 
     def close(self) -> None:
@@ -98,11 +130,13 @@ class MavlinkEndpoint:
     gcs_port: int | None = GCS_PORT
     autopilot_type: int = mavlink.MAV_AUTOPILOT_PX4
     params_path: str | None = None  # where PARAM_SETs persist (JSON); None keeps them in memory
+    tlog_path: str | None = None  # telemetry log of the API link (every message in and out)
 
     def __post_init__(self) -> None:
         self.own = Address(self.sysid, AUTOPILOT_COMPONENT)
         api = self.api_port if self.api_port is not None else API_BASE_PORT + self.sysid - 1
-        self.links = [UdpLink(("127.0.0.1", api), self.sysid)]
+        self.tlog = Tlog(self.tlog_path) if self.tlog_path else None
+        self.links = [UdpLink(("127.0.0.1", api), self.sysid, self.tlog)]
         if self.gcs_port:
             self.links.append(UdpLink(("127.0.0.1", self.gcs_port), self.sysid))
         self.stats = EndpointStats()
@@ -113,11 +147,14 @@ class MavlinkEndpoint:
         self._mission_seq = -1  # the last MISSION_CURRENT sent
         self.schedule = TelemetrySchedule()
         self.telemetry = TelemetryBuilder(self.home, self.autopilot_type, cp.heartbeat_modes)
+        self.telemetry.uid = self.sysid
         self._requested: list[int] = []  # REQUEST_MESSAGE ids to send once
 
     def close(self) -> None:
         for link in self.links:
             link.close()
+        if self.tlog is not None:
+            self.tlog.close()
 
     def poll(self, now_s: float, autopilot: Autopilot, p_ned_m) -> None:
         """Read every pending message, answer it, and apply what it asks of the autopilot."""

@@ -32,6 +32,17 @@ SENSORS = (
     | M.MAV_SYS_STATUS_SENSOR_BATTERY
 )  # what the emulated airship carries; all present, enabled and healthy
 
+CAPABILITIES = (
+    M.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT
+    | M.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
+    | M.MAV_PROTOCOL_CAPABILITY_MISSION_INT
+    | M.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+    | M.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+    | M.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE
+    | M.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY
+)
+FLIGHT_SW_VERSION = (0 << 24) | (1 << 16) | (0 << 8) | 255  # 0.1.0, release (MAVLink's packing)
+
 DEFAULT_RATES_HZ = {
     M.MAVLINK_MSG_ID_HEARTBEAT: 1.0,
     M.MAVLINK_MSG_ID_SYS_STATUS: 1.0,
@@ -87,9 +98,8 @@ class TelemetryBuilder:
         self.home = home
         self.autopilot_type = autopilot_type
         self.heartbeat_modes = heartbeat_modes  # (FlightMode, armed) -> (base_mode, custom_mode)
-        self.battery_remaining = (
-            1.0  # fraction; a simple energy count from the thrust (see battery)
-        )
+        self.battery_remaining = 1.0  # fraction; not yet drawn down (no energy model)
+        self.uid = 0  # the endpoint sets its system id
 
     def build(self, msg_id: int, m: Measurement, ap: Autopilot):
         """The message with this id, or None if this builder does not make it."""
@@ -170,6 +180,24 @@ class TelemetryBuilder:
                                                round(self.home.alt_amsl_m * 1000), 0.0, 0.0, 0.0,
                                                [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0)  # fmt: skip
 
+    def autopilot_version(self, m: Measurement, ap: Autopilot):
+        """AUTOPILOT_VERSION with the capabilities this airship really has (no FTP, no offboard
+        position targets yet), so QGroundControl fetches parameters with PARAM_REQUEST_LIST."""
+        return M.MAVLink_autopilot_version_message(
+            CAPABILITIES,
+            FLIGHT_SW_VERSION,
+            0,
+            0,
+            0,
+            [0] * 8,
+            [0] * 8,
+            [0] * 8,
+            0,
+            0,
+            self.uid,
+            [0] * 18,
+        )
+
     def _battery(self) -> tuple[int, int, int]:
         """12S lithium pack: 50.4 V full to 42 V empty, linear in the remaining charge."""
         remaining = max(0.0, min(1.0, self.battery_remaining))
@@ -197,4 +225,5 @@ _BUILDERS = {
     M.MAVLINK_MSG_ID_BATTERY_STATUS: TelemetryBuilder.battery_status,
     M.MAVLINK_MSG_ID_WIND_COV: TelemetryBuilder.wind_cov,
     M.MAVLINK_MSG_ID_HOME_POSITION: TelemetryBuilder.home_position,
+    M.MAVLINK_MSG_ID_AUTOPILOT_VERSION: TelemetryBuilder.autopilot_version,
 }

@@ -80,3 +80,10 @@ def test_up_starts_three_distinct_vehicles_and_stops_every_child(tmp_path):
     assert code == 0
     time.sleep(0.5)
     assert not [pid for pid in pids if _alive(pid)], "children left behind"
+    # each airship's telemetry log reads back as MAVLink: its heartbeats are there, in order of time
+    for k in (1, 2, 3):
+        log = mavutil.mavlink_connection(str(tmp_path / f"airship_{k}.tlog"))
+        beats = []
+        while (msg := log.recv_match(type="HEARTBEAT")) is not None:
+            beats.append(msg)
+        assert beats and all(b.get_srcSystem() == k for b in beats)

@@ -84,3 +84,13 @@ def test_schedule_follows_rates_and_set_message_interval():
     assert mavlink.MAVLINK_MSG_ID_HEARTBEAT in s.due(101.0)
     s.set_interval(mavlink.MAVLINK_MSG_ID_ATTITUDE, 500_000)
     assert math.isclose(s.intervals_s[mavlink.MAVLINK_MSG_ID_ATTITUDE], 0.5)
+
+
+def test_autopilot_version_claims_only_what_the_airship_does():
+    m, ap = _fixture()
+    builder = TelemetryBuilder(Home(), mavlink.MAV_AUTOPILOT_PX4, lambda mode, armed: (0, 0))
+    v = _roundtrip(builder.build(mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION, m, ap))
+    assert v.capabilities & mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT
+    assert v.capabilities & mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+    assert not v.capabilities & mavlink.MAV_PROTOCOL_CAPABILITY_FTP
+    assert not v.capabilities & mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
