@@ -8,9 +8,9 @@ from __future__ import annotations
 
 from typing import TextIO
 
-from bench import control, world
+from bench import control, live, world
 
-BENCHMARKS = (world, control)
+BENCHMARKS = (world, control, live)
 
 
 def run_all(quick: bool = False, log: TextIO | None = None) -> dict[str, float]:
