@@ -99,6 +99,7 @@ def autopilot_main(args: argparse.Namespace) -> int:
         gcs_port=args.gcs_port or None,
         params_path=args.params_file,
         tlog_path=args.tlog,
+        tcp_port=args.tcp_port,
     )
     autopilot.set_params(endpoint.param_store.params)  # the values a previous run saved
     if scenario and scenario.mission:
@@ -158,6 +159,7 @@ def build_parser() -> argparse.ArgumentParser:
     a.add_argument("--gcs-port", type=int, default=14550, help="MAVLink GCS port (0: none)")
     a.add_argument("--params-file", default=None, help="JSON file the parameters persist in")
     a.add_argument("--tlog", default=None, help="telemetry log (.tlog) of the API link")
+    a.add_argument("--tcp-port", type=int, default=None, help="also serve MAVLink on this TCP port")
     a.add_argument(
         "--home", type=parse_home, default=None, help="LAT,LON,ALT_AMSL (default: the scenario's)"
     )

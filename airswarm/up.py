@@ -59,9 +59,13 @@ def run_up(args) -> int:
                    *scenario_args]  # fmt: skip
             if args.home:
                 cmd += ["--home", ",".join(str(v) for v in args.home)]
+            if args.tcp_base_port:
+                cmd += ["--tcp-port", str(args.tcp_base_port + 10 * (k - 1))]
             p = subprocess.Popen(cmd)
             children.append((f"autopilot {k}", p))
             line = {"sysid": k, "pid": p.pid, "mavlink": f"udpin://0.0.0.0:{api_port}"}
+            if args.tcp_base_port:
+                line["mavlink_tcp"] = f"tcpout://127.0.0.1:{args.tcp_base_port + 10 * (k - 1)}"
             if args.json:
                 print(json.dumps(line), flush=True)
             else:
@@ -112,6 +116,10 @@ def add_parser(sub) -> None:
     up.add_argument("--json", action="store_true", help="one JSON line per airship once it is up")
     up.add_argument("--api-base-port", type=int, default=API_BASE_PORT)
     up.add_argument("--gcs-port", type=int, default=GCS_PORT)
+    up.add_argument(
+        "--tcp-base-port", type=int, default=5760,
+        help="airship k also serves MAVLink on TCP base + 10 (k - 1), like ArduPilot SITL; 0: none",
+    )  # fmt: skip
     up.add_argument(
         "--world-port", type=int, default=0, help="the world's Zenoh port (0: any free one)"
     )

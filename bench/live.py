@@ -50,7 +50,7 @@ class Fleet:
         self.base = _free_udp_base(n)
         self.proc = subprocess.Popen(
             [sys.executable, "-m", "airswarm.cli", "up", "--airships", str(n), "--json", "--api-base-port",
-             str(self.base), "--gcs-port", "0", "--state-dir", state_dir],
+             str(self.base), "--gcs-port", "0", "--tcp-base-port", "0", "--state-dir", state_dir],
             cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
         )  # fmt: skip
         self.pids = [json.loads(self.proc.stdout.readline())["pid"] for _ in range(n)]

@@ -120,6 +120,78 @@ class UdpLink:
         self.sock.close()
 
 
+class TcpClientLink(UdpLink):
+    """One ground tool connected to the airship's TCP server port (ArduPilot's SITL habit)."""
+
+    def __init__(self, conn: socket.socket, sysid: int, tlog: Tlog | None = None) -> None:
+        self.remote = conn.getpeername()
+        self.tlog = tlog
+        self.sock = conn
+        self.sock.setblocking(False)
+        self.mav = mavlink.MAVLink(None, srcSystem=sysid, srcComponent=AUTOPILOT_COMPONENT)
+        self.mav.robust_parsing = True
+        self.peer = None
+        self.closed = False
+
+    def send(self, msg) -> None:
+        if self.closed:
+            return
+        raw = msg.pack(self.mav)
+        if self.tlog is not None:
+            self.tlog.write(raw)
+        try:
+            self.sock.sendall(raw)
+        except (BlockingIOError, InterruptedError):
+            pass  # a client that does not read loses telemetry, not the airship's loop
+        except OSError:
+            self.closed = True
+
+    def receive(self, stats: EndpointStats) -> list:
+        out = []
+        while not self.closed:
+            try:
+                data = self.sock.recv(MAX_DATAGRAM)
+            except (BlockingIOError, InterruptedError):
+                break
+            except OSError:
+                self.closed = True
+                break
+            if not data:
+                self.closed = True
+                break
+            try:
+                msgs = self.mav.parse_buffer(data) or []
+            except Exception:
+                stats.malformed_bytes += len(data)
+                continue
+            out += [m for m in msgs if m.get_type() != "BAD_DATA"]
+        return out
+
+
+class TcpServer:
+    """A listening TCP port on loopback; every accepted connection becomes a link."""
+
+    def __init__(self, port: int) -> None:
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        self.sock.bind(("127.0.0.1", port))
+        self.sock.listen(4)
+        self.sock.setblocking(False)
+        self.port = self.sock.getsockname()[1]
+
+    def accept(self) -> list[socket.socket]:
+        conns = []
+        while True:
+            try:
+                conn, _ = self.sock.accept()
+            except (BlockingIOError, InterruptedError):
+                return conns
+            conns.append(conn)
+
+    def close(self) -> None:
+        self.sock.close()
+
+
 @dataclass
 class MavlinkEndpoint:
     """All MAVLink of one airship: links, protocols, telemetry."""
@@ -131,6 +203,7 @@ class MavlinkEndpoint:
     autopilot_type: int = mavlink.MAV_AUTOPILOT_PX4
     params_path: str | None = None  # where PARAM_SETs persist (JSON); None keeps them in memory
     tlog_path: str | None = None  # telemetry log of the API link (every message in and out)
+    tcp_port: int | None = None  # a TCP server port as well (None: none; 0: any free one)
 
     def __post_init__(self) -> None:
         self.own = Address(self.sysid, AUTOPILOT_COMPONENT)
@@ -140,6 +213,7 @@ class MavlinkEndpoint:
         if self.gcs_port:
             self.links.append(UdpLink(("127.0.0.1", self.gcs_port), self.sysid))
         self.stats = EndpointStats()
+        self.tcp = TcpServer(self.tcp_port) if self.tcp_port is not None else None
         self.commands = cp.CommandProtocol(self.own, self.home)
         self.missions = MissionProtocol(self.own, self.home)
         self.param_store = ParamStore.load(self.params_path) if self.params_path else ParamStore()
@@ -151,6 +225,8 @@ class MavlinkEndpoint:
         self._requested: list[int] = []  # REQUEST_MESSAGE ids to send once
 
     def close(self) -> None:
+        if self.tcp is not None:
+            self.tcp.close()
         for link in self.links:
             link.close()
         if self.tlog is not None:
@@ -158,6 +234,12 @@ class MavlinkEndpoint:
 
     def poll(self, now_s: float, autopilot: Autopilot, p_ned_m) -> None:
         """Read every pending message, answer it, and apply what it asks of the autopilot."""
+        if self.tcp is not None:
+            self.links += [TcpClientLink(conn, self.sysid) for conn in self.tcp.accept()]
+            gone = [link for link in self.links if getattr(link, "closed", False)]
+            for link in gone:
+                link.close()
+                self.links.remove(link)
         for link in self.links:
             for msg in link.receive(self.stats):
                 self.stats.received += 1

@@ -44,10 +44,12 @@ def _alive(pid: int) -> bool:
 
 def test_up_starts_three_distinct_vehicles_and_stops_every_child(tmp_path):
     *api_ports, gcs_port = _free_udp_ports(4)
+    tcp_base = _free_udp_ports(1)[0]  # airships 1..3 serve TCP on tcp_base, +10, +20
     gcs = mavutil.mavlink_connection(f"udpin:127.0.0.1:{gcs_port}", source_system=255)
     up = subprocess.Popen(
         [sys.executable, "-m", "airswarm.cli", "up", "--airships", "3", "--json", "--api-base-port",
-         str(api_ports[0]), "--gcs-port", str(gcs_port), "--state-dir", str(tmp_path), "--speedup", "5"],
+         str(api_ports[0]), "--gcs-port", str(gcs_port), "--state-dir", str(tmp_path), "--speedup", "5",
+         "--tcp-base-port", str(tcp_base)],
         cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )  # fmt: skip
     pids = []
@@ -65,6 +67,15 @@ def test_up_starts_three_distinct_vehicles_and_stops_every_child(tmp_path):
                 assert hb is not None and link.target_system == k
             finally:
                 link.close()
+        # a tool that prefers TCP gets airship 2 on its TCP port, answering commands
+        tcp = mavutil.mavlink_connection(f"tcp:127.0.0.1:{tcp_base + 10}", source_system=254)
+        try:
+            assert tcp.wait_heartbeat(timeout=30) is not None and tcp.target_system == 2
+            tcp.mav.command_long_send(2, 1, 31999, 0, 0, 0, 0, 0, 0, 0, 0)
+            ack = tcp.recv_match(type="COMMAND_ACK", blocking=True, timeout=5)
+            assert ack is not None and ack.result == mavutil.mavlink.MAV_RESULT_UNSUPPORTED
+        finally:
+            tcp.close()
         # and all three on the shared GCS port at once, as QGroundControl sees them
         seen = set()
         deadline = time.monotonic() + 30
