@@ -88,7 +88,7 @@ def autopilot_main(args: argparse.Namespace) -> int:
         spec = next((a for a in scenario.airships if a.sysid == args.sysid), None)
         if spec is not None and spec.mode == "mission":
             autopilot.set_mode(FlightMode.MISSION)
-    from autopilot.mavlink.endpoint import MavlinkEndpoint
+    from autopilot.mavlink.endpoint import MavlinkEndpoint, signing_key
     from autopilot.mavlink.geo import Home
 
     home = Home(*(args.home if args.home else scenario_home(scenario)))
@@ -100,6 +100,7 @@ def autopilot_main(args: argparse.Namespace) -> int:
         params_path=args.params_file,
         tlog_path=args.tlog,
         tcp_port=args.tcp_port,
+        signing=signing_key(args.signing_key) if args.signing_key else None,
     )
     autopilot.set_params(endpoint.param_store.params)  # the values a previous run saved
     if scenario and scenario.mission:
@@ -160,6 +161,11 @@ def build_parser() -> argparse.ArgumentParser:
     a.add_argument("--params-file", default=None, help="JSON file the parameters persist in")
     a.add_argument("--tlog", default=None, help="telemetry log (.tlog) of the API link")
     a.add_argument("--tcp-port", type=int, default=None, help="also serve MAVLink on this TCP port")
+    a.add_argument(
+        "--signing-key",
+        default=None,
+        help="MAVLink 2 signing passphrase (SHA-256 key, as MAVProxy)",
+    )
     a.add_argument(
         "--home", type=parse_home, default=None, help="LAT,LON,ALT_AMSL (default: the scenario's)"
     )

@@ -61,6 +61,8 @@ def run_up(args) -> int:
                 cmd += ["--home", ",".join(str(v) for v in args.home)]
             if args.tcp_base_port:
                 cmd += ["--tcp-port", str(args.tcp_base_port + 10 * (k - 1))]
+            if args.signing_key:
+                cmd += ["--signing-key", args.signing_key]
             p = subprocess.Popen(cmd)
             children.append((f"autopilot {k}", p))
             line = {"sysid": k, "pid": p.pid, "mavlink": f"udpin://0.0.0.0:{api_port}"}

@@ -12,6 +12,7 @@ applied to the ``Autopilot`` without locks.
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import socket
 import struct
 import time
@@ -71,6 +72,26 @@ class Tlog:
 
     def close(self) -> None:
         self._file.close()
+
+
+SIGNING_EPOCH_S = 1420070400  # MAVLink 2 signing timestamps count 10 us from 2015-01-01
+UNSIGNED_ALLOWED = frozenset(
+    {mavlink.MAVLINK_MSG_ID_HEARTBEAT, mavlink.MAVLINK_MSG_ID_RADIO_STATUS}
+)
+
+
+def signing_key(passphrase: str) -> bytes:
+    """The 32-byte secret key of a passphrase, as MAVProxy's ``signing setup`` derives it (SHA-256)."""
+    return hashlib.sha256(passphrase.encode("utf-8")).digest()
+
+
+def enable_signing(mav, key: bytes, link_id: int) -> None:
+    """Sign everything sent on ``mav`` and accept only signed messages (but heartbeats, radio status)."""
+    mav.signing.secret_key = key
+    mav.signing.sign_outgoing = True
+    mav.signing.link_id = link_id
+    mav.signing.timestamp = int((time.time() - SIGNING_EPOCH_S) * 1e5)
+    mav.signing.allow_unsigned_callback = lambda _mav, msg_id: msg_id in UNSIGNED_ALLOWED
 
 
 class UdpLink:
@@ -204,6 +225,9 @@ class MavlinkEndpoint:
     params_path: str | None = None  # where PARAM_SETs persist (JSON); None keeps them in memory
     tlog_path: str | None = None  # telemetry log of the API link (every message in and out)
     tcp_port: int | None = None  # a TCP server port as well (None: none; 0: any free one)
+    signing: bytes | None = (
+        None  # MAVLink 2 secret key: unsigned commands are refused, all sent is signed
+    )
 
     def __post_init__(self) -> None:
         self.own = Address(self.sysid, AUTOPILOT_COMPONENT)
@@ -214,6 +238,9 @@ class MavlinkEndpoint:
             self.links.append(UdpLink(("127.0.0.1", self.gcs_port), self.sysid))
         self.stats = EndpointStats()
         self.tcp = TcpServer(self.tcp_port) if self.tcp_port is not None else None
+        if self.signing is not None:
+            for link_id, link in enumerate(self.links):
+                enable_signing(link.mav, self.signing, link_id)
         self.commands = cp.CommandProtocol(self.own, self.home)
         self.missions = MissionProtocol(self.own, self.home)
         self.param_store = ParamStore.load(self.params_path) if self.params_path else ParamStore()
@@ -235,7 +262,11 @@ class MavlinkEndpoint:
     def poll(self, now_s: float, autopilot: Autopilot, p_ned_m) -> None:
         """Read every pending message, answer it, and apply what it asks of the autopilot."""
         if self.tcp is not None:
-            self.links += [TcpClientLink(conn, self.sysid) for conn in self.tcp.accept()]
+            for conn in self.tcp.accept():
+                link = TcpClientLink(conn, self.sysid)
+                if self.signing is not None:
+                    enable_signing(link.mav, self.signing, len(self.links))
+                self.links.append(link)
             gone = [link for link in self.links if getattr(link, "closed", False)]
             for link in gone:
                 link.close()

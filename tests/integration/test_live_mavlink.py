@@ -194,3 +194,36 @@ def test_mavsdk_uploads_downloads_and_flies_a_mission(airship):
                     break
 
     asyncio.run(asyncio.wait_for(run(), 120))
+
+
+def test_with_signing_unsigned_commands_are_refused_and_telemetry_is_signed(tmp_path):
+    import hashlib
+
+    world_port = _free_port()
+    api_port = _free_port(socket.SOCK_DGRAM)
+    procs = [
+        subprocess.Popen([sys.executable, "-m", "airswarm.live", "world", "--airships", "1", "--listen",
+                          f"tcp/127.0.0.1:{world_port}"], cwd=ROOT, stdout=subprocess.DEVNULL,
+                         stderr=subprocess.DEVNULL),
+        _autopilot(world_port, api_port, "--signing-key", "swarm secret"),
+    ]  # fmt: skip
+    gcs = mavutil.mavlink_connection(f"udpin:127.0.0.1:{api_port}", source_system=255)
+    try:
+        hb = gcs.wait_heartbeat(timeout=60)
+        assert hb is not None
+        key = hashlib.sha256(b"swarm secret").digest()
+        # unsigned: no answer at all
+        gcs.mav.command_long_send(1, 1, 31999, 0, 0, 0, 0, 0, 0, 0, 0)
+        assert gcs.recv_match(type="COMMAND_ACK", blocking=True, timeout=3) is None
+        # signed with the key: answered, and what the airship sends is signed
+        gcs.setup_signing(key, sign_outgoing=True)
+        gcs.mav.command_long_send(1, 1, 31999, 0, 0, 0, 0, 0, 0, 0, 0)
+        ack = gcs.recv_match(type="COMMAND_ACK", blocking=True, timeout=5)
+        assert ack is not None and ack.result == mavutil.mavlink.MAV_RESULT_UNSUPPORTED
+        hb = gcs.recv_match(type="HEARTBEAT", blocking=True, timeout=5)
+        assert hb is not None and hb.get_signed()
+    finally:
+        gcs.close()
+        for p in procs:
+            p.kill()
+            p.wait(timeout=10)
