@@ -227,3 +227,72 @@ def test_with_signing_unsigned_commands_are_refused_and_telemetry_is_signed(tmp_
         for p in procs:
             p.kill()
             p.wait(timeout=10)
+
+
+def test_qgroundcontrol_connection_sequence_replayed(airship):
+    """What QGroundControl's PX4 plugin sends on connecting, and then for RTL, Land and Hold."""
+    api_port, _, _ = airship
+    M = mavutil.mavlink
+    qgc = mavutil.mavlink_connection(
+        f"udpin:127.0.0.1:{api_port}", source_system=255, source_component=190
+    )
+    try:
+        assert qgc.wait_heartbeat(timeout=60).autopilot == M.MAV_AUTOPILOT_PX4
+        qgc.mav.heartbeat_send(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, M.MAV_STATE_ACTIVE)
+        # capabilities: REQUEST_MESSAGE(AUTOPILOT_VERSION)
+        qgc.mav.command_long_send(
+            1, 1, M.MAV_CMD_REQUEST_MESSAGE, 0, M.MAVLINK_MSG_ID_AUTOPILOT_VERSION, 0, 0, 0, 0, 0, 0
+        )
+        version = qgc.recv_match(type="AUTOPILOT_VERSION", blocking=True, timeout=5)
+        assert version is not None and version.capabilities & M.MAV_PROTOCOL_CAPABILITY_MISSION_INT
+        # the whole parameter list, then the three mission lists
+        qgc.mav.param_request_list_send(1, 1)
+        first = qgc.recv_match(type="PARAM_VALUE", blocking=True, timeout=5)
+        got = {first.param_index}
+        while len(got) < first.param_count:
+            msg = qgc.recv_match(type="PARAM_VALUE", blocking=True, timeout=5)
+            assert msg is not None
+            got.add(msg.param_index)
+        for mission_type in (
+            M.MAV_MISSION_TYPE_MISSION,
+            M.MAV_MISSION_TYPE_FENCE,
+            M.MAV_MISSION_TYPE_RALLY,
+        ):
+            qgc.mav.mission_request_list_send(1, 1, mission_type)
+            count = qgc.recv_match(type="MISSION_COUNT", blocking=True, timeout=5)
+            assert count is not None and count.mission_type == mission_type and count.count == 0
+            qgc.mav.mission_ack_send(1, 1, M.MAV_MISSION_ACCEPTED, mission_type)
+        # flight-mode changes as the PX4 plugin sends them: DO_SET_MODE with PX4 main/sub modes
+        for sub_mode in (5, 6, 3):  # AUTO.RTL, AUTO.LAND, AUTO.LOITER (Hold)
+            qgc.mav.command_long_send(
+                1,
+                1,
+                M.MAV_CMD_DO_SET_MODE,
+                0,
+                M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+                4,
+                sub_mode,
+                0,
+                0,
+                0,
+                0,
+            )
+            ack = qgc.recv_match(type="COMMAND_ACK", blocking=True, timeout=5)
+            assert (
+                ack is not None
+                and ack.command == M.MAV_CMD_DO_SET_MODE
+                and ack.result == M.MAV_RESULT_ACCEPTED
+            )
+            deadline = time.monotonic() + 5
+            while time.monotonic() < deadline:
+                hb = qgc.recv_match(type="HEARTBEAT", blocking=True, timeout=2)
+                if (
+                    hb is not None
+                    and hb.get_srcSystem() == 1
+                    and (hb.custom_mode >> 24) == sub_mode
+                ):
+                    break
+            else:
+                raise AssertionError(f"heartbeat never showed AUTO sub mode {sub_mode}")
+    finally:
+        qgc.close()
