@@ -74,14 +74,20 @@ class Measurement:
     v_air_frd_mps: tuple[float, float, float]
     wind_ned_mps: tuple[float, float, float]
     tilt_rad: tuple[float, float, float, float]
+    thrust_n: tuple[float, float, float, float] = (
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+    )  # actual thrusts (battery use)
 
     @classmethod
     def from_sensors(cls, s: AirshipSensors) -> Measurement:
         roll, pitch, yaw = quat_to_euler(s.q_wxyz)
         a = s.actuators
-        tilt = (
-            (float(a[6]), float(a[7]), float(a[8]), float(a[9])) if a.shape[0] == 10 else (0.0,) * 4
-        )
+        six_dof = a.shape[0] == 10
+        tilt = tuple(a[6:10].tolist()) if six_dof else (0.0,) * 4
+        thrust = tuple(a[2:6].tolist()) if six_dof else (0.0,) * 4
         return cls(
             t_s=s.t_s,
             p_ned_m=tuple(s.p_ned_m.tolist()),
@@ -93,6 +99,7 @@ class Measurement:
             v_air_frd_mps=tuple(s.v_air_frd_mps.tolist()),
             wind_ned_mps=tuple(s.wind_ned_mps.tolist()),
             tilt_rad=tilt,
+            thrust_n=thrust,
         )
 
     @property

@@ -98,11 +98,12 @@ class TelemetryBuilder:
         self.home = home
         self.autopilot_type = autopilot_type
         self.heartbeat_modes = heartbeat_modes  # (FlightMode, armed) -> (base_mode, custom_mode)
-        self.battery_remaining = 1.0  # fraction; not yet drawn down (no energy model)
+        self.battery = Battery()
         self.uid = 0  # the endpoint sets its system id
 
     def build(self, msg_id: int, m: Measurement, ap: Autopilot):
         """The message with this id, or None if this builder does not make it."""
+        self.battery.update(m)
         method = _BUILDERS.get(msg_id)
         return method(self, m, ap) if method else None
 
@@ -199,9 +200,52 @@ class TelemetryBuilder:
         )
 
     def _battery(self) -> tuple[int, int, int]:
-        """12S lithium pack: 50.4 V full to 42 V empty, linear in the remaining charge."""
-        remaining = max(0.0, min(1.0, self.battery_remaining))
-        return round(1000 * (42.0 + 8.4 * remaining)), 500, round(100 * remaining)
+        b = self.battery
+        return round(1000 * b.voltage_v), round(100 * b.current_a), round(100 * b.remaining)
+
+
+class Battery:
+    """A 12S 20 Ah lithium pack drawn by the thrusters and the avionics.
+
+    Propeller power from momentum theory, P = |T|^1.5 / sqrt(2 rho A) / eta, with a 0.6 m propeller
+    (A = 0.283 m^2), air at 1.145 kg/m^3 and eta = 0.55 (figure of merit 0.7 times motor and ESC
+    0.8); 25 W of avionics and servos. Voltage falls linearly from 50.4 V full to 42 V empty.
+    Hovering on about 30 N that is some 170 W, five hours on 888 Wh.
+    """
+
+    CAPACITY_WH = 12 * 3.7 * 20.0
+    PROP_AREA_M2 = math.pi * 0.3**2
+    RHO_KGPM3 = 1.145
+    ETA = 0.55
+    AVIONICS_W = 25.0
+
+    def __init__(self) -> None:
+        self.energy_wh = self.CAPACITY_WH
+        self.power_w = self.AVIONICS_W
+        self._last_t: float | None = None
+
+    def update(self, m: Measurement) -> None:
+        if self._last_t is not None and m.t_s <= self._last_t:
+            return
+        k = 1.0 / (math.sqrt(2.0 * self.RHO_KGPM3 * self.PROP_AREA_M2) * self.ETA)
+        self.power_w = self.AVIONICS_W + sum(k * abs(t) ** 1.5 for t in m.thrust_n)
+        if self._last_t is not None:
+            self.energy_wh = max(
+                0.0, self.energy_wh - self.power_w * (m.t_s - self._last_t) / 3600.0
+            )
+        self._last_t = m.t_s
+
+    @property
+    def remaining(self) -> float:
+        return self.energy_wh / self.CAPACITY_WH
+
+    @property
+    def voltage_v(self) -> float:
+        return 42.0 + 8.4 * self.remaining
+
+    @property
+    def current_a(self) -> float:
+        return self.power_w / self.voltage_v
 
 
 def _ms(m: Measurement) -> int:

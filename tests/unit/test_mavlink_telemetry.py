@@ -94,3 +94,18 @@ def test_autopilot_version_claims_only_what_the_airship_does():
     assert v.capabilities & mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2
     assert not v.capabilities & mavlink.MAV_PROTOCOL_CAPABILITY_FTP
     assert not v.capabilities & mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
+
+
+def test_battery_is_drawn_by_thrust_by_momentum_theory():
+    from dataclasses import replace
+
+    from autopilot.mavlink.telemetry import Battery
+
+    m, _ = _fixture()
+    b = Battery()
+    b.update(replace(m, t_s=0.0, thrust_n=(7.5,) * 4))
+    b.update(replace(m, t_s=3600.0, thrust_n=(7.5,) * 4))
+    # 4 x 7.5^1.5 / (sqrt(2 x 1.145 x 0.2827) x 0.55) + 25 W = 4 x 20.540 / 0.44253 + 25 = 210.64 W
+    assert b.power_w == pytest.approx(210.64, rel=1e-3)
+    assert b.CAPACITY_WH - b.energy_wh == pytest.approx(210.64, rel=1e-3)
+    assert 0.0 < b.remaining < 1.0 and 42.0 < b.voltage_v < 50.4
