@@ -126,6 +126,11 @@ def add_parser(sub) -> None:
         "--world-port", type=int, default=0, help="the world's Zenoh port (0: any free one)"
     )
     up.add_argument(
+        "--signing-key",
+        default=None,
+        help="MAVLink 2 signing passphrase: unsigned commands refused",
+    )
+    up.add_argument(
         "--state-dir", default="out/state", help="where each airship keeps its parameters"
     )
     up.set_defaults(func=run_up)
