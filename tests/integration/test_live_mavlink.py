@@ -296,3 +296,38 @@ def test_qgroundcontrol_connection_sequence_replayed(airship):
                 raise AssertionError(f"heartbeat never showed AUTO sub mode {sub_mode}")
     finally:
         qgc.close()
+
+
+@pytest.mark.parametrize("airship", [10.0], indirect=True)
+def test_mavsdk_actions_arm_goto_return_land_hold_change_the_flight_mode(airship):
+    from mavsdk.asyncio import Configuration, Mavsdk
+    from mavsdk.asyncio.plugins.action import ActionAsync
+    from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
+    from mavsdk.component_type import ComponentType
+
+    api_port, _, _ = airship
+
+    async def mode_becomes(telemetry, name: str) -> None:
+        async for mode in telemetry.subscribe_flight_mode():
+            if mode.name == name:
+                return
+
+    async def run():
+        config = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
+        async with Mavsdk(config) as sdk:
+            await sdk.add_any_connection(f"udpin://0.0.0.0:{api_port}")
+            system = await sdk.first_autopilot(timeout_s=60.0)
+            action, telemetry = ActionAsync(system), TelemetryAsync(system)
+            await action.arm()
+            await action.goto_location(
+                -22.8170, -47.0647, 760.0, 0.0
+            )  # GUIDED shows as Hold in PX4 terms
+            await asyncio.wait_for(mode_becomes(telemetry, "HOLD"), 10)
+            await action.return_to_launch()
+            await asyncio.wait_for(mode_becomes(telemetry, "RETURN_TO_LAUNCH"), 10)
+            await action.land()
+            await asyncio.wait_for(mode_becomes(telemetry, "LAND"), 10)
+            await action.hold()
+            await asyncio.wait_for(mode_becomes(telemetry, "HOLD"), 10)
+
+    asyncio.run(asyncio.wait_for(run(), 120))
