@@ -398,7 +398,9 @@ class Autopilot:
             sp = st.setpoint
             down = st.hold_down_m if math.isnan(sp.down_m) else sp.down_m
             return (
-                velocity_reference(m.yaw_rad, (sp.v_north_mps, sp.v_east_mps), wind, limits),
+                gd.ground_velocity_reference(
+                    m.yaw_rad, (sp.v_north_mps, sp.v_east_mps), wind, hover_gains, limits
+                ),
                 down,
                 status(None),
             )
@@ -553,7 +555,7 @@ def pursuit_reference(own, yaw_rad, target, target_v, wind, limit_m, k_pos_per_s
     closing = min(k_pos_per_s * (distance - limit_m), walk_airspeed_mps)
     scale = max(closing, 0.0) / distance if distance > 1e-6 else 0.0
     v_g = (target_v[0] + scale * d_n, target_v[1] + scale * d_e)
-    return velocity_reference(yaw_rad, v_g, wind, limits), phase
+    return gd.ground_velocity_reference(yaw_rad, v_g, wind, hover_gains, limits), phase
 
 
 def leg_airspeed_mps(
@@ -571,24 +573,6 @@ def leg_airspeed_mps(
     t_n, t_e = d_n / length, d_e / length
     needed = math.hypot(min_ground_mps * t_n - wind_ne[0], min_ground_mps * t_e - wind_ne[1])
     return min(max(cruise_mps, needed), max_mps)
-
-
-def velocity_reference(yaw_rad: float, v_ground_ne_mps: tuple[float, float], wind_ne_mps: tuple[float, float],
-                       limits: gd.GuidanceLimits, k_psi_per_s: float = 0.2) -> gd.GuidanceReference:  # fmt: skip
-    """References that fly a commanded ground velocity: the nose along the needed air velocity."""
-    va_n = v_ground_ne_mps[0] - wind_ne_mps[0]
-    va_e = v_ground_ne_mps[1] - wind_ne_mps[1]
-    if math.hypot(va_n, va_e) >= 0.3:
-        heading = math.atan2(va_e, va_n)
-    elif math.hypot(*wind_ne_mps) >= 0.3:
-        heading = math.atan2(-wind_ne_mps[1], -wind_ne_mps[0])
-    else:
-        heading = yaw_rad
-    u = max(va_n * math.cos(yaw_rad) + va_e * math.sin(yaw_rad), 0.0)
-    r = k_psi_per_s * _wrap(heading - yaw_rad)
-    u = min(max(u, limits.airspeed_min_mps), limits.airspeed_max_mps)
-    r = max(-limits.yaw_rate_max_radps, min(limits.yaw_rate_max_radps, r))
-    return gd.GuidanceReference(u, r)
 
 
 __all__ = [

@@ -591,8 +591,26 @@ def hover_reference(
         limit = max(wind_speed - along, 0.0) * math.tan(g.max_nose_off_wind_rad)
         cross = max(-limit, min(limit, cross))
         vg_n, vg_e = along * u_n - cross * u_e, along * u_e + cross * u_n
-    va_n = vg_n - w_n
-    va_e = vg_e - w_e
+    return ground_velocity_reference(own_yaw_rad, (vg_n, vg_e), wind_ne_mps, g, limits)
+
+
+def ground_velocity_reference(
+    own_yaw_rad: float,
+    v_ground_ne_mps: NePoint,
+    wind_ne_mps: NePoint,
+    gains_hover: HoverGains = DEFAULT_HOVER_GAINS,
+    limits: GuidanceLimits = DEFAULT_LIMITS,
+) -> GuidanceReference:
+    """References that fly a wanted ground velocity (steps 2-5 of `hover_reference`).
+
+    The needed air velocity is ``v_ground - wind``; the nose goes along it (into the wind when it is
+    below ``heading_min_airspeed``, or holds with no wind either), the airspeed is its projection on
+    the nose, never negative. Also what the swarm controllers' velocity commands are flown with.
+    """
+    g = gains_hover
+    w_n, w_e = wind_ne_mps
+    va_n = v_ground_ne_mps[0] - w_n
+    va_e = v_ground_ne_mps[1] - w_e
     if math.hypot(va_n, va_e) >= g.heading_min_airspeed_mps:
         heading = math.atan2(va_e, va_n)
     elif math.hypot(w_n, w_e) >= g.heading_min_airspeed_mps:
