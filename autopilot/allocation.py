@@ -40,7 +40,7 @@ import numba
 import numpy as np
 
 from sim_bridge.messages import ActuatorCommand
-from sim_bridge.noamay import AirshipParams, reverse_thrust_limit_n
+from sim_bridge.noamay import AirshipParams, propeller_thrust_limit_n, reverse_thrust_limit_n
 
 TILT_HOLD_FORCE_N = (
     0.3  # below this wanted force a thruster keeps its tilt (about 2 % of full thrust)
@@ -157,7 +157,7 @@ def _allocate(x_force, z_force, pitch_moment, yaw_moment, airspeed, tilt_now, ti
     (x_m, y_m, sum_x2, sum_y2, t_static, v_zero, t_rev, tilt_min, tilt_max, surf_k, surf_max,
      surface_share, vertical_reserve, hold_force) = g  # fmt: skip
     # the thrust limit at the present airspeed (noamay.thrust_limit_n), and the surfaces' authority
-    t_max = t_static * min(1.0, max(0.0, 1.0 - max(airspeed, 0.0) / v_zero))
+    t_max = propeller_thrust_limit_n(t_static, v_zero, max(airspeed, 0.0))
     # 1. surfaces; positive elevator pitches nose down, positive rudder yaws nose left
     per_rad = surf_k * airspeed * airspeed
     authority = surface_share * per_rad * surf_max

@@ -31,7 +31,7 @@ import numpy as np
 
 from sim_bridge import vec3
 from sim_bridge.frames import euler_to_quat, quat_normalise, quat_to_dcm
-from sim_bridge.noamay import FIN_HORIZONTAL, AirshipParams
+from sim_bridge.noamay import FIN_HORIZONTAL, AirshipParams, propeller_thrust_limit_n
 
 _jit = numba.njit(cache=True)
 
@@ -195,7 +195,7 @@ def propulsion_wrench(u: np.ndarray, v_rel_frd, p: AirshipParams):
     for i in range(4):
         tilt = u[6 + i]
         inflow = v_rel_frd[0] * math.cos(tilt) - v_rel_frd[2] * math.sin(tilt)
-        limit = p.thrust_max_n * min(1.0, max(0.0, 1.0 - inflow / p.prop_zero_thrust_mps))
+        limit = propeller_thrust_limit_n(p.thrust_max_n, p.prop_zero_thrust_mps, inflow)
         thrust = min(u[2 + i], limit)  # reverse thrust (negative) is limited by thrust_min_n alone
         f = (thrust * math.cos(tilt), 0.0, -thrust * math.sin(tilt))
         r = (p.thruster_pos_frd_m[i, 0], p.thruster_pos_frd_m[i, 1], p.thruster_pos_frd_m[i, 2])

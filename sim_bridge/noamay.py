@@ -37,6 +37,7 @@ import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
+import numba
 import numpy as np
 from scipy import integrate
 
@@ -409,6 +410,14 @@ def predicted_pendulum_periods_s(p: AirshipParams) -> tuple[float, float]:
     return periods[0], periods[1]
 
 
+@numba.njit(cache=True)
+def propeller_thrust_limit_n(
+    static_thrust_n: float, zero_thrust_inflow_mps: float, axial_inflow_mps: float
+) -> float:
+    """T_static (1 - V / V_zero), never negative, never above static thrust (see thrust_limit_n)."""
+    return static_thrust_n * min(1.0, max(0.0, 1.0 - axial_inflow_mps / zero_thrust_inflow_mps))
+
+
 def thrust_limit_n(p: AirshipParams, axial_inflow_mps: float) -> float:
     """Most thrust one propeller gives with this inflow along its axis: T_static (1 - V / V_zero).
 
@@ -416,7 +425,7 @@ def thrust_limit_n(p: AirshipParams, axial_inflow_mps: float) -> float:
     speed (McCormick, *Aerodynamics, Aeronautics and Flight Mechanics*, ch. 6); no more than static
     thrust with reversed inflow.
     """
-    return p.thrust_max_n * min(1.0, max(0.0, 1.0 - axial_inflow_mps / p.prop_zero_thrust_mps))
+    return propeller_thrust_limit_n(p.thrust_max_n, p.prop_zero_thrust_mps, axial_inflow_mps)
 
 
 def reverse_thrust_limit_n(p: AirshipParams) -> float:
