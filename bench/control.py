@@ -25,7 +25,6 @@ ROUTE = Path(__file__).resolve().parents[1] / "scenarios" / "waypoint_route.toml
 
 def _fleet(n: int, duration_s: float):
     s = load_scenario(ROUTE)
-    base = s.airships[0]
     airships = tuple(
         AirshipSpec(
             k + 1,
@@ -36,11 +35,11 @@ def _fleet(n: int, duration_s: float):
         )
         for k in range(n)
     )
-    return replace(s, airships=airships, duration_s=duration_s, name=f"bench-{n}"), base
+    return replace(s, airships=airships, duration_s=duration_s, name=f"bench-{n}")
 
 
 def control_update_us(calls: int) -> float:
-    scenario, _ = _fleet(1, 1.0)
+    scenario = _fleet(1, 1.0)
     world = World(scenario.world_config())
     ap = Autopilot(world.params, load_trim_table(world.params))
     ap.set_mission(scenario.mission)
@@ -57,7 +56,7 @@ def control_update_us(calls: int) -> float:
 
 
 def batch_rtf(n: int, duration_s: float) -> float:
-    scenario, _ = _fleet(n, duration_s)
+    scenario = _fleet(n, duration_s)
     run_scenario(replace(scenario, duration_s=2.0), progress=False)  # compile and load caches
     result = run_scenario(scenario, progress=False)
     return result.real_time_factor
