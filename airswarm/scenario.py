@@ -296,35 +296,19 @@ def _parse(raw: dict[str, Any], path: str) -> Scenario:
             yaw_rad=math.radians(a["yaw_deg"]),
             airspeed_mps=a["airspeed_mps"],
         )
-        commands = []
-        raw_commands = entry.get("command", [])
-        if not isinstance(raw_commands, list):
-            raise SchemaError(f"{where}.command", "expected a list of [[airship.command]] tables")
-        for j, c in enumerate(raw_commands):
-            cw = f"{where}.command[{j}]"
-            cmd = parse_table(c, command_fields, cw)
-            if commands and cmd["t_s"] <= commands[-1].t_s:
-                raise SchemaError(
-                    f"{cw}.t_s",
-                    f"commands must be in increasing time, {cmd['t_s']:g} s follows {commands[-1].t_s:g} s",
-                )
-            commands.append(OpenLoopCommand(cmd["t_s"], _command_vector(cmd, model)))
-        setpoints = []
-        raw_setpoints = entry.get("setpoint", [])
-        if not isinstance(raw_setpoints, list):
-            raise SchemaError(f"{where}.setpoint", "expected a list of [[airship.setpoint]] tables")
-        for j, c in enumerate(raw_setpoints):
-            sw = f"{where}.setpoint[{j}]"
-            sp = parse_table(c, SETPOINT_FIELDS, sw)
-            if setpoints and sp["t_s"] <= setpoints[-1].t_s:
-                raise SchemaError(
-                    f"{sw}.t_s",
-                    f"setpoints must be in increasing time, {sp['t_s']:g} s follows {setpoints[-1].t_s:g} s",
-                )
-            down = start.p_ned_m[2] if sp["alt_m"] < 0 else -sp["alt_m"]
-            setpoints.append(
-                CruiseSchedule(sp["t_s"], sp["airspeed_mps"], math.radians(sp["heading_deg"]), down)
+        commands = [
+            OpenLoopCommand(cmd["t_s"], _command_vector(cmd, model))
+            for cmd in _schedule(entry, "command", command_fields, where)
+        ]
+        setpoints = [
+            CruiseSchedule(
+                sp["t_s"],
+                sp["airspeed_mps"],
+                math.radians(sp["heading_deg"]),
+                start.p_ned_m[2] if sp["alt_m"] < 0 else -sp["alt_m"],
             )
+            for sp in _schedule(entry, "setpoint", SETPOINT_FIELDS, where)
+        ]
         if a["mode"] == "cruise" and not setpoints:
             raise SchemaError(
                 f"{where}.setpoint", "mode cruise needs at least one [[airship.setpoint]]"
@@ -373,6 +357,26 @@ def _parse(raw: dict[str, Any], path: str) -> Scenario:
         airships=tuple(airships),
         targets=tuple(targets),
     )
+
+
+def _schedule(
+    entry: dict[str, Any], key: str, fields: tuple[Field, ...], where: str
+) -> list[dict[str, Any]]:
+    """The [[airship.KEY]] tables of an airship, each checked, in strictly increasing t_s."""
+    raw = entry.get(key, [])
+    if not isinstance(raw, list):
+        raise SchemaError(f"{where}.{key}", f"expected a list of [[airship.{key}]] tables")
+    out: list[dict[str, Any]] = []
+    for j, table in enumerate(raw):
+        item_where = f"{where}.{key}[{j}]"
+        item = parse_table(table, fields, item_where)
+        if out and item["t_s"] <= out[-1]["t_s"]:
+            raise SchemaError(
+                f"{item_where}.t_s",
+                f"{key}s must be in increasing time, {item['t_s']:g} s follows {out[-1]['t_s']:g} s",
+            )
+        out.append(item)
+    return out
 
 
 def _parse_mission(raw_items: Any) -> tuple[MissionItem, ...]:
