@@ -104,21 +104,10 @@ def zenoh_peer_config(listen: list[str], connect: list[str]):
     """A Zenoh peer on loopback without multicast: listen where told, connect to seeds, gossip on.
 
     DESIGN.md: on one machine peers find each other through a seed and gossip; the greater-zid
-    autoconnect strategy avoids duplicate links that outlive a short lease.
+    autoconnect strategy avoids duplicate links that outlive a short lease. Built by
+    ``sim_bridge.zenoh_config``; the lease and reconnect timing stay Zenoh's defaults here.
     """
-    import json
+    from sim_bridge.zenoh_config import ZENOH_DEFAULT_LEASE_S, build_config, peer_options
 
-    import zenoh
-
-    c = zenoh.Config()
-    c.insert_json5("mode", json.dumps("peer"))
-    c.insert_json5("listen/endpoints", json.dumps(listen))
-    c.insert_json5("connect/endpoints", json.dumps(connect))
-    c.insert_json5("scouting/multicast/enabled", json.dumps(False))
-    c.insert_json5("scouting/gossip/enabled", json.dumps(True))
-    c.insert_json5("scouting/gossip/autoconnect", json.dumps({"peer": ["router", "peer"]}))
-    c.insert_json5(
-        "scouting/gossip/autoconnect_strategy",
-        json.dumps({"peer": {"to_router": "always", "to_peer": "greater-zid"}}),
-    )
-    return c
+    options = peer_options(listen, connect, lease_s=ZENOH_DEFAULT_LEASE_S, reconnect_s=None)
+    return build_config(options)

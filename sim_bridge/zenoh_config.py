@@ -1,0 +1,424 @@
+"""Every ``zenoh.Config`` the project opens, built in one place from frozen options.
+
+Why these keys (DESIGN.md, "Known traps", measured with eclipse-zenoh 1.10):
+
+- ``mode``: ``peer`` for swarm members that mesh directly, ``client`` for members that reach the
+  mesh only through a router, ``router`` for the hub (a Python session in router mode serves in
+  tests; ``zenohd`` accepts the same keys, see ``config_document``).
+- ``listen/endpoints``, ``connect/endpoints``: on one machine each peer listens on
+  ``tcp/127.0.0.1:0`` and connects to a seed.
+- ``scouting/multicast/enabled`` off: discovery goes through seeds and gossip only, so nothing
+  leaves the machine or namespace unless an endpoint says so.
+- ``scouting/gossip/enabled`` on with ``scouting/gossip/autoconnect`` ``{"peer": ["router",
+  "peer"]}`` and ``scouting/gossip/autoconnect_strategy`` ``{"peer": {"to_router": "always",
+  "to_peer": "greater-zid"}}``: only the peer with the greater zid dials, so two peers never hold
+  duplicate links, one of which could outlive a short lease.
+- ``transport/link/tx/lease`` (milliseconds) and ``transport/link/tx/keep_alive`` (keep-alives sent
+  per lease; Zenoh's documentation asks for 4, after ITU-T G.8013, so a link is declared dead when
+  nothing arrived for about 3.5 keep-alive intervals). A SIGKILLed process is seen at once (its
+  sockets close), but a frozen process or a cut link only when the lease runs out: 10 s by default,
+  ``DEFAULT_LEASE_S`` = 1 s here, so liveliness tokens of a frozen airship or of one behind a cut
+  link disappear within about 1.5 s.
+- ``connect/retry`` (one object; its members cannot be inserted one by one): how soon a member
+  dials again after a link was lost, so a healed partition is rejoined within about a second.
+- ``transport/auth/usrpwd/{user, password, dictionary_file}``: user/password authentication. A
+  node presents ``user``/``password`` when it connects; a node that accepts connections checks them
+  against ``dictionary_file`` (one ``user:password`` per line). A connection whose two ends disagree
+  (one side configured for usrpwd, the other not, or a wrong password) is refused in the handshake.
+- ``transport/link/tls/{root_ca_certificate, listen_certificate, listen_private_key,
+  connect_certificate, connect_private_key, enable_mtls, verify_name_on_connect}`` for ``tls/``
+  endpoints; with mutual TLS the certificate's common name identifies the node to the ACL.
+- ``access_control`` (``enabled``, ``default_permission: "deny"``, ``rules``, ``subjects``,
+  ``policies``): only the listed swarm members (by usrpwd user name or by TLS common name) may put,
+  subscribe, query or hold liveliness tokens on the swarm keys; every other message of every other
+  node is dropped, both ways. The ACL filters the links of the node that holds it. A user name is
+  known only to the side that accepted the link (usrpwd is one-way), so a user-name ACL belongs on a
+  router that only accepts, with the members as its clients; a mesh of peers identifies members by
+  mutual-TLS common name, which both ends of a link see, and every peer holds the ACL.
+
+Config values are inserted one key at a time with ``insert_json5(key, json.dumps(value))``, which
+raises on a key this Zenoh does not know; opening the session validates the rest.
+
+Many machines: run one router (``router_config``, or ``zenohd -c`` with a file written from
+``config_document``) on a host every airship can reach. With user/password: the router holds the
+credentials dictionary and the ACL, and every member runs in ``client`` mode with the router as its
+only ``connect`` endpoint; every message then goes through the router, which enforces the ACL (the
+namespace test runs this layout). With mutual TLS: members may run as ``peer`` with the router as
+seed and a ``tls/`` listen endpoint on an address the other machines can reach (their certificates
+need that address as subjectAltName); gossip meshes them directly, since Zenoh 1.10 routers do not
+relay between peers that cannot reach each other. Open the router before its clients: a client whose
+router cannot be reached fails to open. See docs/mesh-security.md.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Mapping
+from dataclasses import dataclass
+from enum import StrEnum
+from pathlib import Path
+
+DEFAULT_LEASE_S = 1.0  # swarm lease: a frozen peer or cut link is noticed within ~1.5 s
+ZENOH_DEFAULT_LEASE_S = 10.0  # Zenoh's own default (transport/link/tx/lease = 10000 ms)
+# Zenoh's DEFAULT_CONFIG.json5: "send 4 keep_alive messages in a lease period".
+KEEP_ALIVES_PER_LEASE = 4
+DEFAULT_RECONNECT_S = 1.0  # longest wait between two dials of a lost connect endpoint
+SWARM_KEY_EXPR = "airswarm/**"
+ROUTER_PORT = 7447  # Zenoh's default router port
+
+# Every message kind Zenoh 1.x's ACL knows; members may send and receive all of them on swarm keys.
+ACL_MESSAGES = (
+    "put",
+    "delete",
+    "declare_subscriber",
+    "query",
+    "reply",
+    "declare_queryable",
+    "liveliness_token",
+    "liveliness_query",
+    "declare_liveliness_subscriber",
+)
+
+
+class MeshMode(StrEnum):
+    PEER = "peer"
+    ROUTER = "router"
+    CLIENT = "client"
+
+
+class MeshConfigError(ValueError):
+    """Options that Zenoh would refuse, or that would open a mesh other than the one asked for."""
+
+
+@dataclass(frozen=True, slots=True)
+class UserPassword:
+    """What this node presents when it connects (``transport/auth/usrpwd/user``, ``password``)."""
+
+    user: str
+    password: str
+
+    def __post_init__(self) -> None:
+        _check_credential("user", self.user, allow_colon=False)
+        _check_credential("password", self.password, allow_colon=True)
+
+
+@dataclass(frozen=True, slots=True)
+class TlsFiles:
+    """PEM paths for ``tls/`` endpoints; the same certificate serves listening and connecting.
+
+    With ``mutual`` (``enable_mtls``) a listener asks every connecting node for a certificate signed
+    by ``root_ca_certificate``; its common name is what ``SwarmAccessPolicy.member_common_names``
+    matches.
+    """
+
+    root_ca_certificate: str
+    certificate: str
+    private_key: str
+    mutual: bool = True
+    verify_name_on_connect: bool = True
+
+
+@dataclass(frozen=True, slots=True)
+class SwarmAccessPolicy:
+    """Who may use the swarm keys: everything else, from anyone, is denied."""
+
+    member_usernames: tuple[str, ...] = ()
+    member_common_names: tuple[str, ...] = ()  # TLS certificate common names
+    key_exprs: tuple[str, ...] = (SWARM_KEY_EXPR,)
+
+    def __post_init__(self) -> None:
+        if not self.member_usernames and not self.member_common_names:
+            raise MeshConfigError("an access policy needs at least one member (user or TLS name)")
+        if not self.key_exprs:
+            raise MeshConfigError("an access policy needs at least one key expression")
+        for names in (self.member_usernames, self.member_common_names, self.key_exprs):
+            if isinstance(names, str):
+                raise MeshConfigError(f"give a tuple of names, not the string {names!r}")
+
+
+@dataclass(frozen=True, slots=True)
+class MeshSecurity:
+    """Authentication and access control of one node.
+
+    ``credentials``: presented when this node connects. ``dictionary_file``: the ``user:password``
+    lines this node accepts from nodes that connect to it (routers, and listening peers). ``access``:
+    the ACL this node enforces on its own links.
+    """
+
+    credentials: UserPassword | None = None
+    dictionary_file: str | None = None
+    tls: TlsFiles | None = None
+    access: SwarmAccessPolicy | None = None
+
+    def __post_init__(self) -> None:
+        unauthenticated = self.credentials is None and self.dictionary_file is None
+        if unauthenticated and self.tls is None and self.access is not None:
+            raise MeshConfigError(
+                "an ACL without authentication cannot tell members from outsiders: give "
+                "credentials/dictionary_file or TLS"
+            )
+
+
+@dataclass(frozen=True, slots=True)
+class MeshOptions:
+    """One node of the mesh: its role, endpoints (``proto/address``), timing (s) and security."""
+
+    mode: MeshMode = MeshMode.PEER
+    listen: tuple[str, ...] = ()
+    connect: tuple[str, ...] = ()
+    lease_s: float = DEFAULT_LEASE_S
+    reconnect_s: float | None = DEFAULT_RECONNECT_S  # None: Zenoh's own retry (1 s doubling to 4 s)
+    gossip: bool = True
+    multicast: bool = False
+    security: MeshSecurity | None = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "mode", MeshMode(self.mode))
+        for name in ("listen", "connect"):
+            endpoints = getattr(self, name)
+            if isinstance(endpoints, str):
+                raise MeshConfigError(
+                    f"{name}: give a tuple of endpoints, not the string {endpoints!r}"
+                )
+            object.__setattr__(self, name, tuple(endpoints))
+            for e in endpoints:
+                if "/" not in e:
+                    raise MeshConfigError(f"{name}: {e!r} is not a Zenoh endpoint (proto/address)")
+        if not 0.1 <= self.lease_s <= 3600.0:
+            raise MeshConfigError(f"lease_s {self.lease_s} outside [0.1, 3600] s")
+        if self.reconnect_s is not None and not 0.01 <= self.reconnect_s <= 3600.0:
+            raise MeshConfigError(f"reconnect_s {self.reconnect_s} outside [0.01, 3600] s")
+        if self.mode is MeshMode.CLIENT and not self.connect and not self.multicast:
+            raise MeshConfigError("a client without multicast scouting needs a connect endpoint")
+        uses_tls = any(e.startswith("tls/") for e in (*self.listen, *self.connect))
+        if uses_tls and (self.security is None or self.security.tls is None):
+            raise MeshConfigError("tls/ endpoints need MeshSecurity(tls=TlsFiles(...))")
+        access = None if self.security is None else self.security.access
+        dials = self.mode is not MeshMode.ROUTER or bool(self.connect)
+        if access is not None and dials and not access.member_common_names:
+            # usrpwd is one-way: the accepting side learns the dialler's user name, never the
+            # reverse, so a user-name ACL on a node that dials denies the very links it opens.
+            raise MeshConfigError(
+                "an ACL by user name works only on a router that accepts and never dials; a "
+                "peer, client or dialling router must identify members by TLS common name"
+            )
+
+
+def _check_credential(what: str, value: str, *, allow_colon: bool) -> None:
+    # Zenoh's dictionary reader splits each line at its first ':' and trims both halves.
+    if not value or value != value.strip() or "\n" in value or "\r" in value:
+        raise MeshConfigError(f"{what} must be non-empty, single-line, without outer spaces")
+    if not allow_colon and ":" in value:
+        raise MeshConfigError(f"{what} {value!r} must not contain ':'")
+
+
+def _ms(seconds: float) -> int:
+    return max(1, round(seconds * 1000.0))
+
+
+def access_control_config(policy: SwarmAccessPolicy) -> dict:
+    """The value of Zenoh's ``access_control`` key for a swarm policy (default deny)."""
+    subjects = []
+    if policy.member_usernames:
+        subjects.append({"id": "members_by_user", "usernames": list(policy.member_usernames)})
+    if policy.member_common_names:
+        subjects.append(
+            {"id": "members_by_cert", "cert_common_names": list(policy.member_common_names)}
+        )
+    # Properties inside one subject are AND-ed by Zenoh, so users and TLS names are two subjects.
+    return {
+        "enabled": True,
+        "default_permission": "deny",
+        "rules": [
+            {
+                "id": "swarm_members",
+                "messages": list(ACL_MESSAGES),
+                "flows": ["ingress", "egress"],
+                "permission": "allow",
+                "key_exprs": list(policy.key_exprs),
+            }
+        ],
+        "subjects": subjects,
+        "policies": [
+            {
+                "id": "members_use_swarm_keys",
+                "rules": ["swarm_members"],
+                "subjects": [s["id"] for s in subjects],
+            }
+        ],
+    }
+
+
+def config_entries(options: MeshOptions) -> list[tuple[str, object]]:
+    """The (key, value) pairs ``build_config`` inserts, in order; pure, for tests and docs."""
+    entries: list[tuple[str, object]] = [
+        ("mode", options.mode.value),
+        ("listen/endpoints", list(options.listen)),
+        ("connect/endpoints", list(options.connect)),
+        ("scouting/multicast/enabled", options.multicast),
+        ("scouting/gossip/enabled", options.gossip),
+    ]
+    if options.gossip:
+        entries += [
+            ("scouting/gossip/autoconnect", {"peer": ["router", "peer"]}),
+            (
+                "scouting/gossip/autoconnect_strategy",
+                {"peer": {"to_router": "always", "to_peer": "greater-zid"}},
+            ),
+        ]
+    entries += [
+        ("transport/link/tx/lease", _ms(options.lease_s)),
+        ("transport/link/tx/keep_alive", KEEP_ALIVES_PER_LEASE),
+    ]
+    if options.reconnect_s is not None:
+        retry_ms = _ms(options.reconnect_s)
+        entries.append(
+            (
+                "connect/retry",
+                {
+                    "period_init_ms": min(retry_ms, 250),
+                    "period_max_ms": retry_ms,
+                    "period_increase_factor": 2.0,
+                },
+            )
+        )
+    sec = options.security
+    if sec is not None:
+        if sec.credentials is not None:
+            entries += [
+                ("transport/auth/usrpwd/user", sec.credentials.user),
+                ("transport/auth/usrpwd/password", sec.credentials.password),
+            ]
+        if sec.dictionary_file is not None:
+            entries.append(("transport/auth/usrpwd/dictionary_file", str(sec.dictionary_file)))
+        if sec.tls is not None:
+            t = sec.tls
+            entries += [
+                ("transport/link/tls/root_ca_certificate", str(t.root_ca_certificate)),
+                ("transport/link/tls/listen_certificate", str(t.certificate)),
+                ("transport/link/tls/listen_private_key", str(t.private_key)),
+                ("transport/link/tls/connect_certificate", str(t.certificate)),
+                ("transport/link/tls/connect_private_key", str(t.private_key)),
+                ("transport/link/tls/enable_mtls", t.mutual),
+                ("transport/link/tls/verify_name_on_connect", t.verify_name_on_connect),
+            ]
+        if sec.access is not None:
+            entries.append(("access_control", access_control_config(sec.access)))
+    return entries
+
+
+def config_document(options: MeshOptions) -> dict:
+    """The same configuration as one nested document, e.g. a ``zenohd -c`` file (json.dump it)."""
+    doc: dict = {}
+    for key, value in config_entries(options):
+        *parents, leaf = key.split("/")
+        node = doc
+        for p in parents:
+            node = node.setdefault(p, {})
+        node[leaf] = value
+    return doc
+
+
+def build_config(options: MeshOptions):
+    """A ``zenoh.Config`` for the options; ``MeshConfigError`` names a key this Zenoh refuses."""
+    import zenoh
+
+    c = zenoh.Config()
+    for key, value in config_entries(options):
+        try:
+            c.insert_json5(key, json.dumps(value))
+        except zenoh.ZError as e:
+            raise MeshConfigError(f"zenoh refused {key} = {json.dumps(value)}: {e}") from e
+    return c
+
+
+def peer_options(
+    listen: list[str] | tuple[str, ...],
+    connect: list[str] | tuple[str, ...],
+    *,
+    lease_s: float = DEFAULT_LEASE_S,
+    reconnect_s: float | None = DEFAULT_RECONNECT_S,
+    security: MeshSecurity | None = None,
+) -> MeshOptions:
+    return MeshOptions(
+        MeshMode.PEER,
+        tuple(listen),
+        tuple(connect),
+        lease_s=lease_s,
+        reconnect_s=reconnect_s,
+        security=security,
+    )
+
+
+def router_options(
+    listen: list[str] | tuple[str, ...] = (f"tcp/0.0.0.0:{ROUTER_PORT}",),
+    *,
+    connect: list[str] | tuple[str, ...] = (),
+    lease_s: float = DEFAULT_LEASE_S,
+    security: MeshSecurity | None = None,
+) -> MeshOptions:
+    return MeshOptions(
+        MeshMode.ROUTER, tuple(listen), tuple(connect), lease_s=lease_s, security=security
+    )
+
+
+def router_config(
+    listen: list[str] | tuple[str, ...] = (f"tcp/0.0.0.0:{ROUTER_PORT}",),
+    *,
+    connect: list[str] | tuple[str, ...] = (),
+    lease_s: float = DEFAULT_LEASE_S,
+    security: MeshSecurity | None = None,
+):
+    """A router's ``zenoh.Config`` (a Python session opened with it routes as ``zenohd`` does)."""
+    return build_config(router_options(listen, connect=connect, lease_s=lease_s, security=security))
+
+
+def credentials_file_text(users: Mapping[str, str]) -> str:
+    """The ``dictionary_file`` contents: one ``user:password`` line per user."""
+    lines = []
+    for user, password in users.items():
+        UserPassword(user, password)  # validates both
+        lines.append(f"{user}:{password}\n")
+    return "".join(lines)
+
+
+def write_credentials_file(path: str | os.PathLike, users: Mapping[str, str]) -> Path:
+    """Write the dictionary readable by its owner only (it holds clear-text passwords)."""
+    p = Path(path)
+    fd = os.open(p, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
+    with os.fdopen(fd, "w") as f:
+        f.write(credentials_file_text(users))
+    return p
+
+
+def example_secure_router(
+    dictionary_file: str = "/etc/airswarm/mesh-users.txt",
+    listen: tuple[str, ...] = (f"tcp/0.0.0.0:{ROUTER_PORT}",),
+) -> MeshOptions:
+    """The router of docs/mesh-security.md: the world and three airships may use the swarm keys."""
+    return router_options(
+        listen,
+        security=MeshSecurity(
+            dictionary_file=dictionary_file,
+            access=SwarmAccessPolicy(
+                member_usernames=("world", "airship-1", "airship-2", "airship-3")
+            ),
+        ),
+    )
+
+
+def example_users() -> dict[str, str]:
+    """The credentials file of docs/mesh-security.md (replace the passwords)."""
+    return {
+        "world": "change-me-world",
+        "airship-1": "change-me-1",
+        "airship-2": "change-me-2",
+        "airship-3": "change-me-3",
+        "visitor": "change-me-visitor",  # authenticates, but is no member: the ACL silences it
+    }
+
+
+if __name__ == "__main__":  # python -m sim_bridge.zenoh_config: print the documented example
+    print(credentials_file_text(example_users()), end="")
+    print(json.dumps(config_document(example_secure_router()), indent=2))
