@@ -59,9 +59,10 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--quiet", action="store_true", help="no progress line")
     run.set_defaults(func=_cmd_run)
 
-    from airswarm import up
+    from airswarm import fly, up
 
     up.add_parser(sub)
+    fly.add_parser(sub)
 
     bench = sub.add_parser("bench", help="run the benchmarks and print their figures")
     bench.add_argument("--json", action="store_true", help="one JSON object: figure name -> number")

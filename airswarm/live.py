@@ -78,6 +78,7 @@ def autopilot_main(args: argparse.Namespace) -> int:
     from autopilot.trim import load_trim_table
     from sim_bridge.lockstep import zenoh_peer_config
     from sim_bridge.noamay import noamay_params
+    from sim_bridge.zenoh_config import build_config, peer_options
 
     scenario = _load(args.scenario)
     params = noamay_params()
@@ -105,15 +106,35 @@ def autopilot_main(args: argparse.Namespace) -> int:
     autopilot.set_params(endpoint.param_store.params)  # the values a previous run saved
     if scenario and scenario.mission:
         endpoint.missions.load_mission(scenario.mission)
-    with zenoh.open(zenoh_peer_config(["tcp/127.0.0.1:0"], [args.connect])) as session:
-        node = AutopilotNode(autopilot, session, args.sysid, args.world_id, mavlink=endpoint)
+    if args.controller == "none":
+        config = zenoh_peer_config(["tcp/127.0.0.1:0"], [args.connect])
+    else:  # the swarm's short lease: a frozen agent or a cut link is noticed within about 1.5 s
+        config = build_config(peer_options(["tcp/127.0.0.1:0"], [args.connect]))
+    with zenoh.open(config) as session:
+        swarm = _swarm_node(args, session, autopilot) if args.controller != "none" else None
+        node = AutopilotNode(
+            autopilot, session, args.sysid, args.world_id, mavlink=endpoint, swarm=swarm
+        )
         _stop_on_signals(node.stop)
         worker = threading.Thread(target=node.run, name=f"autopilot-{args.sysid}", daemon=True)
         worker.start()
         while worker.is_alive():
             worker.join(0.2)
+        if swarm is not None:
+            swarm.close()
     endpoint.close()
     return 0
+
+
+def _swarm_node(args: argparse.Namespace, session, autopilot):
+    import numpy as np
+
+    from swarm.agent import AgentConfig, SwarmAgent, SwarmController
+    from swarm.mesh import SwarmNode
+
+    config = AgentConfig.from_params(SwarmController(args.controller), autopilot.params)
+    agent = SwarmAgent(args.sysid, config, np.random.default_rng([args.seed or 0, args.sysid]))
+    return SwarmNode(session, agent, args.world_id, log_path=args.swarm_log)
 
 
 def scenario_home(scenario: Scenario | None) -> tuple[float, float, float]:
@@ -169,6 +190,12 @@ def build_parser() -> argparse.ArgumentParser:
     a.add_argument(
         "--home", type=parse_home, default=None, help="LAT,LON,ALT_AMSL (default: the scenario's)"
     )
+    a.add_argument("--controller", choices=("none", "formation", "boids", "rpso"), default="none",
+                   help="swarm controller of this airship's agent (none: no swarm agent)")  # fmt: skip
+    a.add_argument(
+        "--seed", type=int, default=None, help="seed of the agent's random numbers (RPSO)"
+    )
+    a.add_argument("--swarm-log", default=None, help="CSV log of the swarm agent's view")
     a.set_defaults(func=autopilot_main)
     return parser
 

@@ -56,6 +56,7 @@ def run_up(args) -> int:
             cmd = [python, "-m", "airswarm.live", "autopilot", "--sysid", str(k), "--connect", endpoint,
                    "--api-port", str(api_port), "--gcs-port", str(args.gcs_port),
                    "--params-file", str(state_dir / f"params_{k}.json"), "--tlog", str(state_dir / f"airship_{k}.tlog"),
+                   "--controller", args.controller, "--swarm-log", str(state_dir / f"swarm_{k}.csv"),
                    *scenario_args]  # fmt: skip
             if args.home:
                 cmd += ["--home", ",".join(str(v) for v in args.home)]
@@ -110,9 +111,8 @@ def add_parser(sub) -> None:
     )
     up.add_argument("scenario", nargs="?", default=None, help="scenario file (optional)")
     up.add_argument("--airships", type=int, default=3)
-    up.add_argument("--controller", choices=("formation", "boids", "rpso"), default="formation",
-                    help="swarm controller (the swarm layer comes next: until then each airship holds "
-                         "its own mode)")  # fmt: skip
+    up.add_argument("--controller", choices=("formation", "boids", "rpso", "none"), default="formation",
+                    help="the swarm controller every airship's agent runs (none: no swarm layer)")  # fmt: skip
     up.add_argument("--speedup", type=float, default=1.0)
     up.add_argument("--home", type=parse_home, default=None, help="LAT,LON,ALT_AMSL")
     up.add_argument("--json", action="store_true", help="one JSON line per airship once it is up")

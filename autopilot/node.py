@@ -13,13 +13,15 @@ The MAVLink endpoint (autopilot/mavlink/endpoint.py), when given, is polled from
 from __future__ import annotations
 
 import threading
+import traceback
 from dataclasses import dataclass
 
-from autopilot.core import Autopilot, AutopilotOutput, Measurement
+from autopilot.core import Autopilot, AutopilotOutput, FlightMode, Measurement
 from sim_bridge import lockstep
 
 DT_DEFAULT_S = 0.1  # the first frame, or a reset, has no previous frame to take dt from
 MAVLINK_POLL_S = 0.01  # between frames the MAVLink links are read at least this often
+SWARM_SEVERITY = 5  # MAV_SEVERITY_NOTICE: a member lost, a new leader, the task started
 # STATUSTEXT severities of the autopilot's events (MAV_SEVERITY: 4 warning, 5 notice, 6 info)
 EVENT_SEVERITY = {
     "refused": 4,
@@ -43,11 +45,11 @@ class NodeStats:
 class AutopilotNode:
     """Connects an ``Autopilot`` to the world server; ``run()`` blocks until ``stop()``."""
 
-    def __init__(
-        self, autopilot: Autopilot, session, sysid: int, world_id: str = "default", mavlink=None
-    ) -> None:
+    def __init__(self, autopilot: Autopilot, session, sysid: int, world_id: str = "default", mavlink=None,
+                 swarm=None) -> None:  # fmt: skip
         self.autopilot = autopilot
         self.mavlink = mavlink  # a MavlinkEndpoint, polled from this thread between control steps
+        self.swarm = swarm  # a swarm.mesh.SwarmNode, stepped before the autopilot every frame
         self._last_p_ned = (float("nan"),) * 3
         self.sysid = sysid
         self.world_id = world_id
@@ -108,6 +110,8 @@ class AutopilotNode:
             return None
         dt = DT_DEFAULT_S if self._last_t is None else sensors.t_s - self._last_t
         m = Measurement.from_sensors(sensors)
+        if self.swarm is not None:
+            self._step_swarm(m, dt)
         out = self.autopilot.update(m, dt)
         self.last_output = out
         self._last_p_ned = m.p_ned_m
@@ -122,3 +126,27 @@ class AutopilotNode:
         self._last_frame, self._last_t, self._last_answer = sensors.frame, sensors.t_s, answer
         self.stats.frames += 1
         return answer
+
+    def _step_swarm(self, m: Measurement, dt: float) -> None:
+        """The swarm agent sets this frame's setpoint; its news goes to the ground stations.
+
+        A fault in the swarm layer must not take the autopilot down with it: the agent is switched
+        off, the airship holds where it is, and the ground stations and stderr are told why.
+        """
+        try:
+            swarm_out = self.swarm.step(self.autopilot, m, dt)
+        except Exception as e:  # the autopilot flies on without its swarm agent
+            traceback.print_exc()
+            self.swarm = None
+            self.autopilot.set_mode(FlightMode.HOLD)
+            if self.mavlink is not None:
+                self.mavlink.send_event(
+                    2, f"swarm agent failed ({type(e).__name__}); holding", "swarm"
+                )
+            return
+        if self.mavlink is None:
+            return
+        if swarm_out.mission_changed:
+            self.mavlink.missions.load_mission(self.autopilot.mission)  # downloadable here too
+        for text in swarm_out.texts:
+            self.mavlink.send_event(SWARM_SEVERITY, text, "swarm")

@@ -156,7 +156,19 @@ GUIDANCE_DEFS = [
     ParamDef("TKO_ALT", 50.0, 2.0, 1000.0, "m", "takeoff height above home when none is given"),
 ]
 
-PARAM_DEFS: dict[str, ParamDef] = {d.name: d for d in [*_smc_defs(), *GUIDANCE_DEFS]}
+# The swarm layer's tunables (swarm/agent.py reads them; the values of SWM_SHAPE are swarm.formation
+# shapes in declaration order: 0 V, 1 line, 2 column, 3 oblique, 4 hexagon).
+SWARM_DEFS = [
+    ParamDef(
+        "SWM_SHAPE", 0, 0, 4, "", "formation: 0 V, 1 line, 2 column, 3 oblique, 4 hexagon", True
+    ),
+    ParamDef(
+        "SWM_SPACING", 30.0, 12.0, 200.0, "m", "formation: distance of a slot from its leader"
+    ),
+    ParamDef("SWM_STALE", 1.5, 0.2, 10.0, "s", "a member silent this long is taken as lost"),
+]
+
+PARAM_DEFS: dict[str, ParamDef] = {d.name: d for d in [*_smc_defs(), *GUIDANCE_DEFS, *SWARM_DEFS]}
 assert all(len(name) <= 16 for name in PARAM_DEFS), (
     "MAVLink parameter names are at most 16 characters"
 )

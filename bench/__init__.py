@@ -1,16 +1,15 @@
 """Benchmarks behind ``airswarm bench``: each prints ratios measured in one run, never pass/fail.
 
-Every module exposes ``figures(quick) -> dict[str, float]``; ``run_all`` merges them. Later
-benchmarks (control, MAVLink, mesh) add modules to BENCHMARKS.
+Every module exposes ``figures(quick) -> dict[str, float]``; ``run_all`` merges them.
 """
 
 from __future__ import annotations
 
 from typing import TextIO
 
-from bench import control, live, world
+from bench import control, live, mesh, swarm_algorithms, world
 
-BENCHMARKS = (world, control, live)
+BENCHMARKS = (world, control, live, swarm_algorithms, mesh)
 
 
 def run_all(quick: bool = False, log: TextIO | None = None) -> dict[str, float]:

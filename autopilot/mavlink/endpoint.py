@@ -245,7 +245,7 @@ class MavlinkEndpoint:
         self.missions = MissionProtocol(self.own, self.home)
         self.param_store = ParamStore.load(self.params_path) if self.params_path else ParamStore()
         self.params = ParamProtocol(self.param_store, self.own)
-        self._mission_seq = -1  # the last MISSION_CURRENT sent
+        self._mission_seq: tuple[int, bool] | None = None  # progress of the last MISSION_CURRENT
         self.schedule = TelemetrySchedule()
         self.telemetry = TelemetryBuilder(self.home, self.autopilot_type, cp.heartbeat_modes)
         self.telemetry.uid = self.sysid
@@ -317,8 +317,10 @@ class MavlinkEndpoint:
         """Every stream due at the measurement's sim time, and any one-off requested messages."""
         due = self.schedule.due(m.t_s) + self._requested
         self._requested = []
-        if autopilot.mode.value == "MISSION" and autopilot.progress.current != self._mission_seq:
-            self._mission_seq = autopilot.progress.current
+        # progress is news in any mode: a swarm follower's mirrors its leader's mission
+        progress = (autopilot.progress.current, autopilot.progress.finished)
+        if autopilot.mission and progress != self._mission_seq:
+            self._mission_seq = progress
             due.append(mavlink.MAVLINK_MSG_ID_MISSION_CURRENT)
         for msg_id in due:
             if msg_id == mavlink.MAVLINK_MSG_ID_MISSION_CURRENT:

@@ -1,0 +1,148 @@
+"""Fly a QGroundControl plan with a swarm of airships, from a MAVSDK ground station.
+
+    python -m gcs_scripts.fly_mission --airships 3 --plan scenarios/paper_waypoints.plan
+
+What a ground operator does with a swarm: connect to every airship (airship k on MAVSDK's
+``udpin://0.0.0.0:14540+k-1``, PX4's SITL habit), wait until each reports a global position and a
+home, upload the plan to one airship only (the swarm replicates it), check that every airship now
+holds it, start it on one airship, and watch every airship's mission progress until the mission is
+finished everywhere. Exit code 0 when it is, 1 otherwise (timeout, refused upload, lost airship).
+
+This is a ground tool: it talks MAVLink through MAVSDK and imports nothing of the emulator.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import contextlib
+import sys
+import time
+
+from mavsdk.asyncio import Configuration, Mavsdk
+from mavsdk.asyncio.plugins.mission import MissionAsync
+from mavsdk.asyncio.plugins.mission_raw import MissionRawAsync
+from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
+from mavsdk.component_type import ComponentType
+
+API_BASE_PORT = 14540
+
+
+def say(text: str) -> None:
+    print(f"[gcs {time.strftime('%H:%M:%S')}] {text}", flush=True)
+
+
+async def wait_healthy(k: int, system, timeout_s: float) -> None:
+    telemetry = TelemetryAsync(system)
+
+    async def healthy():
+        async for health in telemetry.subscribe_health():
+            if health.is_global_position_ok and health.is_home_position_ok:
+                return
+
+    await asyncio.wait_for(healthy(), timeout_s)
+    say(f"airship {k}: global position and home ok")
+
+
+async def holds_plan(mission_raw: MissionRawAsync, count: int, timeout_s: float) -> bool:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        try:
+            items = await mission_raw.download_mission()
+            if len(items) == count:
+                return True
+        except Exception:  # a download that collides with the replication: ask again
+            pass
+        await asyncio.sleep(0.5)
+    return False
+
+
+async def watch(k: int, mission: MissionAsync, done: dict[int, bool]) -> None:
+    last = None
+    async for progress in mission.subscribe_mission_progress():
+        now = (progress.current, progress.total)
+        if now != last:
+            say(f"airship {k}: mission item {progress.current} of {progress.total}")
+            last = now
+        if progress.total > 0 and progress.current >= progress.total:
+            done[k] = True
+            return
+
+
+async def run(args: argparse.Namespace) -> int:
+    config = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
+    ids = list(range(1, args.airships + 1))
+    sdks = {k: Mavsdk(config) for k in ids}
+    try:
+        systems = {}
+        for k, sdk in sdks.items():
+            await sdk.__aenter__()
+            await sdk.add_any_connection(f"udpin://0.0.0.0:{args.base_port + k - 1}")
+            systems[k] = await sdk.first_autopilot(timeout_s=args.connect_timeout_s)
+            say(f"airship {k}: connected (system id {await systems[k].get_system_id()})")
+        await asyncio.gather(
+            *(wait_healthy(k, s, args.connect_timeout_s) for k, s in systems.items())
+        )
+        raw = {k: MissionRawAsync(s) for k, s in systems.items()}
+        plan = await raw[args.upload_to].import_qgroundcontrol_mission(args.plan)
+        items = plan.mission_items
+        say(f"uploading {len(items)} items of {args.plan} to airship {args.upload_to} only")
+        await raw[args.upload_to].upload_mission(items)
+        missing = [
+            k for k in ids if not await holds_plan(raw[k], len(items), args.replicate_timeout_s)
+        ]
+        if missing:
+            say(f"the mission did not reach airship(s) {missing}")
+            return 1
+        say(f"every airship holds the {len(items)}-item mission")
+        await raw[args.start_on].start_mission()
+        say(f"mission started on airship {args.start_on}")
+        started = time.monotonic()
+        done: dict[int, bool] = {}
+        watchers = [asyncio.create_task(watch(k, MissionAsync(systems[k]), done)) for k in ids]
+        try:
+            await asyncio.wait_for(asyncio.gather(*watchers), args.timeout_s)
+        except TimeoutError:
+            late = [k for k in ids if not done.get(k)]
+            say(f"timed out after {args.timeout_s:.0f} s: not finished on airship(s) {late}")
+            return 1
+        finally:
+            for w in watchers:
+                w.cancel()
+        say(
+            f"mission finished on every airship, {time.monotonic() - started:.0f} s after the start"
+        )
+        return 0
+    except Exception as e:  # MAVSDK's errors carry the result; say it and fail
+        say(f"failed: {type(e).__name__}: {e}")
+        return 1
+    finally:
+        for sdk in sdks.values():
+            with contextlib.suppress(Exception):  # closing what never opened
+                await sdk.__aexit__(None, None, None)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="python -m gcs_scripts.fly_mission", description=__doc__.split("\n\n")[0]
+    )
+    parser.add_argument("--airships", type=int, default=3)
+    parser.add_argument("--plan", required=True, help="a QGroundControl .plan file")
+    parser.add_argument("--base-port", type=int, default=API_BASE_PORT)
+    parser.add_argument(
+        "--upload-to", type=int, default=1, help="the airship the plan is uploaded to"
+    )
+    parser.add_argument(
+        "--start-on", type=int, default=1, help="the airship the mission is started on"
+    )
+    parser.add_argument("--connect-timeout-s", type=float, default=60.0)
+    parser.add_argument("--replicate-timeout-s", type=float, default=15.0)
+    parser.add_argument(
+        "--timeout-s", type=float, default=600.0, help="wall-clock limit of the flight"
+    )
+    args = parser.parse_args(argv)
+    return asyncio.run(run(args))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,481 @@
+"""The swarm agent of one airship: what it knows of the others, and what it asks of its autopilot.
+
+There is no coordinator. Every airship runs one ``SwarmAgent`` beside its autopilot; the agent sees
+only what arrives from the others (their published `MemberState`, their liveliness, the swarm
+mission) and writes setpoints into its own autopilot through the interface the control core exposes
+(`Autopilot.set_mode`, `update_setpoint`, `set_mission`, `set_current_item`). The agent is pure: it
+imports no zenoh, pymavlink or asyncio and reads no clock; its host hands it the time. Two hosts
+run it: the live autopilot process (swarm/mesh.py delivers the mesh's messages) and the fast batch
+loop (which delivers every agent's state to the others in-process).
+
+**The swarm mission** is replicated, versioned, newest wins: ``(version, origin sysid)`` orders two
+missions, an upload on any airship bumps the version past every one seen. A mission says whether
+the task is running (``active``) and from which item it started. Who changed what is read off the
+autopilot: a new mission object there is an upload from its ground station; a mode change the agent
+did not make is the ground station's, MISSION starts the swarm task, any other mode takes this
+airship out of the task (it says so, and publishes ``mission_seq = LEFT``) until the next start.
+
+**Membership** is the live members: a liveliness token seen, and a state heard within
+``SWM_STALE`` seconds (the second guard, for a frozen peer whose token outlives it by a lease). A
+state from an airship without a token (a foreign id), one older than the last heard (a stale
+frame), or this airship's own id echoed back is dropped and counted.
+
+**Formation.** The leader is the lowest live system id: deterministic, so every member agrees
+without a vote once their views agree. The leader flies the mission itself (MISSION mode); every
+follower holds its slot (FOLLOW mode) behind its own leader in the chain from
+`swarm.formation.formation_slots`, recomputed from the live members at every step, so slots
+re-form for the survivors of a loss. A follower's swarm progress mirrors the leader's published
+item; a successor takes the lead at that item.
+
+**Boids and RPSO** ask for a ground velocity (VELOCITY mode) toward the current swarm item, which
+advances when the swarm centre (the mean of the live members' positions) is inside the item's
+radius and has spent its hold time there; each member takes the highest item any member published,
+so the swarm moves on together.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from autopilot.core import Autopilot, FlightMode, FollowSetpoint, Measurement, VelocitySetpoint
+from autopilot.guidance import cross_track_error_m, slot_position
+from autopilot.mission import HOVER_COMMANDS, MissionCommand, MissionItem
+from swarm.types import MemberState, SwarmGoal
+
+IDLE = -1  # mission_seq of a member with no running swarm task
+LEFT = -2  # mission_seq of a member its ground station took out of the task
+MAX_SYSID = 255
+STALE_DEFAULT_S = 1.5
+
+
+class SwarmController(enum.Enum):
+    FORMATION = "formation"  # leader/follower: SFKC over the SMC (the paper's section IV)
+    BOIDS = "boids"  # Reynolds' flocking with the goal as a fictional member
+    RPSO = "rpso"  # robotic particle swarm optimisation, fitness of distance and entropy
+
+
+class Role(enum.Enum):
+    IDLE = "idle"  # no swarm task running
+    LEADER = "leader"
+    FOLLOWER = "follower"
+    MEMBER = "member"  # Boids or RPSO: every member is alike
+    LEFT = "left"  # taken out of the task by its ground station
+
+
+@dataclass(frozen=True, slots=True)
+class SwarmMission:
+    """The swarm's mission as replicated over the mesh."""
+
+    version: int
+    origin_sysid: int
+    items: tuple[MissionItem, ...]
+    active: bool = False  # the task is running
+    start_seq: int = 0  # the item it was started at
+
+    def supersedes(self, other: SwarmMission | None) -> bool:
+        return other is None or (self.version, self.origin_sysid) > (
+            other.version,
+            other.origin_sysid,
+        )
+
+
+@dataclass(frozen=True, slots=True)
+class AgentConfig:
+    controller: SwarmController = SwarmController.FORMATION
+    shape_index: int = 0  # swarm.formation.Shape in declaration order (the SWM_SHAPE parameter)
+    spacing_m: float = 30.0  # SWM_SPACING
+    stale_after_s: float = STALE_DEFAULT_S  # SWM_STALE
+    republish_s: float = 1.0  # the mission is published again this often (late joiners get it)
+
+    @classmethod
+    def from_params(cls, controller: SwarmController, params) -> AgentConfig:
+        return cls(controller, int(params["SWM_SHAPE"]), params["SWM_SPACING"], params["SWM_STALE"])
+
+
+@dataclass
+class AgentStats:
+    states: int = 0
+    dropped_own: int = 0
+    dropped_foreign: int = 0  # no liveliness token for that id, or an id out of range
+    dropped_stale: int = 0  # older than the last state heard from that member
+    missions: int = 0
+    dropped_missions: int = 0  # not newer than the one held
+    losses: int = 0
+    leader_changes: int = 0
+
+
+@dataclass(frozen=True, slots=True)
+class AgentOutput:
+    state: MemberState  # to publish
+    mission: SwarmMission | None  # to publish now (new, or the periodic repeat), else None
+    mission_changed: bool  # the autopilot's mission was replaced from the mesh (mirror it)
+    texts: tuple[str, ...]  # for STATUSTEXT
+    role: Role
+    leader_sysid: int  # the formation leader (0: none)
+    error_m: float  # follower: distance to its slot; NaN otherwise
+
+
+@dataclass(slots=True)
+class _Heard:
+    state: MemberState
+    received_s: float
+
+
+@dataclass(slots=True)
+class _Task:
+    """This agent's memory of the running task."""
+
+    seq: int = 0  # the swarm item being flown
+    dwell_s: float = 0.0  # Boids/RPSO: time the centre has spent inside the current item
+    finished: bool = False
+    v_prev_ne_mps: tuple[float, float] = (0.0, 0.0)
+    rpso_memory: object | None = None
+    leader: int = 0
+    leg_start_ne_m: tuple[float, float] | None = None  # Boids/RPSO: where the current leg began
+
+
+class SwarmAgent:
+    """One airship's share of the swarm."""
+
+    def __init__(self, sysid: int, config: AgentConfig, rng: np.random.Generator | None = None):
+        if not 1 <= sysid <= MAX_SYSID:
+            raise ValueError(f"sysid must be in 1..{MAX_SYSID}, got {sysid}")
+        self.sysid = sysid
+        self.config = config
+        self.rng = rng if rng is not None else np.random.default_rng(sysid)
+        self.stats = AgentStats()
+        self.mission: SwarmMission | None = None
+        self._alive: set[int] = set()
+        self._heard: dict[int, _Heard] = {}
+        self._incoming: SwarmMission | None = None
+        self._engaged = False
+        self._left = False
+        self._task = _Task()
+        self._seen_items: object = None  # the autopilot's mission object last seen
+        self._commanded: FlightMode | None = None  # the mode this agent last set
+        self._last_mode: FlightMode | None = None
+        self._last_publish_s = -math.inf
+        self._texts: list[str] = []
+        self._role = Role.IDLE
+
+    # --- what arrives from the mesh --------------------------------------------------------------
+    def member_alive(self, sysid: int) -> None:
+        if sysid != self.sysid and 1 <= sysid <= MAX_SYSID:
+            if sysid not in self._alive and self._engaged:
+                self._texts.append(f"swarm: airship {sysid} joined")
+            self._alive.add(sysid)
+
+    def member_lost(self, sysid: int) -> None:
+        if sysid in self._alive:
+            self._alive.discard(sysid)
+            self._heard.pop(sysid, None)
+            self.stats.losses += 1
+            self._texts.append(f"swarm: lost airship {sysid}")
+
+    def receive_state(self, state: MemberState, now_s: float) -> bool:
+        """Take a member's state; False (and counted) when it is dropped."""
+        if state.sysid == self.sysid:
+            self.stats.dropped_own += 1
+            return False
+        if state.sysid not in self._alive:
+            self.stats.dropped_foreign += 1
+            return False
+        heard = self._heard.get(state.sysid)
+        if heard is not None and state.t_s < heard.state.t_s:
+            self.stats.dropped_stale += 1
+            return False
+        self._heard[state.sysid] = _Heard(state, now_s)
+        self.stats.states += 1
+        return True
+
+    def receive_mission(self, mission: SwarmMission) -> bool:
+        newest = self._incoming if self._incoming is not None else self.mission
+        if not mission.supersedes(newest):
+            self.stats.dropped_missions += 1
+            return False
+        self._incoming = mission
+        self.stats.missions += 1
+        return True
+
+    # --- views -------------------------------------------------------------------------------------
+    def others(self, now_s: float) -> list[MemberState]:
+        """The live members' latest states (fresh within the staleness timeout), by system id."""
+        stale = self.config.stale_after_s
+        out = []
+        for sysid in sorted(self._alive):
+            heard = self._heard.get(sysid)
+            if heard is not None and now_s - heard.received_s <= stale:
+                out.append(heard.state)
+        return out
+
+    @property
+    def role(self) -> Role:
+        return self._role
+
+    # --- the step ----------------------------------------------------------------------------------
+    def step(self, autopilot: Autopilot, m: Measurement, now_s: float, dt_s: float) -> AgentOutput:
+        """Read what changed on the autopilot, apply what arrived, and set this step's setpoint."""
+        publish = self._local_changes(autopilot)
+        changed = self._apply_incoming(autopilot)
+        others = [s for s in self.others(now_s) if s.mission_seq != LEFT]
+        error = math.nan
+        leader = 0
+        own = self._own_state(m, IDLE)
+        if self._engaged and self.mission is not None and self.mission.active:
+            if self.config.controller is SwarmController.FORMATION:
+                error, leader = self._formation(autopilot, m, own, others)
+            else:
+                error = self._flock(autopilot, m, own, others, dt_s)
+        else:
+            self._role = Role.LEFT if self._left else Role.IDLE
+        self._last_mode = autopilot.mode
+        seq = LEFT if self._left else (self._task.seq if self._engaged else IDLE)
+        if self._engaged and self._task.finished and self.mission is not None:
+            seq = len(self.mission.items)
+        if self.mission is not None and now_s - self._last_publish_s >= self.config.republish_s:
+            publish = self.mission
+        if publish is not None:
+            self._last_publish_s = now_s
+        texts = tuple(self._texts)
+        self._texts.clear()
+        return AgentOutput(replace(own, mission_seq=seq, **self._best()), publish, changed, texts,
+                           self._role, leader, error)  # fmt: skip
+
+    # --- the ground station's doings, read off the autopilot ---------------------------------------
+    def _local_changes(self, ap: Autopilot) -> SwarmMission | None:
+        publish = None
+        if ap.mission is not self._seen_items:
+            first_look = self._seen_items is None
+            self._seen_items = ap.mission
+            if first_look and not ap.mission:
+                pass  # an autopilot that starts without a mission has uploaded nothing
+            elif self.mission is None or ap.mission != self.mission.items:
+                self.mission = self._next_mission(ap.mission, active=False)
+                self._disengage()
+                publish = self.mission
+        mode = ap.mode
+        if (
+            mode is not self._last_mode
+            and mode is not self._commanded
+            and self._last_mode is not None
+        ):
+            finished_here = self._commanded is FlightMode.MISSION and ap.progress.finished
+            if mode is FlightMode.MISSION and ap.mission:
+                self.mission = self._next_mission(
+                    ap.mission, active=True, start=ap.progress.current
+                )
+                self._engage(ap.progress.current)
+                self._commanded = FlightMode.MISSION
+                self._texts.append(f"swarm: mission started at item {ap.progress.current}")
+                publish = self.mission
+            elif self._engaged and not finished_here:
+                self._engaged = False
+                self._left = True
+                self._commanded = None
+                self._texts.append(
+                    f"swarm: airship {self.sysid} left the task ({mode.value} from the ground)"
+                )
+        return publish
+
+    def _next_mission(self, items, active: bool, start: int = 0) -> SwarmMission:
+        newest = max(
+            (x.version for x in (self.mission, self._incoming) if x is not None), default=0
+        )
+        return SwarmMission(newest + 1, self.sysid, tuple(items), active, start)
+
+    def _apply_incoming(self, ap: Autopilot) -> bool:
+        incoming, self._incoming = self._incoming, None
+        if incoming is None or not incoming.supersedes(self.mission):
+            return False
+        same_items = self.mission is not None and incoming.items == self.mission.items
+        self.mission = incoming
+        changed = False
+        if not same_items or ap.mission != incoming.items:
+            ap.set_mission(incoming.items)
+            self._seen_items = ap.mission
+            changed = True
+        if incoming.active and not (self._engaged and same_items):
+            self._engage(incoming.start_seq)
+            self._texts.append(f"swarm: task started by airship {incoming.origin_sysid}")
+        elif not incoming.active and self._engaged:
+            self._disengage()
+            ap.set_mode(FlightMode.HOLD)
+            self._commanded = FlightMode.HOLD
+        return changed
+
+    def _engage(self, seq: int) -> None:
+        self._engaged, self._left = True, False
+        self._task = _Task(seq=seq)
+
+    def _disengage(self) -> None:
+        self._engaged = False
+        self._task = _Task()
+
+    # --- formation ---------------------------------------------------------------------------------
+    def _formation(self, ap: Autopilot, m: Measurement, own: MemberState, others):
+        from swarm.formation import Shape, formation_slots
+
+        items = self.mission.items
+        states = {s.sysid: s for s in others}
+        # the item the swarm is at: the highest any member flying the task published
+        seen = [s.mission_seq for s in others if s.mission_seq >= 0]
+        members = sorted([self.sysid, *states])
+        leader = members[0]
+        if leader != self._task.leader:
+            if self._task.leader != 0:
+                self.stats.leader_changes += 1
+                who = "this airship" if leader == self.sysid else f"airship {leader}"
+                self._texts.append(f"swarm: {who} leads from item {self._task.seq}")
+            self._task.leader = leader
+        if leader == self.sysid:
+            self._role = Role.LEADER
+            if ap.mode is not FlightMode.MISSION and not self._task.finished:
+                seq = min(self._task.seq, len(items) - 1)
+                ap.set_current_item(seq)
+                self._set_mode(ap, FlightMode.MISSION)
+            if ap.mode is FlightMode.MISSION or ap.progress.finished:
+                self._task.seq = ap.progress.current
+            if ap.progress.finished and not self._task.finished:
+                self._task.finished = True
+                self._texts.append("swarm: mission finished")
+                self._commanded = ap.mode
+            return math.nan, leader
+        self._role = Role.FOLLOWER
+        leader_state = states[leader]
+        if leader_state.mission_seq >= 0:
+            self._follow_progress(ap, leader_state.mission_seq, items)
+        elif seen:
+            self._task.seq = max(self._task.seq, max(seen))
+        shape = list(Shape)[min(self.config.shape_index, len(Shape) - 1)]
+        slot = formation_slots(shape, members, self.config.spacing_m)[self.sysid]
+        ahead = states.get(slot.leader_sysid)
+        if ahead is None:
+            return math.nan, leader
+        down = self._item_down(items, m)
+        sp = FollowSetpoint(ahead.p_ned_m[0], ahead.p_ned_m[1], ahead.yaw_rad, ahead.v_ned_mps[0],
+                            ahead.v_ned_mps[1], slot.rho_d_m, slot.zeta_d_rad, down)  # fmt: skip
+        if ap.mode is FlightMode.FOLLOW:
+            ap.update_setpoint(sp)
+        else:
+            self._set_mode(ap, FlightMode.FOLLOW, sp)
+        slot_ne = slot_position(ahead.ne_m, ahead.yaw_rad, slot.rho_d_m, slot.zeta_d_rad)
+        return math.hypot(slot_ne[0] - m.p_ned_m[0], slot_ne[1] - m.p_ned_m[1]), leader
+
+    def _follow_progress(self, ap: Autopilot, seq: int, items) -> None:
+        """Mirror the leader's item on this airship's mission progress (its MISSION_CURRENT)."""
+        if seq >= len(items):
+            if not self._task.finished:
+                self._task.finished = True
+                self._texts.append("swarm: mission finished")
+                ap.progress = replace(ap.progress, current=len(items), finished=True)
+            self._task.seq = len(items)
+            return
+        if seq != self._task.seq or ap.progress.current != seq:
+            self._task.seq = seq
+            if ap.progress.current != seq:
+                ap.progress = replace(ap.progress, current=seq, finished=False)
+
+    def _item_down(self, items, m: Measurement) -> float:
+        for item in items[min(self._task.seq, len(items) - 1) :: -1]:
+            if not math.isnan(item.down_m):
+                return item.down_m
+        return m.p_ned_m[2]
+
+    # --- Boids and RPSO ----------------------------------------------------------------------------
+    def _flock(self, ap: Autopilot, m: Measurement, own: MemberState, others, dt_s: float) -> float:
+        """Set the flock's velocity; returns the swarm centre's distance off the current leg."""
+        self._role = Role.MEMBER
+        items = self.mission.items
+        seen = [s.mission_seq for s in others if s.mission_seq >= 0]
+        task = self._task
+        if seen and max(seen) > task.seq:
+            task.seq, task.dwell_s = max(seen), 0.0
+        task.seq = _next_positional(items, task.seq)
+        if task.seq >= len(items):
+            if not task.finished:
+                task.finished = True
+                self._texts.append("swarm: mission finished")
+                ap.progress = replace(ap.progress, current=len(items), finished=True)
+                self._set_mode(ap, FlightMode.HOLD)
+            return math.nan
+        item = items[task.seq]
+        radius = item.hover_radius_m if item.command in HOVER_COMMANDS else item.acceptance_radius_m
+        goal = SwarmGoal(
+            item.north_m, item.east_m, down_m=self._item_down(items, m), radius_m=radius
+        )
+        centre = np.mean([own.ne_m, *(s.ne_m for s in others)], axis=0)
+        if task.leg_start_ne_m is None:
+            task.leg_start_ne_m = (float(centre[0]), float(centre[1]))
+        error = abs(cross_track_error_m((centre[0], centre[1]), task.leg_start_ne_m, goal.ne_m))
+        if math.hypot(centre[0] - goal.north_m, centre[1] - goal.east_m) <= radius:
+            task.dwell_s += dt_s
+            if task.dwell_s >= item.dwell_s:
+                task.seq, task.dwell_s = _next_positional(items, task.seq + 1), 0.0
+                task.leg_start_ne_m = goal.ne_m
+        if ap.progress.current != task.seq and task.seq < len(items):
+            ap.progress = replace(ap.progress, current=task.seq)
+        v = self._velocity(own, others, goal, dt_s)
+        task.v_prev_ne_mps = v
+        sp = VelocitySetpoint(v[0], v[1], goal.down_m)
+        if ap.mode is FlightMode.VELOCITY:
+            ap.update_setpoint(sp)
+        else:
+            self._set_mode(ap, FlightMode.VELOCITY, sp)
+        return error
+
+    def _velocity(self, own, others, goal, dt_s) -> tuple[float, float]:
+        task = self._task
+        if self.config.controller is SwarmController.BOIDS:
+            from swarm.boids import BoidsParams, boids_agent_velocity
+
+            return boids_agent_velocity(own, others, goal, task.v_prev_ne_mps, BoidsParams(), dt_s)
+        from swarm.rpso import RpsoMemory, RpsoParams, rpso_agent_step
+
+        if task.rpso_memory is None:
+            task.rpso_memory = RpsoMemory()  # no personal best yet: the first step takes here
+        v, task.rpso_memory = rpso_agent_step(own, others, goal, task.rpso_memory, task.v_prev_ne_mps,
+                                              RpsoParams(), self.rng)  # fmt: skip
+        return v
+
+    def _best(self) -> dict[str, float]:
+        mem = self._task.rpso_memory
+        if mem is None:
+            return {}
+        return {"best_north_m": mem.best_ne_m[0], "best_east_m": mem.best_ne_m[1],
+                "best_fitness": mem.best_fitness}  # fmt: skip
+
+    # --- helpers -----------------------------------------------------------------------------------
+    def _set_mode(self, ap: Autopilot, mode: FlightMode, setpoint=None) -> None:
+        if ap.set_mode(mode, setpoint):
+            self._commanded = mode
+
+    def _own_state(self, m: Measurement, seq: int) -> MemberState:
+        return MemberState(self.sysid, m.t_s, m.p_ned_m, m.v_ned_mps, m.yaw_rad, seq)
+
+
+def _next_positional(items: Sequence[MissionItem], seq: int) -> int:
+    """The first item at or after ``seq`` with a position to fly to (len(items) if none)."""
+    flyable = {MissionCommand.WAYPOINT, *HOVER_COMMANDS}
+    while seq < len(items) and not (
+        items[seq].command in flyable and not math.isnan(items[seq].north_m)
+    ):
+        seq += 1
+    return seq
+
+
+__all__ = [
+    "IDLE",
+    "LEFT",
+    "AgentConfig",
+    "AgentOutput",
+    "AgentStats",
+    "Role",
+    "SwarmAgent",
+    "SwarmController",
+    "SwarmMission",
+]

@@ -1,0 +1,132 @@
+"""The swarm agent's I/O shell: the Zenoh mesh in, the agent's step, the mesh out.
+
+Zenoh's callbacks run on Zenoh's threads; they only decode and queue. The autopilot's control thread
+calls `SwarmNode.step` once per control frame: it drains the queue into the agent (liveliness
+first, so a state from a member whose token just arrived is not taken for a foreign one), steps the
+agent with the monotonic wall clock for staleness (a frozen peer is silent in wall time, whatever
+the sim does), and publishes this airship's state and, when due, the swarm mission. A payload that
+does not decode is counted in `MeshStats` and dropped; nothing a peer sends can raise in the control
+thread. A log of the agent's view (role, leader, item, error) is kept as CSV when asked for.
+"""
+
+from __future__ import annotations
+
+import queue
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from autopilot.core import Autopilot, Measurement
+from swarm import wire
+from swarm.agent import AgentOutput, SwarmAgent
+
+LOG_FLUSH_S = 1.0
+LOG_COLUMNS = "t_s,sysid,role,leader,mission_seq,north_m,east_m,down_m,error_m\n"
+
+
+@dataclass
+class MeshStats:
+    states: int = 0
+    missions: int = 0
+    malformed: int = 0  # did not decode: wrong size, magic, NaN or absurd value, id off its key
+    last_error: str = ""
+
+
+class SwarmNode:
+    """One airship's swarm agent on the mesh; `step` from the control thread."""
+
+    def __init__(self, session, agent: SwarmAgent, world_id: str = "default",
+                 log_path: str | Path | None = None, clock=time.monotonic) -> None:  # fmt: skip
+        self.agent = agent
+        self.world_id = world_id
+        self.stats = MeshStats()
+        self._clock = clock
+        self._inbox: queue.SimpleQueue = queue.SimpleQueue()
+        sysid = agent.sysid
+        self._state_pub = session.declare_publisher(wire.state_key(world_id, sysid))
+        self._mission_pub = session.declare_publisher(wire.mission_key(world_id))
+        liveliness = session.liveliness()
+        self._token = liveliness.declare_token(wire.alive_key(world_id, sysid))  # keep a reference
+        self._alive_sub = liveliness.declare_subscriber(
+            wire.alive_key(world_id), self._on_alive, history=True
+        )
+        self._state_sub = session.declare_subscriber(wire.state_key(world_id), self._on_state)
+        self._mission_sub = session.declare_subscriber(wire.mission_key(world_id), self._on_mission)
+        self._log = None
+        self._log_flushed = 0.0
+        if log_path is not None:
+            path = Path(log_path)
+            path.parent.mkdir(parents=True, exist_ok=True)
+            self._log = path.open("w", encoding="utf-8")
+            self._log.write(LOG_COLUMNS)
+
+    # --- Zenoh's threads --------------------------------------------------------------------------
+    def _on_alive(self, sample) -> None:
+        import zenoh
+
+        try:
+            sysid = wire.sysid_of_key(str(sample.key_expr))
+        except wire.WireError as e:
+            self._inbox.put(("bad", str(e)))
+            return
+        self._inbox.put(("alive" if sample.kind == zenoh.SampleKind.PUT else "lost", sysid))
+
+    def _on_state(self, sample) -> None:
+        try:
+            key_sysid = wire.sysid_of_key(str(sample.key_expr))
+            self._inbox.put(
+                ("state", wire.decode_state(bytes(sample.payload.to_bytes()), key_sysid))
+            )
+        except wire.WireError as e:
+            self._inbox.put(("bad", str(e)))
+
+    def _on_mission(self, sample) -> None:
+        try:
+            self._inbox.put(("mission", wire.decode_mission(bytes(sample.payload.to_bytes()))))
+        except wire.WireError as e:
+            self._inbox.put(("bad", str(e)))
+
+    # --- the control thread -----------------------------------------------------------------------
+    def deliver(self, now_s: float) -> None:
+        """Hand everything that arrived to the agent, in order of arrival."""
+        agent = self.agent
+        while True:
+            try:
+                kind, value = self._inbox.get_nowait()
+            except queue.Empty:
+                return
+            if kind == "alive":
+                agent.member_alive(value)
+            elif kind == "lost":
+                agent.member_lost(value)
+            elif kind == "state":
+                self.stats.states += 1
+                agent.receive_state(value, now_s)
+            elif kind == "mission":
+                self.stats.missions += 1
+                agent.receive_mission(value)
+            else:
+                self.stats.malformed += 1
+                self.stats.last_error = value
+
+    def step(self, autopilot: Autopilot, m: Measurement, dt_s: float) -> AgentOutput:
+        now = self._clock()
+        self.deliver(now)
+        out = self.agent.step(autopilot, m, now, dt_s)
+        self._state_pub.put(wire.encode_state(out.state))
+        if out.mission is not None:
+            self._mission_pub.put(wire.encode_mission(out.mission))
+        if self._log is not None:
+            p = m.p_ned_m
+            row = (f"{m.t_s:.2f},{self.agent.sysid},{out.role.value},{out.leader_sysid},"
+                   f"{out.state.mission_seq},{p[0]:.2f},{p[1]:.2f},{p[2]:.2f},{out.error_m:.3f}\n")  # fmt: skip
+            self._log.write(row)
+            if now - self._log_flushed >= LOG_FLUSH_S:
+                self._log.flush()
+                self._log_flushed = now
+        return out
+
+    def close(self) -> None:
+        if self._log is not None:
+            self._log.close()
+            self._log = None

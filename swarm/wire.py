@@ -1,0 +1,142 @@
+"""The swarm mesh's messages on the wire, and their key expressions.
+
+Keys, under a world id (``default`` unless told), documented in docs/swarm.md:
+
+* ``airswarm/{world}/swarm/state/{sysid}``: a member's `MemberState`, every control frame (10 Hz
+  of sim time), 100 bytes;
+* ``airswarm/{world}/swarm/mission``: the swarm mission (`SwarmMission`), when it changes and once
+  a second after that, so a member that joins late or comes back gets it;
+* ``airswarm/{world}/swarm/alive/{sysid}``: a liveliness token per member.
+
+Encoding: little-endian ``struct`` with a 4-byte magic and format version first. A decoder takes
+nothing on trust: a payload of the wrong size or magic, a non-finite or absurd number (a position
+beyond ``MAX_RANGE_M`` from home, a speed over ``MAX_SPEED_MPS``), an id out of range, or a state
+whose id is not the one its key names, is a `WireError` for the caller to count and drop.
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+
+from autopilot.mission import MissionCommand, MissionItem
+from swarm.agent import LEFT, MAX_SYSID, SwarmMission
+from swarm.types import MemberState
+
+MAGIC_STATE = b"ASM1"  # airswarm member state, format 1
+MAGIC_MISSION = b"ASW1"  # airswarm swarm mission, format 1
+MAX_RANGE_M = 1.0e6  # nothing the swarm flies is 1000 km from home
+MAX_SPEED_MPS = 100.0  # an airship does 15 m/s; 100 m/s is a broken or hostile sender
+MAX_ITEMS = 1000
+
+_STATE = struct.Struct("<4sId3d3ddi3d")  # magic, sysid, t_s, p_ned, v_ned, yaw, seq, best n/e/f
+_MISSION = struct.Struct("<4sQIBiH")  # magic, version, origin, active, start_seq, count
+_ITEM = struct.Struct("<B8dii")  # command, n, e, d, acc, hold, hover, speed, turns, jump, repeat
+_COMMANDS = list(MissionCommand)
+
+
+class WireError(ValueError):
+    """A payload that is not a whole, sane swarm message."""
+
+
+def state_key(world_id: str, sysid: int | str = "*") -> str:
+    return f"airswarm/{world_id}/swarm/state/{sysid}"
+
+
+def mission_key(world_id: str) -> str:
+    return f"airswarm/{world_id}/swarm/mission"
+
+
+def alive_key(world_id: str, sysid: int | str = "*") -> str:
+    return f"airswarm/{world_id}/swarm/alive/{sysid}"
+
+
+def sysid_of_key(key: str) -> int:
+    """The system id a state or liveliness key names; WireError if it names none."""
+    tail = key.rsplit("/", 1)[-1]
+    if not tail.isdigit() or not 1 <= int(tail) <= MAX_SYSID:
+        raise WireError(f"key {key!r} does not end in a system id 1..{MAX_SYSID}")
+    return int(tail)
+
+
+def encode_state(s: MemberState) -> bytes:
+    return _STATE.pack(MAGIC_STATE, s.sysid, s.t_s, *s.p_ned_m, *s.v_ned_mps, s.yaw_rad, s.mission_seq,
+                       s.best_north_m, s.best_east_m, s.best_fitness)  # fmt: skip
+
+
+def decode_state(payload: bytes, key_sysid: int | None = None) -> MemberState:
+    if len(payload) != _STATE.size:
+        raise WireError(f"member state of {len(payload)} bytes, expected {_STATE.size}")
+    magic, sysid, t_s, pn, pe, pd, vn, ve, vd, yaw, seq, bn, be, bf = _STATE.unpack(payload)
+    if magic != MAGIC_STATE:
+        raise WireError(f"not an airswarm member state (magic {magic!r})")
+    if not 1 <= sysid <= MAX_SYSID:
+        raise WireError(f"member state from system id {sysid}, outside 1..{MAX_SYSID}")
+    if key_sysid is not None and sysid != key_sysid:
+        raise WireError(f"member state of airship {sysid} on airship {key_sysid}'s key")
+    _finite("t_s", t_s, 0.0, math.inf)
+    for name, v in (("north", pn), ("east", pe), ("down", pd)):
+        _finite(name, v, -MAX_RANGE_M, MAX_RANGE_M)
+    if math.hypot(vn, ve, vd) > MAX_SPEED_MPS or not all(map(math.isfinite, (vn, ve, vd))):
+        raise WireError(f"member state with speed {math.hypot(vn, ve, vd):g} m/s")
+    _finite("yaw", yaw, -4 * math.pi, 4 * math.pi)
+    if seq < LEFT or seq > MAX_ITEMS:
+        raise WireError(f"member state with mission item {seq}")
+    for name, v in (("best north", bn), ("best east", be)):
+        if not math.isnan(v):
+            _finite(name, v, -MAX_RANGE_M, MAX_RANGE_M)
+    if math.isinf(bf):
+        raise WireError("member state with an infinite fitness")
+    return MemberState(sysid, t_s, (pn, pe, pd), (vn, ve, vd), yaw, seq, bn, be, bf)
+
+
+def encode_mission(m: SwarmMission) -> bytes:
+    if len(m.items) > MAX_ITEMS:
+        raise WireError(f"a swarm mission has at most {MAX_ITEMS} items, got {len(m.items)}")
+    head = _MISSION.pack(
+        MAGIC_MISSION, m.version, m.origin_sysid, int(m.active), m.start_seq, len(m.items)
+    )
+    body = b"".join(
+        _ITEM.pack(_COMMANDS.index(i.command), i.north_m, i.east_m, i.down_m, i.acceptance_radius_m, i.hold_s,
+                   i.hover_radius_m, i.speed_mps, i.turns, i.jump_to, i.repeat)
+        for i in m.items
+    )  # fmt: skip
+    return head + body
+
+
+def decode_mission(payload: bytes) -> SwarmMission:
+    if len(payload) < _MISSION.size:
+        raise WireError(f"swarm mission of {len(payload)} bytes is shorter than its header")
+    magic, version, origin, active, start, count = _MISSION.unpack_from(payload)
+    if magic != MAGIC_MISSION:
+        raise WireError(f"not an airswarm swarm mission (magic {magic!r})")
+    if len(payload) != _MISSION.size + count * _ITEM.size:
+        raise WireError(f"swarm mission of {count} items in {len(payload)} bytes")
+    if not 1 <= origin <= MAX_SYSID or active > 1 or not 0 <= start <= max(count - 1, 0):
+        raise WireError(f"swarm mission header out of range (origin {origin}, start {start})")
+    items = []
+    for k in range(count):
+        c, n, e, d, acc, hold, hover, speed, turns, jump, repeat = _ITEM.unpack_from(
+            payload, _MISSION.size + k * _ITEM.size
+        )
+        if c >= len(_COMMANDS):
+            raise WireError(f"swarm mission item {k}: unknown command {c}")
+        for name, v in (("north", n), ("east", e), ("down", d)):
+            if not math.isnan(v):
+                _finite(f"item {k} {name}", v, -MAX_RANGE_M, MAX_RANGE_M)
+        for name, v in (("acceptance radius", acc), ("hold", hold), ("hover radius", hover),
+                        ("turns", turns)):  # fmt: skip
+            _finite(f"item {k} {name}", v, 0.0, 1.0e7)
+        if not math.isnan(speed):
+            _finite(f"item {k} speed", speed, 0.0, MAX_SPEED_MPS)
+        if not -1 <= jump < count or repeat < 0:
+            raise WireError(f"swarm mission item {k}: jump to {jump} x {repeat}")
+        items.append(
+            MissionItem(_COMMANDS[c], n, e, d, acc, hold, hover, speed, jump, repeat, turns)
+        )
+    return SwarmMission(version, origin, tuple(items), bool(active), start)
+
+
+def _finite(name: str, v: float, lo: float, hi: float) -> None:
+    if not (math.isfinite(v) and lo <= v <= hi):
+        raise WireError(f"{name} {v!r} is not a finite number in [{lo:g}, {hi:g}]")

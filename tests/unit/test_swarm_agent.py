@@ -1,0 +1,174 @@
+"""The swarm agent on its own: what it takes from the mesh, what it drops, and what it asks of its
+autopilot. Several agents are wired together in-process (each one's published state handed to the
+others), so membership, replication and hand-over are tested without sockets; the live tests do
+the same over Zenoh."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from autopilot.core import Autopilot, FlightMode, InnerLoop, Measurement
+from autopilot.mission import MissionCommand, MissionItem
+from autopilot.trim import load_trim_table
+from sim_bridge.noamay import noamay_params
+from swarm.agent import IDLE, LEFT, AgentConfig, Role, SwarmAgent, SwarmController, SwarmMission
+from swarm.types import MemberState
+
+PARAMS = noamay_params()
+TABLE = load_trim_table(PARAMS)
+ROUTE = (
+    MissionItem(MissionCommand.WAYPOINT, 300.0, 0.0, -150.0, acceptance_radius_m=20.0),
+    MissionItem(MissionCommand.WAYPOINT, 300.0, 300.0, -150.0, acceptance_radius_m=20.0),
+)
+
+
+def _measurement(t_s: float, n: float, e: float) -> Measurement:
+    return Measurement(t_s, (n, e, -150.0), (0.0, 0.0, 0.0), 0.0, 0.0, 0.0, (0.0, 0.0, 0.0),
+                       (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0,) * 4)  # fmt: skip
+
+
+def _state(sysid: int, t_s: float = 1.0, seq: int = IDLE, n: float = 0.0) -> MemberState:
+    return MemberState(sysid, t_s, (n, 0.0, -150.0), (0.0, 0.0, 0.0), 0.0, seq)
+
+
+class Fleet:
+    """N agents and autopilots; ``step`` hands every published state and mission to the others."""
+
+    def __init__(self, n: int, controller: SwarmController = SwarmController.FORMATION) -> None:
+        self.ids = list(range(1, n + 1))
+        self.aps = {k: Autopilot(PARAMS, TABLE, inner_loop=InnerLoop.KINEMATIC) for k in self.ids}
+        self.agents = {k: SwarmAgent(k, AgentConfig(controller)) for k in self.ids}
+        self.dead: set[int] = set()
+        self.t = 0.0
+        for agent in self.agents.values():
+            for j in self.ids:
+                agent.member_alive(j)
+        self.outputs = {}
+
+    def step(self) -> None:
+        self.t += 0.1
+        outs = {}
+        for k in self.ids:
+            if k in self.dead:
+                continue
+            m = _measurement(self.t, 0.0, 40.0 * k)
+            outs[k] = self.agents[k].step(self.aps[k], m, self.t, 0.1)
+        for k, out in outs.items():
+            for j in self.ids:
+                if j != k and j not in self.dead:
+                    self.agents[j].receive_state(out.state, self.t)
+                    if out.mission is not None:
+                        self.agents[j].receive_mission(out.mission)
+        self.outputs = outs
+
+    def kill(self, k: int) -> None:
+        self.dead.add(k)
+        for j in self.ids:
+            if j != k:
+                self.agents[j].member_lost(k)
+
+
+def test_states_from_unknown_ids_own_echoes_and_stale_frames_are_dropped_and_counted():
+    agent = SwarmAgent(1, AgentConfig())
+    assert not agent.receive_state(_state(7), 0.0)  # no liveliness token for 7: foreign
+    assert agent.stats.dropped_foreign == 1
+    assert not agent.receive_state(_state(1), 0.0)  # its own id back from the mesh
+    assert agent.stats.dropped_own == 1
+    agent.member_alive(2)
+    assert agent.receive_state(_state(2, t_s=5.0), 0.0)
+    assert not agent.receive_state(_state(2, t_s=4.0), 0.1)  # older than the last heard
+    assert agent.stats.dropped_stale == 1
+    assert [s.t_s for s in agent.others(0.2)] == [5.0]
+
+
+def test_a_silent_member_is_not_a_member_after_the_staleness_timeout():
+    agent = SwarmAgent(1, AgentConfig(stale_after_s=1.5))
+    agent.member_alive(2)
+    agent.receive_state(_state(2), now_s=10.0)
+    assert [s.sysid for s in agent.others(11.4)] == [2]
+    assert agent.others(11.6) == []  # frozen: its token may outlive it by a lease
+
+
+def test_the_newest_mission_wins_by_version_then_origin():
+    agent = SwarmAgent(1, AgentConfig())
+    a = SwarmMission(3, 2, ROUTE)
+    assert agent.receive_mission(a)
+    assert not agent.receive_mission(SwarmMission(2, 5, ROUTE))  # older version
+    assert agent.receive_mission(SwarmMission(3, 4, ROUTE))  # same version, higher origin
+    assert agent.stats.dropped_missions == 1
+
+
+def test_a_mission_uploaded_to_one_airship_reaches_every_autopilot():
+    fleet = Fleet(3)
+    fleet.aps[2].set_mission(ROUTE)  # what a MAVLink upload to airship 2 does
+    for _ in range(3):
+        fleet.step()
+    assert all(ap.mission == ROUTE for ap in fleet.aps.values())
+    assert all(agent.mission.origin_sysid == 2 for agent in fleet.agents.values())
+    assert all(ap.mode is FlightMode.HOLD for ap in fleet.aps.values())  # uploaded, not started
+
+
+def test_a_start_on_any_airship_starts_the_formation_with_the_lowest_id_leading():
+    fleet = Fleet(3)
+    fleet.aps[3].set_mission(ROUTE)
+    fleet.step()
+    fleet.aps[3].set_mode(FlightMode.MISSION)  # MISSION_START from a ground station on airship 3
+    for _ in range(4):
+        fleet.step()
+    roles = {k: out.role for k, out in fleet.outputs.items()}
+    assert roles == {1: Role.LEADER, 2: Role.FOLLOWER, 3: Role.FOLLOWER}
+    assert fleet.aps[1].mode is FlightMode.MISSION
+    assert fleet.aps[2].mode is FlightMode.FOLLOW and fleet.aps[3].mode is FlightMode.FOLLOW
+    assert all(out.leader_sysid == 1 for out in fleet.outputs.values())
+
+
+def test_when_the_leader_is_lost_the_next_lowest_id_leads_from_the_current_item():
+    fleet = Fleet(3)
+    fleet.aps[1].set_mission(ROUTE)
+    fleet.step()
+    fleet.aps[1].set_mode(FlightMode.MISSION)
+    for _ in range(3):
+        fleet.step()
+    fleet.aps[1].set_current_item(1)  # the leader is on its second leg
+    for _ in range(3):
+        fleet.step()
+    fleet.kill(1)
+    fleet.step()
+    assert fleet.outputs[2].role is Role.LEADER and fleet.outputs[3].role is Role.FOLLOWER
+    assert fleet.aps[2].mode is FlightMode.MISSION and fleet.aps[2].progress.current == 1
+    assert fleet.agents[2].stats.leader_changes == 1
+
+
+def test_a_mode_set_from_the_ground_takes_that_airship_out_of_the_task():
+    fleet = Fleet(3)
+    fleet.aps[1].set_mission(ROUTE)
+    fleet.step()
+    fleet.aps[1].set_mode(FlightMode.MISSION)
+    for _ in range(3):
+        fleet.step()
+    fleet.aps[2].set_mode(FlightMode.RETURN)  # RTL sent to one follower
+    for _ in range(2):
+        fleet.step()
+    assert fleet.outputs[2].role is Role.LEFT and fleet.outputs[2].state.mission_seq == LEFT
+    assert fleet.aps[2].mode is FlightMode.RETURN  # the agent does not fight the ground station
+    assert fleet.outputs[3].role is Role.FOLLOWER  # the formation re-forms without it
+
+
+@pytest.mark.parametrize("controller", [SwarmController.BOIDS, SwarmController.RPSO])
+def test_boids_and_rpso_members_fly_ground_velocities_toward_the_current_item(controller):
+    fleet = Fleet(4, controller)
+    fleet.aps[1].set_mission(ROUTE)
+    fleet.step()
+    fleet.aps[1].set_mode(FlightMode.MISSION)
+    for _ in range(5):
+        fleet.step()
+    for k in fleet.ids:
+        assert fleet.outputs[k].role is Role.MEMBER
+        assert fleet.aps[k].mode is FlightMode.VELOCITY
+        sp = fleet.aps[k]._state.setpoint
+        assert (
+            math.isfinite(sp.v_north_mps)
+            and math.hypot(sp.v_north_mps, sp.v_east_mps) <= 8.0 + 1e-9
+        )
