@@ -16,16 +16,18 @@ from __future__ import annotations
 import argparse
 import asyncio
 import contextlib
+import json
 import sys
 import time
 
 from mavsdk.asyncio import Configuration, Mavsdk
-from mavsdk.asyncio.plugins.mission import MissionAsync
+from mavsdk.asyncio.plugins.mavlink_direct import MavlinkDirectAsync
 from mavsdk.asyncio.plugins.mission_raw import MissionRawAsync
 from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
 from mavsdk.component_type import ComponentType
 
 API_BASE_PORT = 14540
+MISSION_STATE_COMPLETE = 5  # MAVLink MISSION_STATE
 
 
 def say(text: str) -> None:
@@ -57,14 +59,20 @@ async def holds_plan(mission_raw: MissionRawAsync, count: int, timeout_s: float)
     return False
 
 
-async def watch(k: int, mission: MissionAsync, done: dict[int, bool]) -> None:
+async def watch(k: int, system, done: dict[int, bool]) -> None:
+    """Every MISSION_CURRENT of one airship until it says the mission is complete.
+
+    Read raw (MAVSDK's MavlinkDirect): the mission plugins report progress only for a mission they
+    uploaded or downloaded themselves, and here every airship but one got its mission from the swarm.
+    """
     last = None
-    async for progress in mission.subscribe_mission_progress():
-        now = (progress.current, progress.total)
+    async for msg in MavlinkDirectAsync(system).subscribe_message("MISSION_CURRENT"):
+        fields = json.loads(msg.fields_json)
+        now = (fields["seq"], fields.get("total", 0))
         if now != last:
-            say(f"airship {k}: mission item {progress.current} of {progress.total}")
+            say(f"airship {k}: mission item {now[0]} of {now[1]}")
             last = now
-        if progress.total > 0 and progress.current >= progress.total:
+        if fields.get("mission_state") == MISSION_STATE_COMPLETE or (0 < now[1] <= now[0]):
             done[k] = True
             return
 
@@ -99,7 +107,7 @@ async def run(args: argparse.Namespace) -> int:
         say(f"mission started on airship {args.start_on}")
         started = time.monotonic()
         done: dict[int, bool] = {}
-        watchers = [asyncio.create_task(watch(k, MissionAsync(systems[k]), done)) for k in ids]
+        watchers = [asyncio.create_task(watch(k, systems[k], done)) for k in ids]
         try:
             await asyncio.wait_for(asyncio.gather(*watchers), args.timeout_s)
         except TimeoutError:

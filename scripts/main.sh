@@ -1,10 +1,11 @@
 #!/usr/bin/env bash
-# The main job: set up, then fly the demo scenario end to end and write its outputs to out/.
+# The main job: set up, then fly the live swarm end to end. The world, three autopilot processes and
+# their Zenoh peer mesh (no router) start; a MAVSDK ground script uploads the paper's waypoint plan to
+# one airship, the swarm replicates it and flies it in V formation at ten times real time; the command
+# prints each airship's error and the mission result, writes plots to out/fly/, and stops everything.
+# Extra arguments go to `airswarm fly` (e.g. --controller boids, --airships 5, --speedup 5).
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 source "$root/scripts/setup.sh"
 cd "$root"
-scenario="${1:-scenarios/waypoint_route.toml}"
-out="${2:-out/$(basename "$scenario" .toml)}"
-.venv/bin/airswarm run "$scenario" --out "$out"
-echo "report: $out/report.md"
+.venv/bin/airswarm fly --plan scenarios/paper_waypoints.plan --out out/fly "$@"

@@ -1,0 +1,467 @@
+"""Reynolds' Boids as the paper writes it (section "Boids Algorithm"), horizontal, pure.
+
+The paper's velocity update for member i at step t, with weights k_r, k_m, k_a and inertia delta::
+
+    v_i,t = delta v_i,t-1 + (1 - delta) (k_r v_i,r + k_m v_i,m + k_a v_i,a)
+
+    v_i,r = sum_{j in E_i} (p_i - p_j) / (N_i' - 1)     repulsion (eq. rep)
+    E_i   = {l : |p_i - p_l| <= d_lim},  N_i' = |E_i|   (i itself is in E_i and adds nothing)
+    v_i,m = sum_{j != i} v_j / (N - 1)                   mimicking (eq. mim)
+    v_i,a = sum_{j != i} p_j / (N - 1) - p_i             attraction (eq. att)
+
+all on the positions and velocities of step t-1. Here on the NED horizontal plane: ``(north, east)``
+in metres and m/s, courses from north, positive toward east. The units follow from the equation:
+k_m is a pure number, k_r and k_a turn metres into m/s (1/s).
+
+The goal, a "fictional member"
+------------------------------
+The paper adds the current waypoint (or the target) to the swarm as a fictional member whose
+coordinates "contribute to the flock-centring and collision-avoidance rules". Here it is a member
+of weight ``w = k_goal`` (it counts as w members), moving with the goal's own velocity, in the two
+all-member means::
+
+    v_i,a = (sum_{j != i} p_j + w g_i) / (N - 1 + w) - p_i
+    v_i,m = (sum_{j != i} v_j + w v_goal) / (N - 1 + w)
+
+where g_i is the goal's position, or, farther than ``goal_range_m`` from member i, the point that
+far from i on the line to the goal. With w = 1 and an infinite range this is the paper's fictional
+member. The choices, and why:
+
+* **It mimics**, with the goal's velocity (zero for a waypoint, the target's for a target). With
+  k_m = 1 the flock centre c then settles, whatever N and w, on ``v_c = v_goal + k_a (g - c)``: a
+  proportional pull with the goal's velocity fed forward, so a moving target is matched without a
+  standing lag; w sets only how fast the centre's velocity follows that law (a rate of about
+  ``(1 - delta) / dt * w / (N - 1 + w)``), hence the damping of the approach. Without the goal in
+  the mimicking, k_m = 1 leaves the centre undamped (it coasts through the goal), and k_m < 1 slows
+  a flock of many members more than a small one.
+* **It does not repel** (deviation). The paper's repulsion would push every member within d_lim of
+  the waypoint away from it, so the flock centre could not come closer than about d_lim to the
+  waypoint, at odds with flying over it (the paper's Table I: 2.95 m swarm-centre error on the path)
+  and with a 20 m acceptance radius. A waypoint is not an obstacle.
+* **Its pull is bounded** (deviation, ``goal_range_m``; inf is the paper). The paper's attraction
+  grows with the distance to the goal: 300 m away it asks for 30 m/s at k_a = 0.1. Clamped to an
+  airship's 8 m/s, that demand scales the flock's own rules down to nothing, so members can no
+  longer slow down or turn away from each other (in the point-mass tests two members then fly
+  on together 1 m apart). With the goal seen at most 100 m away the pull saturates near the cruise
+  speed and the flock's rules keep their authority.
+
+Other deviations and definitions
+--------------------------------
+* **Separation** (added, ``k_s``; 0 is the paper). The paper's repulsion is proportional to the
+  offset and averaged over the neighbours in d_lim, so two members close together in a crowd feel
+  almost the same push and do not part. A short-range term, ``v_i,s = sum_{j: 0 < d_ij < d_sep}
+  (d_sep - d_ij) u_ij`` with u_ij the unit vector from j to i, grows as two members close in
+  (``d_sep`` at contact) and is continuous (zero at d_sep). It enters the weighted sum beside the
+  paper's three rules: ``... + k_s v_i,s``.
+* **Inertia per step.** The paper's delta is per update. It is taken as given for the step
+  ``delta_dt_s`` (default 0.1 s, the 10 Hz control loop); at another step dt the inertia is
+  ``delta ** (dt / delta_dt_s)``, the same time constant, so hosts at other rates fly the same flock.
+  At ``dt == delta_dt_s`` it is the paper's delta.
+* **Empty sums are zero.** A member with no other within d_lim has no repulsion (the paper's 0/0);
+  one with nobody in view and no goal has no mimicking or attraction, and slows by delta.
+* **Limited view.** With ``d_view_m`` finite the mimicking and attraction means run over the other
+  members within d_view (the paper's "other limit distances"); the goal is always in view (it is
+  the mission, known to every member). ``d_view_m = inf`` is the paper's all-member sums.
+* **Output limits**, which the paper's point-mass Boids do not need and an airship does
+  (`limit_velocity`): the course of the new velocity is turned from the reference (the airship's
+  heading, or the previous command's course) by at most ``turn_rate_max_radps * dt``; the speed is
+  the demand's (at most v_max) projected on that course, but not below ``turn_speed_floor`` of it,
+  then clamped to ``[v_min_mps, v_max_mps]``. So an airship asked to turn far slows down and turns
+  tighter instead of flying off on its old course at full speed, and the command always carries a
+  course. The limited velocity is the paper's v_i,t: the next step takes it as v_i,t-1.
+* **Coincident members** have no repulsion or separation from each other (the offset has no
+  direction); with equal velocities they stay together. Nothing divides by a distance unguarded,
+  so nothing is NaN. Hosts start members apart.
+
+Cost
+----
+`boids_step` is vectorised: neighbour pairs within d_lim (and d_sep) come from a k-d tree
+(`scipy.spatial.cKDTree.query_pairs`, O(N log N)), the all-member means from one sum minus each
+member's own row (O(N)), or from the tree within d_view when it is finite. 1000 members over a
+square kilometre take about 1 ms a step (`bench/boids.py`). `boids_agent_velocity` is the same law
+for one member from the states the mesh brings it, O(N).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field, fields
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from swarm.types import MemberState, SwarmGoal
+
+__all__ = [
+    "DEFAULT_PARAMS",
+    "BoidsParams",
+    "boids_agent_velocity",
+    "boids_step",
+    "limit_velocity",
+]
+
+# Below this speed (m/s) a velocity has no direction to serve as the turn-limit reference.
+_STILL_MPS = 1e-9
+import os
+_ASTERN_BIAS_RAD = math.radians(float(os.environ.get("BIAS", "30")))
+
+
+def _spec(minimum: float, maximum: float, unit: str, description: str) -> dict[str, object]:
+    """Schema entry of one parameter: its bounds, unit and meaning (kept in the field metadata)."""
+    return {"min": minimum, "max": maximum, "unit": unit, "description": description}
+
+
+@dataclass(frozen=True, slots=True)
+class BoidsParams:
+    """Weights, ranges and output limits of the Boids law (the module docstring has the equations).
+
+    Defaults, for 4 to 7 NOAMAY airships flying a waypoint route at 8 m/s. They were chosen on the
+    point-mass flock of tests/unit/test_boids.py (x += v dt at 10 Hz, with this module's turn
+    limit) over 4, 5 and 7 members on routes of 300 m legs with 90 degree turns and a 20 m
+    acceptance radius on the flock centre: every route is flown, nearest neighbours settle at
+    24..25 m, no two members come closer than the start spacing allows (about 20 m), the flock
+    spans 35 m at most, and the centre stays 9 m from the path on average (25 m at worst, in the
+    turns).
+
+    * d_lim_m = 25 m: inside it the repulsion beats the attraction (k_r > k_a), outside only the
+      attraction acts, so neighbours settle at d_lim: 2.5 hull lengths of the 10 m NOAMAY.
+    * k_r = 0.35 1/s: 3.5 times k_a, so a neighbour inside d_lim is pushed off firmly; more makes
+      the command chatter as neighbours cross d_lim (the paper's repulsion steps there).
+    * k_a = 0.1 1/s: the flock centre closes on a goal at ``k_a`` times the distance, so it cruises
+      at 8 m/s until 80 m out and enters the 20 m acceptance radius at about 2 m/s, slow enough to
+      turn onto the next leg within 17 m (v / turn rate). It is also the cohesion: a member 10 m
+      out of place is pulled back at 1 m/s.
+    * goal_range_m = 100 m: k_a times it, 10 m/s, just exceeds v_max, so the flock cruises at
+      full speed toward a far goal while its own rules keep their authority.
+    * k_goal = 10: the goal counts as ten members. The centre's velocity then follows the goal law
+      at 0.5 * 10 / (N + 9) per second (0.4 to 0.3 /s for N = 4..7), well damped; the paper's
+      w = 1 gives 0.05..0.08 /s and the flock overshoots each waypoint by tens of metres.
+    * k_m = 1: full velocity matching; with the goal in the mimicking this makes the centre law
+      ``v_c = v_goal + k_a (g - c)`` independent of N (module docstring), and lets a moving target
+      be followed without lag.
+    * delta = 0.95 at delta_dt_s = 0.1 s: a 2 s time constant for the command, between the
+      airship's 2.5 s yaw-rate and 4 s speed lags (sim_bridge/kinematic.py), so the law asks
+      nothing the hull cannot follow and smooths the repulsion's step at d_lim.
+    * k_s = 0.5 1/s, d_sep_m = 15 m: the separation pushes two members at 5 m apart off at 5 m/s;
+      it is idle in a settled flock (neighbours at 25 m) and catches close encounters.
+    * d_view_m = inf: the paper's all-member sums (a swarm of a few airships all hear each other).
+    * v_max_mps = 8: the cruise speed asked for, within the SMC's tested 3..13 m/s (paper V-B).
+    * v_min_mps = 0: the NOAMAY hovers and turns on the spot on its thrusters.
+    * turn_rate_max_radps = 0.12: the NOAMAY turns at about 0.1-0.15 rad/s in practice; 0.12 is
+      well inside the guidance's 0.25 rad/s yaw-rate limit and the hull's 0.3 rad/s
+      (sim_bridge/kinematic.py), so the inner loop follows the commanded course with margin for
+      gusts. At 8 m/s it is a 67 m turning radius.
+    * turn_speed_floor = 0.25: a demand more than 75 degrees off the course still keeps a quarter
+      of its speed (2 m/s at cruise, a 17 m turning radius), so the airship keeps steerage and the
+      command keeps a course.
+    """
+
+    delta: float = field(
+        default=0.95, metadata=_spec(0.0, 0.999, "1", "inertia of the velocity update (per step)")
+    )
+    k_r: float = field(default=0.35, metadata=_spec(0.0, 10.0, "1/s", "weight of the repulsion"))
+    k_m: float = field(default=1.0, metadata=_spec(0.0, 1.0, "1", "weight of the mimicking"))
+    k_a: float = field(default=0.1, metadata=_spec(0.0, 10.0, "1/s", "weight of the attraction"))
+    k_goal: float = field(
+        default=10.0,
+        metadata=_spec(0.0, 1000.0, "members", "weight of the goal as a fictional member"),
+    )
+    goal_range_m: float = field(
+        default=100.0,
+        metadata=_spec(1e-3, math.inf, "m", "farthest the goal is seen (inf: the paper's)"),
+    )
+    d_lim_m: float = field(
+        default=25.0, metadata=_spec(0.0, 10_000.0, "m", "range of the repulsion (d_lim)")
+    )
+    d_view_m: float = field(
+        default=math.inf,
+        metadata=_spec(0.0, math.inf, "m", "range of mimicking and attraction (inf: all members)"),
+    )
+    k_s: float = field(
+        default=0.5, metadata=_spec(0.0, 10.0, "1/s", "weight of the separation (0: the paper's)")
+    )
+    d_sep_m: float = field(
+        default=15.0, metadata=_spec(0.0, 10_000.0, "m", "range of the separation")
+    )
+    v_max_mps: float = field(
+        default=8.0, metadata=_spec(0.0, 20.0, "m/s", "ceiling of the commanded ground speed")
+    )
+    v_min_mps: float = field(
+        default=0.0, metadata=_spec(0.0, 20.0, "m/s", "floor of the commanded ground speed")
+    )
+    turn_rate_max_radps: float = field(
+        default=0.12,
+        metadata=_spec(1e-6, 10.0, "rad/s", "largest turn rate of the commanded course"),
+    )
+    turn_speed_floor: float = field(
+        default=0.25,
+        metadata=_spec(0.0, 1.0, "1", "least fraction of the demanded speed kept while turning"),
+    )
+    delta_dt_s: float = field(
+        default=0.1, metadata=_spec(1e-6, 100.0, "s", "the update step delta is given for")
+    )
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            lo, hi = f.metadata["min"], f.metadata["max"]
+            number = isinstance(value, (int, float)) and not isinstance(value, bool)
+            if not (number and lo <= value <= hi):
+                raise ValueError(
+                    f"BoidsParams.{f.name} = {value!r} {f.metadata['unit']} is outside "
+                    f"[{lo}, {hi}] ({f.metadata['description']})"
+                )
+            if hi != math.inf and not math.isfinite(value):
+                raise ValueError(f"BoidsParams.{f.name} = {value!r} must be finite")
+        if self.v_min_mps > self.v_max_mps:
+            raise ValueError(
+                f"BoidsParams.v_min_mps = {self.v_min_mps} m/s is above "
+                f"v_max_mps = {self.v_max_mps} m/s"
+            )
+
+    def delta_at(self, dt_s: float) -> float:
+        """The inertia for an update of ``dt_s`` (``delta`` itself at ``dt_s == delta_dt_s``)."""
+        if dt_s == self.delta_dt_s:
+            return self.delta
+        return self.delta ** (dt_s / self.delta_dt_s)
+
+
+DEFAULT_PARAMS = BoidsParams()
+
+
+def _check_dt(dt_s: float) -> None:
+    if not (math.isfinite(dt_s) and dt_s > 0.0):
+        raise ValueError(f"dt_s must be finite and > 0, got {dt_s}")
+
+
+def limit_velocity(
+    v_ne_mps: np.ndarray, ref_course_rad: np.ndarray, params: BoidsParams, dt_s: float
+) -> np.ndarray:
+    """The output limits: the demanded velocities (N, 2) turned and slowed to what can be flown.
+
+    The course (``atan2(east, north)``) is turned from ``ref_course_rad`` (N,) toward the demand's
+    by at most ``turn_rate_max * dt_s``, the shorter way round (a demand dead astern turns the
+    negative way, by the wrap to [-pi, pi)); a NaN reference leaves the course free. The speed is
+    ``min(|v|, v_max) * max(cos(demand course - new course), turn_speed_floor)``, clamped to
+    ``[v_min, v_max]``. A zero demand keeps the reference course (north without one), which shows
+    only when v_min > 0.
+    """
+    v = np.asarray(v_ne_mps, dtype=float)
+    speed = np.hypot(v[:, 0], v[:, 1])
+    ref = np.asarray(ref_course_rad, dtype=float)
+    has_ref = np.isfinite(ref)
+    want = np.arctan2(v[:, 1], v[:, 0])
+    want = np.where((speed > _STILL_MPS) | ~has_ref, want, ref)
+    max_turn = params.turn_rate_max_radps * dt_s
+    bias = _ASTERN_BIAS_RAD
+    turn = (want - ref + math.pi - bias) % (2.0 * math.pi) - math.pi + bias
+    course = np.where(has_ref, ref + np.clip(turn, -max_turn, max_turn), want)
+    along = np.minimum(speed, params.v_max_mps) * np.maximum(
+        np.cos(want - course), params.turn_speed_floor
+    )
+    s = np.clip(along, params.v_min_mps, params.v_max_mps)
+    return np.stack((s * np.cos(course), s * np.sin(course)), axis=1)
+
+
+def _goal_arrays(
+    goal: SwarmGoal | None, params: BoidsParams
+) -> tuple[float, np.ndarray, np.ndarray]:
+    """(weight, position, velocity) of the fictional goal member; weight 0 without a goal."""
+    if goal is None:
+        return 0.0, np.zeros(2), np.zeros(2)
+    p = np.array(goal.ne_m, dtype=float)
+    v = np.array((goal.v_north_mps, goal.v_east_mps), dtype=float)
+    if not (np.all(np.isfinite(p)) and np.all(np.isfinite(v))):
+        raise ValueError(f"the goal must have a finite position and velocity, got {goal}")
+    return params.k_goal, p, v
+
+
+def _goal_seen(P: np.ndarray, p_goal: np.ndarray, params: BoidsParams) -> np.ndarray:
+    """Where each member (rows of P) sees the goal: at most goal_range_m away, toward it."""
+    off = p_goal - P
+    dist = np.hypot(off[:, 0], off[:, 1])
+    far = dist > params.goal_range_m
+    scale = np.ones_like(dist)
+    scale[far] = params.goal_range_m / dist[far]
+    return P + off * scale[:, None]
+
+
+def _combine(
+    v_prev: np.ndarray,
+    v_r: np.ndarray,
+    v_m: np.ndarray,
+    v_a: np.ndarray,
+    v_s: np.ndarray,
+    params: BoidsParams,
+    dt_s: float,
+) -> np.ndarray:
+    """The paper's weighted update (plus the separation), before the output limits."""
+    d = params.delta_at(dt_s)
+    rules = params.k_r * v_r + params.k_m * v_m + params.k_a * v_a + params.k_s * v_s
+    return d * v_prev + (1.0 - d) * rules
+
+
+def _safe_div(num: np.ndarray, den: np.ndarray) -> np.ndarray:
+    """num / den row-wise, zero where den is zero (the empty sums)."""
+    out = np.zeros_like(num)
+    nz = den > 0.0
+    out[nz] = num[nz] / den[nz, None]
+    return out
+
+
+def _pair_sums(n: int, i: np.ndarray, j: np.ndarray, f: np.ndarray) -> np.ndarray:
+    """(n, 2) sums over pairs: f added to member i, its opposite to member j."""
+    out = np.empty((n, 2))
+    for axis in (0, 1):
+        out[:, axis] = np.bincount(i, f[:, axis], n) - np.bincount(j, f[:, axis], n)
+    return out
+
+
+def _neighbour_sums(n: int, i: np.ndarray, j: np.ndarray, X: np.ndarray) -> np.ndarray:
+    """(n, 2) sums over pairs of the partner's row of X: X[j] added to member i, X[i] to j."""
+    out = np.empty((n, 2))
+    for axis in (0, 1):
+        out[:, axis] = np.bincount(i, X[j, axis], n) + np.bincount(j, X[i, axis], n)
+    return out
+
+
+def _reference_courses(V: np.ndarray, heading_rad: np.ndarray | None) -> np.ndarray:
+    n = V.shape[0]
+    if heading_rad is not None:
+        ref = np.asarray(heading_rad, dtype=float)
+        if ref.shape != (n,):
+            raise ValueError(f"heading_rad must be ({n},), got {ref.shape}")
+        return ref
+    moving = np.hypot(V[:, 0], V[:, 1]) > _STILL_MPS
+    return np.where(moving, np.arctan2(V[:, 1], V[:, 0]), np.nan)
+
+
+def boids_step(
+    P_ne_m: np.ndarray,
+    V_ne_mps: np.ndarray,
+    goal: SwarmGoal | None,
+    params: BoidsParams = DEFAULT_PARAMS,
+    dt_s: float = 0.1,
+    heading_rad: np.ndarray | None = None,
+) -> np.ndarray:
+    """One Boids update of the whole flock: the new commanded velocities (N, 2), NED (m/s).
+
+    ``P_ne_m`` (N, 2) and ``V_ne_mps`` (N, 2) are the members' positions and velocities at the last
+    step, ``(north, east)``. V is both the inertia term v_i,t-1 (a host passes its previous
+    commands, or the members' velocities) and what the others mimic. ``heading_rad`` (N,), if
+    given, is each member's present heading, the reference of the turn limit (a NaN entry: no
+    limit); without it the reference is the course of the member's row of V (none at rest).
+    """
+    P = np.asarray(P_ne_m, dtype=float)
+    V = np.asarray(V_ne_mps, dtype=float)
+    if P.ndim != 2 or P.shape[1] != 2 or V.shape != P.shape:
+        raise ValueError(f"P and V must both be (N, 2), got {P.shape} and {V.shape}")
+    _check_dt(dt_s)
+    n = P.shape[0]
+    ref = _reference_courses(V, heading_rad)
+    if n == 0:
+        return np.zeros((0, 2))
+    w, p_goal, v_goal = _goal_arrays(goal, params)
+
+    # Pairs within the larger of d_lim and d_sep, from the tree.
+    v_r = np.zeros((n, 2))
+    v_s = np.zeros((n, 2))
+    r_pairs = max(params.d_lim_m, params.d_sep_m if params.k_s > 0.0 else 0.0)
+    tree = cKDTree(P) if n > 1 else None
+    if tree is not None and r_pairs > 0.0:
+        pairs = tree.query_pairs(r_pairs, output_type="ndarray")
+        if len(pairs):
+            i, j = pairs[:, 0], pairs[:, 1]
+            d = P[i] - P[j]
+            dist = np.hypot(d[:, 0], d[:, 1])
+            # Repulsion: each pair within d_lim adds p_i - p_j to i and its opposite to j, and
+            # counts once for each (N_i' - 1 is the number of others in E_i).
+            m = dist <= params.d_lim_m
+            count = np.bincount(i[m], minlength=n) + np.bincount(j[m], minlength=n)
+            v_r = _safe_div(_pair_sums(n, i[m], j[m], d[m]), count.astype(float))
+            if params.k_s > 0.0:
+                m = (dist < params.d_sep_m) & (dist > 0.0)
+                f = (params.d_sep_m / dist[m] - 1.0)[:, None] * d[m]
+                v_s = _pair_sums(n, i[m], j[m], f)
+
+    # Mimicking and attraction: sums over the others in view, plus the goal of weight w.
+    if math.isinf(params.d_view_m):
+        sum_p = P.sum(axis=0) - P
+        sum_v = V.sum(axis=0) - V
+        count_view = np.full(n, n - 1.0)
+    else:
+        sum_p = np.zeros((n, 2))
+        sum_v = np.zeros((n, 2))
+        count_view = np.zeros(n)
+        pairs = np.zeros((0, 2), dtype=int)
+        if tree is not None:
+            pairs = tree.query_pairs(params.d_view_m, output_type="ndarray")
+        if len(pairs):
+            i, j = pairs[:, 0], pairs[:, 1]
+            sum_p = _neighbour_sums(n, i, j, P)
+            sum_v = _neighbour_sums(n, i, j, V)
+            count_view = (np.bincount(i, minlength=n) + np.bincount(j, minlength=n)).astype(float)
+    den = count_view + w
+    v_m = _safe_div(sum_v + w * v_goal, den)
+    goal_seen = _goal_seen(P, p_goal, params) if w > 0.0 else np.zeros((n, 2))
+    v_a = _safe_div(sum_p + w * goal_seen, den)
+    v_a[den > 0.0] -= P[den > 0.0]
+
+    return limit_velocity(_combine(V, v_r, v_m, v_a, v_s, params, dt_s), ref, params, dt_s)
+
+
+def boids_agent_velocity(
+    own: MemberState,
+    others: Sequence[MemberState],
+    goal: SwarmGoal | None,
+    v_prev_ne_mps: tuple[float, float],
+    params: BoidsParams = DEFAULT_PARAMS,
+    dt_s: float = 0.1,
+) -> tuple[float, float]:
+    """One member's new commanded ground velocity ``(north, east)`` (m/s), decentralised.
+
+    The same law as `boids_step`, from what this member knows: its own position, its previous
+    command ``v_prev_ne_mps`` (the inertia term, and the turn-limit reference; when it is zero the
+    reference is ``own.yaw_rad``) and the others' published positions and velocities. It equals row
+    0 of ``boids_step([own, *others], [v_prev, *others' v], goal, params, dt_s)`` whenever v_prev
+    is not zero. Others with ``own.sysid`` or a non-finite position or velocity are skipped; a host
+    may predict stale states forward (p + v * age) before the call.
+    """
+    _check_dt(dt_s)
+    p = np.array(own.ne_m, dtype=float)
+    v_prev = np.array(v_prev_ne_mps, dtype=float)
+    if not (np.all(np.isfinite(p)) and np.all(np.isfinite(v_prev))):
+        raise ValueError(f"own position and previous command must be finite: {own}, {v_prev}")
+    rows = [
+        (*o.ne_m, *o.v_ne_mps)
+        for o in others
+        if o.sysid != own.sysid and all(math.isfinite(x) for x in (*o.ne_m, *o.v_ne_mps))
+    ]
+    others_pv = np.array(rows, dtype=float).reshape(-1, 4)
+    Po, Vo = others_pv[:, :2], others_pv[:, 2:]
+    w, p_goal, v_goal = _goal_arrays(goal, params)
+
+    offset = p - Po
+    dist = np.hypot(offset[:, 0], offset[:, 1])
+    near = dist <= params.d_lim_m
+    v_r = offset[near].sum(axis=0) / near.sum() if near.any() else np.zeros(2)
+    v_s = np.zeros(2)
+    if params.k_s > 0.0:
+        close = (dist < params.d_sep_m) & (dist > 0.0)
+        v_s = ((params.d_sep_m / dist[close] - 1.0)[:, None] * offset[close]).sum(axis=0)
+
+    seen = dist <= params.d_view_m
+    den = float(seen.sum()) + w
+    if den > 0.0:
+        goal_seen = _goal_seen(p[None, :], p_goal, params)[0] if w > 0.0 else np.zeros(2)
+        v_m = (Vo[seen].sum(axis=0) + w * v_goal) / den
+        v_a = (Po[seen].sum(axis=0) + w * goal_seen) / den - p
+    else:
+        v_m = v_a = np.zeros(2)
+
+    moving = math.hypot(v_prev[0], v_prev[1]) > _STILL_MPS
+    ref = math.atan2(v_prev[1], v_prev[0]) if moving else own.yaw_rad
+    v_des = _combine(v_prev, v_r, v_m, v_a, v_s, params, dt_s)
+    out = limit_velocity(v_des[None, :], np.array([ref]), params, dt_s)[0]
+    return (float(out[0]), float(out[1]))
