@@ -103,8 +103,7 @@ __all__ = [
 
 # Below this speed (m/s) a velocity has no direction to serve as the turn-limit reference.
 _STILL_MPS = 1e-9
-import os
-_ASTERN_BIAS_RAD = math.radians(float(os.environ.get("BIAS", "30")))
+_ASTERN_BIAS_RAD = math.radians(30.0)
 
 
 def _spec(minimum: float, maximum: float, unit: str, description: str) -> dict[str, object]:
