@@ -7,9 +7,9 @@ from __future__ import annotations
 
 from typing import TextIO
 
-from bench import control, live, mesh, swarm_algorithms, world
+from bench import boids, control, live, mesh, swarm_algorithms, world
 
-BENCHMARKS = (world, control, live, swarm_algorithms, mesh)
+BENCHMARKS = (world, control, live, swarm_algorithms, boids, mesh)
 
 
 def run_all(quick: bool = False, log: TextIO | None = None) -> dict[str, float]:

@@ -70,5 +70,4 @@ def figures(quick: bool = False) -> dict[str, float]:
         "entropy_ms_n1000": entropy_ms(1000, repeats),
         "entropy_speedup_vs_paper_n100": entropy_speedup_vs_paper(100, repeats),
         "rpso_step_ms_n1000": rpso_step_ms(1000, max(2, repeats // 3)),
-        # "boids_step_ms_n1000": the Boids step of 1000 members goes here (swarm/boids.py)
     }

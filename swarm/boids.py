@@ -41,22 +41,26 @@ member. The choices, and why:
 * **Its pull is bounded** (deviation, ``goal_range_m``; inf is the paper). The paper's attraction
   grows with the distance to the goal: 300 m away it asks for 30 m/s at k_a = 0.1. Clamped to an
   airship's 8 m/s, that demand scales the flock's own rules down to nothing, so members can no
-  longer slow down or turn away from each other (in the point-mass tests two members then fly
-  on together 1 m apart). With the goal seen at most 100 m away the pull saturates near the cruise
-  speed and the flock's rules keep their authority.
+  longer slow down or turn away from each other: on the point-mass route of the tests, with the
+  goal seen at any range, two members end up flying on 1 m apart, separation or not. With the goal
+  seen at most 100 m away the pull saturates near the cruise speed and the flock's rules keep
+  their authority.
 
 Other deviations and definitions
 --------------------------------
 * **Separation** (added, ``k_s``; 0 is the paper). The paper's repulsion is proportional to the
   offset and averaged over the neighbours in d_lim, so two members close together in a crowd feel
-  almost the same push and do not part. A short-range term, ``v_i,s = sum_{j: 0 < d_ij < d_sep}
-  (d_sep - d_ij) u_ij`` with u_ij the unit vector from j to i, grows as two members close in
-  (``d_sep`` at contact) and is continuous (zero at d_sep). It enters the weighted sum beside the
-  paper's three rules: ``... + k_s v_i,s``.
+  almost the same push and do not part. A short-range term pushes each pair apart by
+  ``(d_sep - gap)`` along their offset, where gap is the distance of their closest approach within
+  the next ``t_sep_s`` seconds at their present velocities (``t_sep_s = 0``: the present distance),
+  so it grows as two members close in, reaches d_sep at contact, is zero beyond d_sep and acts
+  before an airship, which answers a new course only after seconds, can no longer turn away. It
+  enters the weighted sum beside the paper's three rules: ``... + k_s v_i,s``. Without it, members
+  of the point-mass flocks tracking a target came within centimetres of each other.
 * **Inertia per step.** The paper's delta is per update. It is taken as given for the step
   ``delta_dt_s`` (default 0.1 s, the 10 Hz control loop); at another step dt the inertia is
-  ``delta ** (dt / delta_dt_s)``, the same time constant, so hosts at other rates fly the same flock.
-  At ``dt == delta_dt_s`` it is the paper's delta.
+  ``delta ** (dt / delta_dt_s)``, the same time constant, so hosts at other rates fly the same
+  flock. At ``dt == delta_dt_s`` it is the paper's delta.
 * **Empty sums are zero.** A member with no other within d_lim has no repulsion (the paper's 0/0);
   one with nobody in view and no goal has no mimicking or attraction, and slows by delta.
 * **Limited view.** With ``d_view_m`` finite the mimicking and attraction means run over the other
@@ -68,18 +72,21 @@ Other deviations and definitions
   the demand's (at most v_max) projected on that course, but not below ``turn_speed_floor`` of it,
   then clamped to ``[v_min_mps, v_max_mps]``. So an airship asked to turn far slows down and turns
   tighter instead of flying off on its old course at full speed, and the command always carries a
-  course. The limited velocity is the paper's v_i,t: the next step takes it as v_i,t-1.
+  course. A demand up to 30 deg past dead astern on the left still turns right, so a flock reversing
+  its course turns one way. The limited velocity is the paper's v_i,t: the next step takes it as
+  v_i,t-1.
 * **Coincident members** have no repulsion or separation from each other (the offset has no
   direction); with equal velocities they stay together. Nothing divides by a distance unguarded,
   so nothing is NaN. Hosts start members apart.
 
 Cost
 ----
-`boids_step` is vectorised: neighbour pairs within d_lim (and d_sep) come from a k-d tree
-(`scipy.spatial.cKDTree.query_pairs`, O(N log N)), the all-member means from one sum minus each
-member's own row (O(N)), or from the tree within d_view when it is finite. 1000 members over a
-square kilometre take about 1 ms a step (`bench/boids.py`). `boids_agent_velocity` is the same law
-for one member from the states the mesh brings it, O(N).
+`boids_step` is vectorised: neighbour pairs come from a k-d tree
+(`scipy.spatial.cKDTree.query_pairs`, O(N log N)), within d_lim for the repulsion and within
+``d_sep + t_sep * 2 max|v|`` (every pair that can close to d_sep in t_sep) for the separation; the
+all-member means are one sum minus each member's own row (O(N)), or tree sums within d_view when
+it is finite. 1000 members over a square kilometre take about 4 ms a step (`bench/boids.py`).
+`boids_agent_velocity` is the same law for one member from the states the mesh brings it, O(N).
 """
 
 from __future__ import annotations
@@ -103,6 +110,14 @@ __all__ = [
 
 # Below this speed (m/s) a velocity has no direction to serve as the turn-limit reference.
 _STILL_MPS = 1e-9
+# Closer than this (m) two members' offset has no direction for the separation.
+_COINCIDENT_M = 1e-9
+# A demand up to this far past dead astern on the negative (left) side is still turned toward
+# positive (right): members of a flock reversing its course see the new goal a few degrees either
+# side of astern, and turning each the shorter way splits the flock in two (in the point-mass
+# tests of an out-and-back route, 5 and 7 members then spread to 110 m from their centre instead
+# of 60 m). Turning right makes the remaining turn look farther left, so the choice holds until
+# the turn is done.
 _ASTERN_BIAS_RAD = math.radians(30.0)
 
 
@@ -115,13 +130,17 @@ def _spec(minimum: float, maximum: float, unit: str, description: str) -> dict[s
 class BoidsParams:
     """Weights, ranges and output limits of the Boids law (the module docstring has the equations).
 
-    Defaults, for 4 to 7 NOAMAY airships flying a waypoint route at 8 m/s. They were chosen on the
-    point-mass flock of tests/unit/test_boids.py (x += v dt at 10 Hz, with this module's turn
-    limit) over 4, 5 and 7 members on routes of 300 m legs with 90 degree turns and a 20 m
-    acceptance radius on the flock centre: every route is flown, nearest neighbours settle at
-    24..25 m, no two members come closer than the start spacing allows (about 20 m), the flock
-    spans 35 m at most, and the centre stays 9 m from the path on average (25 m at worst, in the
-    turns).
+    Defaults, for 4 to 7 NOAMAY airships flying a waypoint route at 8 m/s, chosen on point-mass
+    flocks (x += v dt at 10 Hz, heading = the commanded course, this module's limits; the closed
+    loops of tests/unit/test_boids.py) by a search over the weights. With 4, 5 and 7 members
+    started 30 m apart on a route of three 300 m legs with two 90 deg turns and a 20 m acceptance
+    radius on the flock centre, the route takes 135 s; nearest neighbours settle at 24..25 m, no
+    two members come closer than 24 m, the flock's radius stays under 38 m and its centre 8 m from
+    the path on average (25 m at worst, after the turns). On an out-and-back route the members
+    stay 20 m apart through the reversal; a target walking a straight line at 1.5 m/s is followed
+    with the centre within 8 m of it. Holding over a fixed goal, the flock's centre circles
+    10..15 m from it: the members cannot turn faster than turn_rate_max, and hovering is the
+    autopilot's hover mode's job.
 
     * d_lim_m = 25 m: inside it the repulsion beats the attraction (k_r > k_a), outside only the
       attraction acts, so neighbours settle at d_lim: 2.5 hull lengths of the 10 m NOAMAY.
@@ -135,22 +154,31 @@ class BoidsParams:
       full speed toward a far goal while its own rules keep their authority.
     * k_goal = 10: the goal counts as ten members. The centre's velocity then follows the goal law
       at 0.5 * 10 / (N + 9) per second (0.4 to 0.3 /s for N = 4..7), well damped; the paper's
-      w = 1 gives 0.05..0.08 /s and the flock overshoots each waypoint by tens of metres.
+      w = 1 gives 0.07..0.13 /s, and the flock swings past each waypoint and around it (on the
+      route above, 4 of 6 flocks had not finished after 300 s).
     * k_m = 1: full velocity matching; with the goal in the mimicking this makes the centre law
       ``v_c = v_goal + k_a (g - c)`` independent of N (module docstring), and lets a moving target
       be followed without lag.
     * delta = 0.95 at delta_dt_s = 0.1 s: a 2 s time constant for the command, between the
       airship's 2.5 s yaw-rate and 4 s speed lags (sim_bridge/kinematic.py), so the law asks
       nothing the hull cannot follow and smooths the repulsion's step at d_lim.
-    * k_s = 0.5 1/s, d_sep_m = 15 m: the separation pushes two members at 5 m apart off at 5 m/s;
-      it is idle in a settled flock (neighbours at 25 m) and catches close encounters.
+    * k_s = 1 1/s, d_sep_m = 20 m, t_sep_s = 3 s: two members heading for a closest approach of
+      10 m within 3 s are each asked for 10 m/s away from the other; idle in a settled flock
+      (neighbours at 25 m, flying alike), it catches close encounters. The 3 s horizon is about
+      the airship's response to a new course (2.5 s yaw-rate lag, 5 s heading loop): flying the
+      6-DOF airships through their autopilots, 7 in light turbulence, it raised the closest
+      approach from 2.5 m (present distance, k_s = 0.5, d_sep = 15 m) to 7.5 m.
     * d_view_m = inf: the paper's all-member sums (a swarm of a few airships all hear each other).
     * v_max_mps = 8: the cruise speed asked for, within the SMC's tested 3..13 m/s (paper V-B).
     * v_min_mps = 0: the NOAMAY hovers and turns on the spot on its thrusters.
     * turn_rate_max_radps = 0.12: the NOAMAY turns at about 0.1-0.15 rad/s in practice; 0.12 is
       well inside the guidance's 0.25 rad/s yaw-rate limit and the hull's 0.3 rad/s
-      (sim_bridge/kinematic.py), so the inner loop follows the commanded course with margin for
-      gusts. At 8 m/s it is a 67 m turning radius.
+      (sim_bridge/kinematic.py). At 8 m/s it is a 67 m turning radius. A host that flies the
+      velocity through the autopilot's VELOCITY mode, whose heading loop already limits the turn,
+      does better without this second limit (10 rad/s): on the 6-DOF route above, 4 and 7
+      airships then kept 13 m apart or more (7.5 m with 0.12), the flock's radius under 60 m
+      (150 m: with the command's course rate-limited, a slow airship falls behind its own
+      command), the centre 17 m off the path (27 m).
     * turn_speed_floor = 0.25: a demand more than 75 degrees off the course still keeps a quarter
       of its speed (2 m/s at cruise, a 17 m turning radius), so the airship keeps steerage and the
       command keeps a course.
@@ -178,10 +206,14 @@ class BoidsParams:
         metadata=_spec(0.0, math.inf, "m", "range of mimicking and attraction (inf: all members)"),
     )
     k_s: float = field(
-        default=0.5, metadata=_spec(0.0, 10.0, "1/s", "weight of the separation (0: the paper's)")
+        default=1.0, metadata=_spec(0.0, 10.0, "1/s", "weight of the separation (0: the paper's)")
     )
     d_sep_m: float = field(
-        default=15.0, metadata=_spec(0.0, 10_000.0, "m", "range of the separation")
+        default=20.0, metadata=_spec(0.0, 10_000.0, "m", "range of the separation")
+    )
+    t_sep_s: float = field(
+        default=3.0,
+        metadata=_spec(0.0, 60.0, "s", "horizon of the separation's closest approach (0: now)"),
     )
     v_max_mps: float = field(
         default=8.0, metadata=_spec(0.0, 20.0, "m/s", "ceiling of the commanded ground speed")
@@ -211,8 +243,6 @@ class BoidsParams:
                     f"BoidsParams.{f.name} = {value!r} {f.metadata['unit']} is outside "
                     f"[{lo}, {hi}] ({f.metadata['description']})"
                 )
-            if hi != math.inf and not math.isfinite(value):
-                raise ValueError(f"BoidsParams.{f.name} = {value!r} must be finite")
         if self.v_min_mps > self.v_max_mps:
             raise ValueError(
                 f"BoidsParams.v_min_mps = {self.v_min_mps} m/s is above "
@@ -240,8 +270,9 @@ def limit_velocity(
     """The output limits: the demanded velocities (N, 2) turned and slowed to what can be flown.
 
     The course (``atan2(east, north)``) is turned from ``ref_course_rad`` (N,) toward the demand's
-    by at most ``turn_rate_max * dt_s``, the shorter way round (a demand dead astern turns the
-    negative way, by the wrap to [-pi, pi)); a NaN reference leaves the course free. The speed is
+    by at most ``turn_rate_max * dt_s``, the shorter way round except that a demand up to 30 deg
+    past dead astern on the left still turns right (`_ASTERN_BIAS_RAD`, so a reversing flock turns
+    one way); a NaN reference leaves the course free. The speed is
     ``min(|v|, v_max) * max(cos(demand course - new course), turn_speed_floor)``, clamped to
     ``[v_min, v_max]``. A zero demand keeps the reference course (north without one), which shows
     only when v_min > 0.
@@ -309,6 +340,29 @@ def _safe_div(num: np.ndarray, den: np.ndarray) -> np.ndarray:
     return out
 
 
+def _separation(d: np.ndarray, dv: np.ndarray, params: BoidsParams) -> np.ndarray:
+    """Separation push (K, 2) on member i of each pair from its offset ``d = p_i - p_j`` and
+    relative velocity ``dv = v_i - v_j``: ``(d_sep - gap) u`` when the pair's closest approach
+    within ``t_sep_s`` (the offset ``d + t* dv``, of length gap) is inside d_sep, u the unit vector
+    of that offset (of the present one on a collision course, where it vanishes), else zero."""
+    t_star = np.zeros(len(d))
+    if params.t_sep_s > 0.0:
+        dv2 = np.einsum("ij,ij->i", dv, dv)
+        moving = dv2 > 0.0
+        t_star[moving] = -np.einsum("ij,ij->i", d[moving], dv[moving]) / dv2[moving]
+        t_star = np.clip(t_star, 0.0, params.t_sep_s)
+    ahead = d + t_star[:, None] * dv
+    gap = np.hypot(ahead[:, 0], ahead[:, 1])
+    now = np.hypot(d[:, 0], d[:, 1])
+    unit = np.zeros_like(d)
+    ok = gap > _COINCIDENT_M
+    unit[ok] = ahead[ok] / gap[ok, None]
+    head_on = ~ok & (now > _COINCIDENT_M)
+    unit[head_on] = d[head_on] / now[head_on, None]
+    push = np.maximum(params.d_sep_m - gap, 0.0)
+    return push[:, None] * unit
+
+
 def _pair_sums(n: int, i: np.ndarray, j: np.ndarray, f: np.ndarray) -> np.ndarray:
     """(n, 2) sums over pairs: f added to member i, its opposite to member j."""
     out = np.empty((n, 2))
@@ -363,26 +417,29 @@ def boids_step(
         return np.zeros((0, 2))
     w, p_goal, v_goal = _goal_arrays(goal, params)
 
-    # Pairs within the larger of d_lim and d_sep, from the tree.
-    v_r = np.zeros((n, 2))
-    v_s = np.zeros((n, 2))
-    r_pairs = max(params.d_lim_m, params.d_sep_m if params.k_s > 0.0 else 0.0)
     tree = cKDTree(P) if n > 1 else None
-    if tree is not None and r_pairs > 0.0:
-        pairs = tree.query_pairs(r_pairs, output_type="ndarray")
+
+    # Repulsion: each pair within d_lim adds p_i - p_j to i and its opposite to j, and counts once
+    # for each (N_i' - 1 is the number of others in E_i).
+    v_r = np.zeros((n, 2))
+    if tree is not None and params.d_lim_m > 0.0:
+        pairs = tree.query_pairs(params.d_lim_m, output_type="ndarray")
         if len(pairs):
             i, j = pairs[:, 0], pairs[:, 1]
-            d = P[i] - P[j]
-            dist = np.hypot(d[:, 0], d[:, 1])
-            # Repulsion: each pair within d_lim adds p_i - p_j to i and its opposite to j, and
-            # counts once for each (N_i' - 1 is the number of others in E_i).
-            m = dist <= params.d_lim_m
-            count = np.bincount(i[m], minlength=n) + np.bincount(j[m], minlength=n)
-            v_r = _safe_div(_pair_sums(n, i[m], j[m], d[m]), count.astype(float))
-            if params.k_s > 0.0:
-                m = (dist < params.d_sep_m) & (dist > 0.0)
-                f = (params.d_sep_m / dist[m] - 1.0)[:, None] * d[m]
-                v_s = _pair_sums(n, i[m], j[m], f)
+            count = np.bincount(i, minlength=n) + np.bincount(j, minlength=n)
+            v_r = _safe_div(_pair_sums(n, i, j, P[i] - P[j]), count.astype(float))
+
+    # Separation, at each pair's closest approach within t_sep_s; the pairs that can come within
+    # d_sep in that time are within d_sep + t_sep * (the largest closing speed) now.
+    v_s = np.zeros((n, 2))
+    if tree is not None and params.k_s > 0.0 and params.d_sep_m > 0.0:
+        closing_mps = 2.0 * float(np.hypot(V[:, 0], V[:, 1]).max())
+        pairs = tree.query_pairs(
+            params.d_sep_m + params.t_sep_s * closing_mps, output_type="ndarray"
+        )
+        if len(pairs):
+            i, j = pairs[:, 0], pairs[:, 1]
+            v_s = _pair_sums(n, i, j, _separation(P[i] - P[j], V[i] - V[j], params))
 
     # Mimicking and attraction: sums over the others in view, plus the goal of weight w.
     if math.isinf(params.d_view_m):
@@ -446,9 +503,8 @@ def boids_agent_velocity(
     near = dist <= params.d_lim_m
     v_r = offset[near].sum(axis=0) / near.sum() if near.any() else np.zeros(2)
     v_s = np.zeros(2)
-    if params.k_s > 0.0:
-        close = (dist < params.d_sep_m) & (dist > 0.0)
-        v_s = ((params.d_sep_m / dist[close] - 1.0)[:, None] * offset[close]).sum(axis=0)
+    if params.k_s > 0.0 and params.d_sep_m > 0.0:
+        v_s = _separation(offset, v_prev - Vo, params).sum(axis=0)
 
     seen = dist <= params.d_view_m
     den = float(seen.sum()) + w

@@ -1,14 +1,38 @@
-"""Leader/follower formation geometry: each follower's slot behind its own leader.
+"""Leader/follower formation geometry (the paper's "Formation Flight"): which member each
+follower keeps station on, and where.
 
-A slot is the paper's (rho_d, zeta_d) relative to the follower's leader, in
-`autopilot.guidance.slot_position`'s convention: ``slot = leader - rho_d [cos(psi + zeta_d),
-sin(psi + zeta_d)]``, so zeta_d = 0 is straight behind, zeta_d > 0 behind and to the leader's left
-(psi the leader's yaw, NED). A follower's leader may itself be a follower (the paper's chains): the
-V's arms and the column are chains, so each airship keeps station on the one ahead of it, and a
-lateral error of the formation leader reaches the tail through the chain rather than at once.
+A follower's `Slot` is the paper's (rho_d, zeta_d) relative to ITS leader, in
+`autopilot.guidance.slot_position`'s convention::
 
-The first of the members, by ascending system id, is the formation leader and has no slot. Re-forming
-after a loss is calling `formation_slots` again with the survivors.
+    slot = leader - rho_d [cos(psi + zeta_d), sin(psi + zeta_d)]       (NED, psi the leader's yaw)
+
+so zeta_d = 0 is straight behind, zeta_d = +pi/2 abeam on the leader's left, -pi/2 abeam on its
+right, and zeta_d = pi straight ahead. The paper composes larger formations from its two-airship
+configurations (column, line, oblique), so a follower's leader may itself be a follower: the V's
+arms, the column, the line and the echelon are chains, each airship keeping station on its
+neighbour toward the formation leader, and every slot is ``spacing_m`` from its own leader.
+
+Members are taken by ascending system id (duplicates once); the first is the formation leader and
+has no entry in `formation_slots`. The others are laid out in that order:
+
+* `Shape.COLUMN` (in trail): each follows the one before it, straight behind (zeta_d = 0).
+* `Shape.V`: two arms, alternating left (odd followers: 1st, 3rd, ...) and right; each follows the
+  one ahead of it on its arm at ``zeta_d = +-V_HALF_ANGLE_RAD`` (30 deg), so the paper's
+  three-airship V is an equilateral triangle and the two arms' k-th members are k spacings apart.
+* `Shape.LINE` (abreast): chained sideways, alternating left and right, each abeam of its
+  neighbour toward the leader (zeta_d = +-pi/2).
+* `Shape.OBLIQUE` (echelon): one chain back and to the right, ``zeta_d = -OBLIQUE_ANGLE_RAD``
+  (45 deg).
+* `Shape.HEXAGON`: the leader at the centre of a hexagonal lattice of pitch ``spacing_m``: ring 1
+  holds 6 slots at the spacing, ring 2 the 12 of the hexagon of corner radius 2 spacings (corners
+  at 2 spacings, the points between at sqrt(3)), ring k 6k. Ring 1 keeps station on the leader;
+  a slot of ring k on its lattice neighbour in ring k - 1 (the corner's radial neighbour, an edge
+  point's neighbour one step back along the edge), at the spacing. Ring 1's corners are at
+  zeta_d = +-30, +-90 and +-150 deg (the last two ahead of the leader), filled from behind, left
+  before right, so a partial ring stays symmetric; each ring is filled before the next.
+
+Re-forming after a loss is calling `formation_slots` again with the survivors: the lowest
+surviving id leads, and the chains close up.
 """
 
 from __future__ import annotations
@@ -20,42 +44,140 @@ from dataclasses import dataclass
 
 from autopilot.guidance import slot_position
 
-HEX_DIRECTIONS = 6
+__all__ = [
+    "OBLIQUE_ANGLE_RAD",
+    "V_HALF_ANGLE_RAD",
+    "Shape",
+    "Slot",
+    "formation_leader",
+    "formation_slots",
+    "parse_shape",
+    "slot_positions",
+]
+
+# Each V arm 30 deg off the leader's track: the leader and the first two followers form an
+# equilateral triangle, and no two members of the V are closer than the spacing.
+V_HALF_ANGLE_RAD = math.radians(30.0)
+# The echelon's bearing off straight behind (the paper's "oblique" two-airship configuration).
+OBLIQUE_ANGLE_RAD = math.radians(45.0)
+# Ring 1 of the hexagon: the zeta_d of its corners going round (each side of a ring starts at
+# one); filled from behind, left before right: +30, -30, +90, -90, +150, -150 deg.
+_HEX_RING1_ZETA_DEG_BY_SIDE = (30.0, 90.0, 150.0, -150.0, -90.0, -30.0)
 
 
 class Shape(enum.Enum):
+    """Formation shapes; the declaration order is the SWM_SHAPE parameter's (0 V ... 4 hexagon)."""
+
     V = "v"  # two arms back from the leader, each a chain
     LINE = "line"  # abreast: a chain out to each side of the leader
     COLUMN = "column"  # in trail: each behind the one ahead
     OBLIQUE = "oblique"  # echelon: a chain back and to the right
-    HEXAGON = "hexagon"  # the leader at the centre, rings of six around it
+    HEXAGON = "hexagon"  # the leader at the centre of rings of 6, 12, 18 ...
 
 
 @dataclass(frozen=True, slots=True)
 class Slot:
-    leader_sysid: int  # the member this slot is kept on
+    """A follower's place relative to its own leader (guidance.slot_position's convention)."""
+
+    leader_sysid: int  # the member this slot is kept on (the formation leader or a follower)
     rho_d_m: float  # distance from that member (m)
     zeta_d_rad: float  # bearing off straight behind it, positive to its left (rad)
 
 
-V_HALF_ANGLE_RAD = math.radians(45.0)  # each arm 45 deg off the leader's track
-
-
 def parse_shape(text: str) -> Shape:
+    """The shape named by ``text`` ("v", "line", "column", "oblique", "hexagon"; any case)."""
     try:
         return Shape(text.strip().lower())
-    except ValueError:
+    except (ValueError, AttributeError):
         choices = ", ".join(s.value for s in Shape)
-        raise ValueError(f"unknown formation shape {text!r}; choose one of {choices}") from None
+        raise ValueError(f"unknown formation shape {text!r}; choose one of: {choices}") from None
+
+
+def formation_leader(member_sysids: Sequence[int]) -> int:
+    """The formation leader: the lowest system id."""
+    if not member_sysids:
+        raise ValueError("a formation needs at least one member")
+    return min(member_sysids)
+
+
+def _members(member_sysids: Sequence[int]) -> list[int]:
+    return sorted(set(member_sysids))
+
+
+def _check_spacing(spacing_m: float) -> None:
+    if not (math.isfinite(spacing_m) and spacing_m > 0.0):
+        raise ValueError(f"spacing_m must be finite and > 0, got {spacing_m}")
+
+
+def _offset_fr(zeta_rad: float) -> tuple[float, float]:
+    """The unit offset (forward, right) of a slot at zeta from its leader, in the leader's frame."""
+    return (-math.cos(zeta_rad), -math.sin(zeta_rad))
+
+
+def _zeta_of(forward: float, right: float) -> float:
+    """The zeta_d of an offset (forward, right) from the leader: the inverse of `_offset_fr`."""
+    return math.atan2(-right, -forward)
+
+
+def _hex_lattice(count: int) -> list[tuple[tuple[int, int, int], tuple[int, int, int] | None]]:
+    """The first ``count`` hexagon slots in filling order, as (point, parent) lattice keys.
+
+    A key (ring, side, step) is the point ``ring u_side + step (u_side+1 - u_side)`` of ring
+    ``ring``, u_m being ring 1's unit offsets; the parent is None for ring 1 (the leader).
+    """
+    out: list[tuple[tuple[int, int, int], tuple[int, int, int] | None]] = []
+    ring = 1
+    while len(out) < count:
+        points = []
+        for side in range(6):
+            for step in range(ring):
+                f, r = _hex_point_fr((ring, side, step))
+                zeta = _zeta_of(f, r)
+                # behind first, then left before right; rounded so symmetric pairs tie exactly
+                key = (round(abs(zeta), 9), -round(zeta, 9))
+                if ring == 1:
+                    parent = None
+                elif step == 0:
+                    parent = (ring - 1, side, 0)  # a corner: its radial neighbour
+                else:
+                    parent = (ring - 1, side, step - 1)  # an edge point: one step back
+                points.append((key, (ring, side, step), parent))
+        points.sort()
+        out.extend((p, parent) for _, p, parent in points)
+        ring += 1
+    return out[:count]
+
+
+def _hex_point_fr(point: tuple[int, int, int]) -> tuple[float, float]:
+    """The (forward, right) offset of a lattice point from the leader, in spacings."""
+    ring, side, step = point
+    a = _offset_fr(math.radians(_HEX_RING1_ZETA_DEG_BY_SIDE[side]))
+    b = _offset_fr(math.radians(_HEX_RING1_ZETA_DEG_BY_SIDE[(side + 1) % 6]))
+    return (ring * a[0] + step * (b[0] - a[0]), ring * a[1] + step * (b[1] - a[1]))
+
+
+def _hexagon_slots(ids: list[int], spacing_m: float) -> dict[int, Slot]:
+    followers = ids[1:]
+    layout = _hex_lattice(len(followers))
+    owner = {point: k for (point, _), k in zip(layout, followers, strict=True)}
+    slots = {}
+    for (point, parent), k in zip(layout, followers, strict=True):
+        f, r = _hex_point_fr(point)
+        if parent is None:
+            slots[k] = Slot(ids[0], spacing_m, _zeta_of(f, r))
+        else:
+            pf, pr = _hex_point_fr(parent)
+            slots[k] = Slot(owner[parent], spacing_m, _zeta_of(f - pf, r - pr))
+    return slots
 
 
 def formation_slots(
     shape: Shape, member_sysids: Sequence[int], spacing_m: float
 ) -> dict[int, Slot]:
-    """Slots of every member but the leader (the lowest id), for any number of members."""
-    if not (math.isfinite(spacing_m) and spacing_m > 0.0):
-        raise ValueError(f"spacing_m must be positive, got {spacing_m}")
-    ids = sorted(set(member_sysids))
+    """The slot of every member but the formation leader (the lowest id), for any number of
+    members (none or one: no slots). The module docstring describes each shape."""
+    _check_spacing(spacing_m)
+    ids = _members(member_sysids)
     if len(ids) < 2:
         return {}
     leader, followers = ids[0], ids[1:]
@@ -65,31 +187,18 @@ def formation_slots(
             slots[k] = Slot(ahead, spacing_m, 0.0)
     elif shape is Shape.OBLIQUE:
         for ahead, k in zip(ids, followers, strict=False):
-            slots[k] = Slot(ahead, spacing_m, -V_HALF_ANGLE_RAD)
+            slots[k] = Slot(ahead, spacing_m, -OBLIQUE_ANGLE_RAD)
     elif shape in (Shape.V, Shape.LINE):
-        zeta = V_HALF_ANGLE_RAD if shape is Shape.V else math.pi / 2
-        tail = {+1: leader, -1: leader}  # the last member of each arm
+        zeta = V_HALF_ANGLE_RAD if shape is Shape.V else math.pi / 2.0
+        tail = {+1: leader, -1: leader}  # the last member on each side so far
         for j, k in enumerate(followers):
-            side = +1 if j % 2 == 0 else -1  # alternate left and right
+            side = +1 if j % 2 == 0 else -1  # left, right, left, ...
             slots[k] = Slot(tail[side], spacing_m, side * zeta)
             tail[side] = k
-    else:  # HEXAGON: ring r holds 6 r slots at radius r * spacing, all kept on the leader
-        j = 0
-        ring = 1
-        while j < len(followers):
-            count = HEX_DIRECTIONS * ring
-            for s in range(count):
-                if j >= len(followers):
-                    break
-                # points of a hexagonal ring: corners and the points between them, bearing from behind
-                corner, step = divmod(s, ring)
-                a0 = corner * math.tau / HEX_DIRECTIONS
-                a1 = (corner + 1) * math.tau / HEX_DIRECTIONS
-                x = (ring - step) * math.cos(a0) + step * math.cos(a1)
-                y = (ring - step) * math.sin(a0) + step * math.sin(a1)
-                slots[followers[j]] = Slot(leader, spacing_m * math.hypot(x, y), math.atan2(y, x))
-                j += 1
-            ring += 1
+    elif shape is Shape.HEXAGON:
+        slots = _hexagon_slots(ids, spacing_m)
+    else:  # pragma: no cover - every Shape is handled above
+        raise ValueError(f"unknown formation shape {shape!r}")
     return slots
 
 
@@ -100,21 +209,28 @@ def slot_positions(
     leader_ne_m: tuple[float, float],
     leader_yaw_rad: float,
 ) -> dict[int, tuple[float, float]]:
-    """Where every member should be (the leader where it is), chains resolved, one shared yaw."""
-    slots = formation_slots(shape, member_sysids, spacing_m)
-    ids = sorted(set(member_sysids))
-    out: dict[int, tuple[float, float]] = {ids[0]: leader_ne_m} if ids else {}
-    pending = [k for k in ids[1:]]
-    while pending:
-        progressed = False
-        for k in list(pending):
-            slot = slots[k]
-            if slot.leader_sysid in out:
-                out[k] = slot_position(
-                    out[slot.leader_sysid], leader_yaw_rad, slot.rho_d_m, slot.zeta_d_rad
-                )
-                pending.remove(k)
-                progressed = True
-        if not progressed:
-            raise RuntimeError(f"formation chain has a loop among {pending}")
-    return out
+    """Where every member should be, ``(north_m, east_m)``, the leader at ``leader_ne_m``.
+
+    The chains are resolved geometrically: each slot from its own leader's slot, all with the
+    formation leader's yaw (the formation as drawn, for the error metric and the tests; in flight
+    each follower keeps station on its leader's actual position and heading).
+    """
+    ids = _members(member_sysids)
+    if not ids:
+        return {}
+    slots = formation_slots(shape, ids, spacing_m)
+    out: dict[int, tuple[float, float]] = {ids[0]: (float(leader_ne_m[0]), float(leader_ne_m[1]))}
+
+    def resolve(k: int, depth: int) -> tuple[float, float]:
+        if k in out:
+            return out[k]
+        if depth > len(ids):
+            raise RuntimeError(f"formation chain has a loop through member {k}")
+        slot = slots[k]
+        ahead = resolve(slot.leader_sysid, depth + 1)
+        out[k] = slot_position(ahead, leader_yaw_rad, slot.rho_d_m, slot.zeta_d_rad)
+        return out[k]
+
+    for k in ids[1:]:
+        resolve(k, 0)
+    return {k: out[k] for k in ids}

@@ -1,0 +1,256 @@
+"""Formation geometry (swarm/formation.py): slots, chains, shapes, yaw, re-forming after a loss.
+
+Positions are checked against hand values in guidance.slot_position's convention (zeta_d = 0
+straight behind, positive to the leader's left), and every shape for N = 1, 2, 3, 7, 10 against
+the invariants: one slot per follower, each at the spacing from its own leader, no two members
+closer than the spacing, chains that end at the formation leader.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import pytest
+
+from autopilot.guidance import slot_position
+from swarm.formation import (
+    OBLIQUE_ANGLE_RAD,
+    V_HALF_ANGLE_RAD,
+    Shape,
+    Slot,
+    formation_leader,
+    formation_slots,
+    parse_shape,
+    slot_positions,
+)
+
+S = 30.0  # spacing (m)
+SIZES = (1, 2, 3, 7, 10)
+C30, S30 = math.cos(math.radians(30.0)), 0.5
+
+
+def _ids(n: int) -> list[int]:
+    return [10 + 3 * k for k in range(n)]  # not 1..n, and not contiguous
+
+
+def _chain_depth(slots: dict[int, Slot], k: int, leader: int) -> int:
+    depth = 0
+    while k != leader:
+        k = slots[k].leader_sysid
+        depth += 1
+        assert depth <= len(slots), "chain loops"
+    return depth
+
+
+# --- parse_shape and the enum --------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("text", "shape"),
+    [
+        ("v", Shape.V),
+        ("V", Shape.V),
+        ("line", Shape.LINE),
+        (" Column ", Shape.COLUMN),
+        ("OBLIQUE", Shape.OBLIQUE),
+        ("hexagon", Shape.HEXAGON),
+    ],
+)
+def test_parse_shape_accepts_names_in_any_case(text, shape):
+    assert parse_shape(text) is shape
+
+
+def test_parse_shape_refuses_unknown_names_listing_the_choices():
+    with pytest.raises(ValueError, match="v, line, column, oblique, hexagon"):
+        parse_shape("diamond")
+
+
+def test_shape_order_is_the_swm_shape_parameter_order():
+    # SWM_SHAPE (autopilot/params.py, docs/parameters.md): 0 V, 1 line, 2 column, 3 oblique, 4 hex
+    assert list(Shape) == [Shape.V, Shape.LINE, Shape.COLUMN, Shape.OBLIQUE, Shape.HEXAGON]
+
+
+# --- invariants over every shape and size ---------------------------------------------------------
+
+
+@pytest.mark.parametrize("shape", list(Shape))
+@pytest.mark.parametrize("n", SIZES)
+def test_every_follower_has_one_slot_at_the_spacing_from_its_own_leader(shape, n):
+    ids = _ids(n)
+    slots = formation_slots(shape, ids, S)
+    assert set(slots) == set(ids[1:])  # the formation leader (lowest id) has none
+    pos = slot_positions(shape, ids, S, (100.0, -50.0), 0.3)
+    assert set(pos) == set(ids)
+    assert pos[ids[0]] == (100.0, -50.0)
+    for k, slot in slots.items():
+        assert slot.leader_sysid in ids and slot.leader_sysid != k
+        assert slot.rho_d_m == pytest.approx(S)
+        assert -math.pi <= slot.zeta_d_rad <= math.pi
+        # the chain is resolved: the slot sits at the spacing from its own leader's slot
+        assert math.dist(pos[k], pos[slot.leader_sysid]) == pytest.approx(S)
+        _chain_depth(slots, k, ids[0])
+
+
+@pytest.mark.parametrize("shape", list(Shape))
+@pytest.mark.parametrize("n", SIZES)
+def test_slots_are_distinct_and_never_closer_than_the_spacing(shape, n):
+    pos = slot_positions(shape, _ids(n), S, (0.0, 0.0), -1.1)
+    for a, b in itertools.combinations(pos.values(), 2):
+        assert math.dist(a, b) >= S - 1e-9
+
+
+@pytest.mark.parametrize("shape", list(Shape))
+def test_positions_turn_with_the_leader_yaw(shape):
+    ids = _ids(10)
+    leader = (40.0, 25.0)
+    at_north = slot_positions(shape, ids, S, leader, 0.0)
+    for yaw in (0.7, math.pi / 2, -2.5):
+        turned = slot_positions(shape, ids, S, leader, yaw)
+        c, s = math.cos(yaw), math.sin(yaw)
+        for k in ids:
+            f, r = at_north[k][0] - leader[0], at_north[k][1] - leader[1]  # forward, right
+            expect = (leader[0] + f * c - r * s, leader[1] + f * s + r * c)
+            assert turned[k] == pytest.approx(expect, abs=1e-9)
+
+
+def test_empty_and_single_member_formations():
+    for shape in Shape:
+        assert formation_slots(shape, [], S) == {}
+        assert formation_slots(shape, [7], S) == {}
+        assert slot_positions(shape, [], S, (0.0, 0.0), 0.0) == {}
+        assert slot_positions(shape, [7], S, (1.0, 2.0), 0.4) == {7: (1.0, 2.0)}
+
+
+def test_members_are_taken_in_ascending_id_order_once():
+    slots = formation_slots(Shape.COLUMN, [9, 2, 5, 2, 9], S)
+    assert slots == {5: Slot(2, S, 0.0), 9: Slot(5, S, 0.0)}
+    assert formation_leader([9, 2, 5]) == 2
+    with pytest.raises(ValueError, match="at least one"):
+        formation_leader([])
+
+
+@pytest.mark.parametrize("spacing", [0.0, -5.0, math.nan, math.inf])
+def test_spacing_must_be_positive_and_finite(spacing):
+    with pytest.raises(ValueError, match="spacing_m"):
+        formation_slots(Shape.V, [1, 2, 3], spacing)
+
+
+# --- hand values per shape (leader at the origin heading north: left is west, -east) --------------
+
+
+def _rel(shape: Shape, n: int, yaw: float = 0.0) -> dict[int, tuple[float, float]]:
+    return slot_positions(shape, list(range(1, n + 1)), S, (0.0, 0.0), yaw)
+
+
+def test_column_is_in_trail_each_behind_the_one_ahead():
+    slots = formation_slots(Shape.COLUMN, [1, 2, 3, 4], S)
+    assert slots == {2: Slot(1, S, 0.0), 3: Slot(2, S, 0.0), 4: Slot(3, S, 0.0)}
+    pos = _rel(Shape.COLUMN, 4)
+    for k in (2, 3, 4):
+        assert pos[k] == pytest.approx((-S * (k - 1), 0.0))
+
+
+def test_v_arms_alternate_left_and_right_each_chained_to_the_one_ahead():
+    slots = formation_slots(Shape.V, [1, 2, 3, 4, 5], S)
+    assert slots[2] == Slot(1, S, V_HALF_ANGLE_RAD)  # left arm
+    assert slots[3] == Slot(1, S, -V_HALF_ANGLE_RAD)  # right arm
+    assert slots[4] == Slot(2, S, V_HALF_ANGLE_RAD)
+    assert slots[5] == Slot(3, S, -V_HALF_ANGLE_RAD)
+    pos = _rel(Shape.V, 5)
+    assert pos[2] == pytest.approx((-S * C30, -S * S30))
+    assert pos[3] == pytest.approx((-S * C30, S * S30))
+    assert pos[4] == pytest.approx((-2 * S * C30, -2 * S * S30))
+    assert pos[5] == pytest.approx((-2 * S * C30, 2 * S * S30))
+    # the paper's three-airship V: an equilateral triangle
+    assert math.dist(pos[2], pos[3]) == pytest.approx(S)
+
+
+def test_line_abreast_is_chained_sideways():
+    slots = formation_slots(Shape.LINE, [1, 2, 3, 4, 5], S)
+    assert slots[4].leader_sysid == 2 and slots[5].leader_sysid == 3
+    pos = _rel(Shape.LINE, 5)
+    assert pos[2] == pytest.approx((0.0, -S), abs=1e-9)
+    assert pos[3] == pytest.approx((0.0, S), abs=1e-9)
+    assert pos[4] == pytest.approx((0.0, -2 * S), abs=1e-9)
+    assert pos[5] == pytest.approx((0.0, 2 * S), abs=1e-9)
+    # heading east, the leader's left is north
+    east = _rel(Shape.LINE, 3, math.pi / 2)
+    assert east[2] == pytest.approx((S, 0.0), abs=1e-9)
+
+
+def test_oblique_is_one_echelon_back_and_to_the_right():
+    pos = _rel(Shape.OBLIQUE, 4)
+    step = (-S * math.cos(OBLIQUE_ANGLE_RAD), S * math.sin(OBLIQUE_ANGLE_RAD))
+    for k in (2, 3, 4):
+        assert pos[k] == pytest.approx(((k - 1) * step[0], (k - 1) * step[1]))
+    assert formation_slots(Shape.OBLIQUE, [1, 2, 3], S)[3].leader_sysid == 2
+
+
+def test_hexagon_ring_one_surrounds_the_leader_filled_from_behind():
+    slots = formation_slots(Shape.HEXAGON, list(range(1, 8)), S)
+    assert all(s.leader_sysid == 1 for s in slots.values())
+    zeta_deg = [round(math.degrees(slots[k].zeta_d_rad)) for k in range(2, 8)]
+    assert zeta_deg == [30, -30, 90, -90, 150, -150]  # behind first, left before right
+    pos = _rel(Shape.HEXAGON, 7)
+    bearings = sorted(math.degrees(math.atan2(p[1], p[0])) % 360.0 for p in list(pos.values())[1:])
+    assert bearings == pytest.approx([30.0, 90.0, 150.0, 210.0, 270.0, 330.0], abs=1e-9)
+    assert all(math.hypot(*pos[k]) == pytest.approx(S) for k in range(2, 8))
+    assert pos[6][0] > 0.0 and pos[7][0] > 0.0  # zeta_d near pi: ahead of the leader
+    # three members: a symmetric triangle behind the leader
+    three = _rel(Shape.HEXAGON, 3)
+    assert three[2] == pytest.approx((-S * C30, -S * S30))
+    assert three[3] == pytest.approx((-S * C30, S * S30))
+
+
+def test_hexagon_ring_two_is_the_lattice_at_two_spacings_chained_to_ring_one():
+    n = 19  # the leader, ring 1 (6) and ring 2 (12)
+    ids = list(range(1, n + 1))
+    slots = formation_slots(Shape.HEXAGON, ids, S)
+    pos = _rel(Shape.HEXAGON, n)
+    ring2 = ids[7:]
+    radii = sorted(round(math.hypot(*pos[k]) / S, 6) for k in ring2)
+    assert radii == [round(math.sqrt(3.0), 6)] * 6 + [2.0] * 6  # edge points, then corners
+    for k in ring2:
+        assert 2 <= slots[k].leader_sysid <= 7  # kept on a ring-1 member
+        assert _chain_depth(slots, k, 1) == 2
+    assert pos[8] == pytest.approx((-S * math.sqrt(3.0), 0.0), abs=1e-9)  # first: straight behind
+    # ring 3 starts once ring 2 is full; its members chain back through ring 2
+    slots22 = formation_slots(Shape.HEXAGON, list(range(1, 23)), S)
+    assert all(_chain_depth(slots22, k, 1) == 3 for k in range(20, 23))
+
+
+def test_slot_positions_use_guidance_slot_position():
+    ids = [4, 8, 15]
+    slots = formation_slots(Shape.V, ids, S)
+    pos = slot_positions(Shape.V, ids, S, (12.0, -7.0), 2.0)
+    for k in (8, 15):
+        s = slots[k]
+        assert pos[k] == slot_position(pos[s.leader_sysid], 2.0, s.rho_d_m, s.zeta_d_rad)
+
+
+# --- re-forming after a loss ----------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("shape", list(Shape))
+def test_losing_the_leader_makes_the_next_lowest_id_lead(shape):
+    ids = [3, 5, 7, 9, 11, 13, 17]
+    before = formation_slots(shape, ids, S)
+    assert 3 not in before
+    survivors = [k for k in ids if k != 3]
+    after = formation_slots(shape, survivors, S)
+    assert formation_leader(survivors) == 5
+    assert set(after) == set(survivors) - {5}
+    for slot in after.values():
+        assert slot.leader_sysid in survivors
+    pos = slot_positions(shape, survivors, S, (0.0, 0.0), 1.0)
+    assert pos[5] == (0.0, 0.0)
+    for a, b in itertools.combinations(pos.values(), 2):
+        assert math.dist(a, b) >= S - 1e-9
+
+
+def test_losing_a_member_in_a_chain_closes_the_chain():
+    after = formation_slots(Shape.COLUMN, [1, 3, 4], S)  # 2 was lost
+    assert after == {3: Slot(1, S, 0.0), 4: Slot(3, S, 0.0)}
+    v = formation_slots(Shape.V, [1, 2, 4, 5], S)  # 3 (right arm, first) lost: 4 takes its place
+    assert v[4] == Slot(1, S, -V_HALF_ANGLE_RAD)
