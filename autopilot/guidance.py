@@ -63,12 +63,12 @@ from __future__ import annotations
 
 import enum
 import math
-from dataclasses import dataclass, field, fields
-from typing import Any
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from sim_bridge.frames import wrap_pi
+from sim_bridge.param_schema import check_bounds, spec
 
 # The convention's own function, called without numba's dispatcher (the same code; about 0.1 us
 # less per call on Python floats, and guidance wraps two or three angles per call).
@@ -94,23 +94,6 @@ FOLLOWER_LOOKAHEAD_MIN_M = 20.0
 SLOT_VELOCITY_TIME_CONSTANT_S = 2.0
 # Closer than this (m) the bearing to a goal is undefined (see sfkc_errors).
 _COINCIDENT_M = 1e-6
-
-
-def _spec(minimum: float, maximum: float, unit: str, description: str) -> dict[str, object]:
-    """Schema entry of one parameter: its bounds, unit and meaning (kept in the field metadata)."""
-    return {"min": minimum, "max": maximum, "unit": unit, "description": description}
-
-
-def _check_schema(obj: Any) -> None:
-    """ValueError naming the first field of a schema dataclass outside its [min, max]."""
-    for f in fields(obj):
-        value = getattr(obj, f.name)
-        lo, hi = f.metadata["min"], f.metadata["max"]
-        if not (math.isfinite(value) and lo <= value <= hi):
-            raise ValueError(
-                f"{type(obj).__name__}.{f.name} = {value} {f.metadata['unit']} is outside "
-                f"[{lo}, {hi}] ({f.metadata['description']})"
-            )
 
 
 # --- Configuration ------------------------------------------------------------------------------
@@ -141,16 +124,16 @@ class SfkcGains:
     """
 
     k_rho_per_s: float = field(
-        default=0.1, metadata=_spec(0.0, 5.0, "1/s", "distance gain k_rho (paper: > 0)")
+        default=0.1, metadata=spec(0.0, 5.0, "1/s", "distance gain k_rho (paper: > 0)")
     )
     k_zeta_per_s: float = field(
-        default=0.35, metadata=_spec(0.0, 10.0, "1/s", "bearing gain k_zeta (paper: > k_rho)")
+        default=0.35, metadata=spec(0.0, 10.0, "1/s", "bearing gain k_zeta (paper: > k_rho)")
     )
     k_eps_per_s: float = field(
-        default=-0.1, metadata=_spec(-10.0, 0.0, "1/s", "goal-heading gain k_eps (paper: < 0)")
+        default=-0.1, metadata=spec(-10.0, 0.0, "1/s", "goal-heading gain k_eps (paper: < 0)")
     )
     k_ff: float = field(
-        default=1.0, metadata=_spec(0.0, 2.0, "1", "feed-forward gain on the slot speed")
+        default=1.0, metadata=spec(0.0, 2.0, "1", "feed-forward gain on the slot speed")
     )
 
     def __post_init__(self) -> None:
@@ -164,7 +147,7 @@ class SfkcGains:
                 f"SfkcGains violates the stability condition k_zeta > k_rho "
                 f"(k_zeta = {kz}, k_rho = {kr})"
             )
-        _check_schema(self)
+        check_bounds(self)
 
 
 @dataclass(frozen=True, slots=True)
@@ -178,17 +161,17 @@ class GuidanceLimits:
     """
 
     airspeed_min_mps: float = field(
-        default=0.0, metadata=_spec(0.0, 15.0, "m/s", "floor of the airspeed reference")
+        default=0.0, metadata=spec(0.0, 15.0, "m/s", "floor of the airspeed reference")
     )
     airspeed_max_mps: float = field(
-        default=13.0, metadata=_spec(0.0, 15.0, "m/s", "ceiling of the airspeed reference")
+        default=13.0, metadata=spec(0.0, 15.0, "m/s", "ceiling of the airspeed reference")
     )
     yaw_rate_max_radps: float = field(
-        default=0.25, metadata=_spec(0.0, 1.0, "rad/s", "magnitude limit of the yaw-rate reference")
+        default=0.25, metadata=spec(0.0, 1.0, "rad/s", "magnitude limit of the yaw-rate reference")
     )
 
     def __post_init__(self) -> None:
-        _check_schema(self)
+        check_bounds(self)
         if self.airspeed_min_mps > self.airspeed_max_mps:
             raise ValueError(
                 f"GuidanceLimits.airspeed_min_mps = {self.airspeed_min_mps} m/s is above "
@@ -212,30 +195,30 @@ class HoverGains:
     """
 
     k_pos_per_s: float = field(
-        default=0.1, metadata=_spec(0.0, 2.0, "1/s", "ground velocity toward the centre per metre")
+        default=0.1, metadata=spec(0.0, 2.0, "1/s", "ground velocity toward the centre per metre")
     )
     v_inside_max_mps: float = field(
-        default=1.5, metadata=_spec(0.0, 15.0, "m/s", "ground speed limit inside the circle")
+        default=1.5, metadata=spec(0.0, 15.0, "m/s", "ground speed limit inside the circle")
     )
     v_outside_max_mps: float = field(
-        default=4.0, metadata=_spec(0.0, 15.0, "m/s", "ground speed limit at twice the radius")
+        default=4.0, metadata=spec(0.0, 15.0, "m/s", "ground speed limit at twice the radius")
     )
     k_psi_per_s: float = field(
-        default=0.2, metadata=_spec(0.0, 5.0, "1/s", "yaw rate per radian of heading error")
+        default=0.2, metadata=spec(0.0, 5.0, "1/s", "yaw rate per radian of heading error")
     )
     max_nose_off_wind_rad: float = field(
         default=math.pi / 2,
-        metadata=_spec(
+        metadata=spec(
             0.0, math.pi / 2, "rad", "inside the circle, the nose stays this close to the wind"
         ),
     )
     heading_min_airspeed_mps: float = field(
         default=0.3,
-        metadata=_spec(0.0, 5.0, "m/s", "air speed below which the nose points into the wind"),
+        metadata=spec(0.0, 5.0, "m/s", "air speed below which the nose points into the wind"),
     )
 
     def __post_init__(self) -> None:
-        _check_schema(self)
+        check_bounds(self)
         if self.v_outside_max_mps < self.v_inside_max_mps:
             raise ValueError(
                 f"HoverGains.v_outside_max_mps = {self.v_outside_max_mps} m/s is below "

@@ -29,11 +29,12 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from sim_bridge.frames import wrap_pi
+from sim_bridge.param_schema import check_bounds, spec
 
 # --- State array columns, (N, STATE_SIZE) --------------------------------------------------------
 COL_NORTH_M = 0  # position north of home, NED (m)
@@ -63,11 +64,6 @@ K_PSI_PER_S = 0.2
 # nose is pointed into the wind instead (the hovering airship faces the wind, paper section II),
 # or, with no wind either, the heading is held. 0.3 m/s is the paper's lowest trim airspeed.
 HEADING_MIN_AIRSPEED_MPS = 0.3
-
-
-def _spec(minimum: float, maximum: float, unit: str, description: str) -> dict[str, object]:
-    """Schema entry of one parameter: its bounds, unit and meaning (kept in the field metadata)."""
-    return {"min": minimum, "max": maximum, "unit": unit, "description": description}
 
 
 @dataclass(frozen=True, slots=True)
@@ -109,46 +105,39 @@ class KinematicParams:
 
     u_max_mps: float = field(
         default=15.0,
-        metadata=_spec(0.3, 30.0, "m/s", "maximum forward airspeed (paper: trim points 0.3..15)"),
+        metadata=spec(0.3, 30.0, "m/s", "maximum forward airspeed (paper: trim points 0.3..15)"),
     )
     a_max_mps2: float = field(
         default=1.2,
-        metadata=_spec(1e-3, 10.0, "m/s^2", "maximum forward acceleration along the nose"),
+        metadata=spec(1e-3, 10.0, "m/s^2", "maximum forward acceleration along the nose"),
     )
     a_brake_mps2: float = field(
         default=0.8,
-        metadata=_spec(1e-3, 10.0, "m/s^2", "maximum forward deceleration (braking)"),
+        metadata=spec(1e-3, 10.0, "m/s^2", "maximum forward deceleration (braking)"),
     )
     tau_u_s: float = field(
         default=4.0,
-        metadata=_spec(1e-3, 120.0, "s", "time constant of the airspeed response"),
+        metadata=spec(1e-3, 120.0, "s", "time constant of the airspeed response"),
     )
     r_max_radps: float = field(
         default=0.3,
-        metadata=_spec(1e-3, 3.0, "rad/s", "maximum yaw rate magnitude"),
+        metadata=spec(1e-3, 3.0, "rad/s", "maximum yaw rate magnitude"),
     )
     tau_r_s: float = field(
         default=2.5,
-        metadata=_spec(1e-3, 60.0, "s", "time constant of the yaw-rate response"),
+        metadata=spec(1e-3, 60.0, "s", "time constant of the yaw-rate response"),
     )
     vz_max_mps: float = field(
         default=2.0,
-        metadata=_spec(0.0, 10.0, "m/s", "maximum vertical speed relative to the air"),
+        metadata=spec(0.0, 10.0, "m/s", "maximum vertical speed relative to the air"),
     )
     tau_z_s: float = field(
         default=3.0,
-        metadata=_spec(1e-3, 60.0, "s", "time constant of the vertical-speed response"),
+        metadata=spec(1e-3, 60.0, "s", "time constant of the vertical-speed response"),
     )
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            value = getattr(self, f.name)
-            lo, hi = f.metadata["min"], f.metadata["max"]
-            if not (math.isfinite(value) and lo <= value <= hi):
-                raise ValueError(
-                    f"KinematicParams.{f.name} = {value} {f.metadata['unit']} is outside "
-                    f"[{lo}, {hi}] ({f.metadata['description']})"
-                )
+        check_bounds(self)
 
 
 DEFAULT_PARAMS = KinematicParams()

@@ -93,11 +93,12 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.spatial import cKDTree
 
+from sim_bridge.param_schema import check_bounds, spec
 from swarm.types import MemberState, SwarmGoal
 
 __all__ = [
@@ -119,11 +120,6 @@ _COINCIDENT_M = 1e-9
 # of 60 m). Turning right makes the remaining turn look farther left, so the choice holds until
 # the turn is done.
 _ASTERN_BIAS_RAD = math.radians(30.0)
-
-
-def _spec(minimum: float, maximum: float, unit: str, description: str) -> dict[str, object]:
-    """Schema entry of one parameter: its bounds, unit and meaning (kept in the field metadata)."""
-    return {"min": minimum, "max": maximum, "unit": unit, "description": description}
 
 
 @dataclass(frozen=True, slots=True)
@@ -185,64 +181,56 @@ class BoidsParams:
     """
 
     delta: float = field(
-        default=0.95, metadata=_spec(0.0, 0.999, "1", "inertia of the velocity update (per step)")
+        default=0.95, metadata=spec(0.0, 0.999, "1", "inertia of the velocity update (per step)")
     )
-    k_r: float = field(default=0.35, metadata=_spec(0.0, 10.0, "1/s", "weight of the repulsion"))
-    k_m: float = field(default=1.0, metadata=_spec(0.0, 1.0, "1", "weight of the mimicking"))
-    k_a: float = field(default=0.1, metadata=_spec(0.0, 10.0, "1/s", "weight of the attraction"))
+    k_r: float = field(default=0.35, metadata=spec(0.0, 10.0, "1/s", "weight of the repulsion"))
+    k_m: float = field(default=1.0, metadata=spec(0.0, 1.0, "1", "weight of the mimicking"))
+    k_a: float = field(default=0.1, metadata=spec(0.0, 10.0, "1/s", "weight of the attraction"))
     k_goal: float = field(
         default=10.0,
-        metadata=_spec(0.0, 1000.0, "members", "weight of the goal as a fictional member"),
+        metadata=spec(0.0, 1000.0, "members", "weight of the goal as a fictional member"),
     )
     goal_range_m: float = field(
         default=100.0,
-        metadata=_spec(1e-3, math.inf, "m", "farthest the goal is seen (inf: the paper's)"),
+        metadata=spec(1e-3, math.inf, "m", "farthest the goal is seen (inf: the paper's)"),
     )
     d_lim_m: float = field(
-        default=25.0, metadata=_spec(0.0, 10_000.0, "m", "range of the repulsion (d_lim)")
+        default=25.0, metadata=spec(0.0, 10_000.0, "m", "range of the repulsion (d_lim)")
     )
     d_view_m: float = field(
         default=math.inf,
-        metadata=_spec(0.0, math.inf, "m", "range of mimicking and attraction (inf: all members)"),
+        metadata=spec(0.0, math.inf, "m", "range of mimicking and attraction (inf: all members)"),
     )
     k_s: float = field(
-        default=1.0, metadata=_spec(0.0, 10.0, "1/s", "weight of the separation (0: the paper's)")
+        default=1.0, metadata=spec(0.0, 10.0, "1/s", "weight of the separation (0: the paper's)")
     )
     d_sep_m: float = field(
-        default=20.0, metadata=_spec(0.0, 10_000.0, "m", "range of the separation")
+        default=20.0, metadata=spec(0.0, 10_000.0, "m", "range of the separation")
     )
     t_sep_s: float = field(
         default=3.0,
-        metadata=_spec(0.0, 60.0, "s", "horizon of the separation's closest approach (0: now)"),
+        metadata=spec(0.0, 60.0, "s", "horizon of the separation's closest approach (0: now)"),
     )
     v_max_mps: float = field(
-        default=8.0, metadata=_spec(0.0, 20.0, "m/s", "ceiling of the commanded ground speed")
+        default=8.0, metadata=spec(0.0, 20.0, "m/s", "ceiling of the commanded ground speed")
     )
     v_min_mps: float = field(
-        default=0.0, metadata=_spec(0.0, 20.0, "m/s", "floor of the commanded ground speed")
+        default=0.0, metadata=spec(0.0, 20.0, "m/s", "floor of the commanded ground speed")
     )
     turn_rate_max_radps: float = field(
         default=0.12,
-        metadata=_spec(1e-6, 10.0, "rad/s", "largest turn rate of the commanded course"),
+        metadata=spec(1e-6, 10.0, "rad/s", "largest turn rate of the commanded course"),
     )
     turn_speed_floor: float = field(
         default=0.25,
-        metadata=_spec(0.0, 1.0, "1", "least fraction of the demanded speed kept while turning"),
+        metadata=spec(0.0, 1.0, "1", "least fraction of the demanded speed kept while turning"),
     )
     delta_dt_s: float = field(
-        default=0.1, metadata=_spec(1e-6, 100.0, "s", "the update step delta is given for")
+        default=0.1, metadata=spec(1e-6, 100.0, "s", "the update step delta is given for")
     )
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            value = getattr(self, f.name)
-            lo, hi = f.metadata["min"], f.metadata["max"]
-            number = isinstance(value, (int, float)) and not isinstance(value, bool)
-            if not (number and lo <= value <= hi):
-                raise ValueError(
-                    f"BoidsParams.{f.name} = {value!r} {f.metadata['unit']} is outside "
-                    f"[{lo}, {hi}] ({f.metadata['description']})"
-                )
+        check_bounds(self, finite=False)  # d_view_m and goal_range_m may be inf
         if self.v_min_mps > self.v_max_mps:
             raise ValueError(
                 f"BoidsParams.v_min_mps = {self.v_min_mps} m/s is above "

@@ -47,12 +47,13 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 
 import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from sim_bridge.param_schema import check_bounds, spec
 from swarm.entropy import hse_kernel
 from swarm.types import MemberState, SwarmGoal
 
@@ -60,11 +61,6 @@ PARALLEL_MIN_MEMBERS = 32  # below this a whole-swarm step runs serially (thread
 N_TERMS = 3  # random factors per member and axis: r1 (cognitive), r2 (social), r3 (obstacle)
 
 _jit = numba.njit(cache=True)
-
-
-def _spec(minimum: float, maximum: float, unit: str, description: str) -> dict[str, object]:
-    """Schema entry of one parameter: its bounds, unit and meaning (kept in the field metadata)."""
-    return {"min": minimum, "max": maximum, "unit": unit, "description": description}
 
 
 @dataclass(frozen=True, slots=True)
@@ -97,56 +93,44 @@ class RpsoParams:
 
     a: float = field(
         default=0.9,
-        metadata=_spec(0.0, 1.0, "-", "inertia: weight of the previous v_ref, per step"),
+        metadata=spec(0.0, 1.0, "-", "inertia: weight of the previous v_ref, per step"),
     )
     b1: float = field(
         default=0.05,
-        metadata=_spec(0.0, 10.0, "1/s", "cognitive weight: pull toward the personal best"),
+        metadata=spec(0.0, 10.0, "1/s", "cognitive weight: pull toward the personal best"),
     )
     b2: float = field(
         default=0.2,
-        metadata=_spec(0.0, 10.0, "1/s", "social weight: pull toward the neighbourhood best"),
+        metadata=spec(0.0, 10.0, "1/s", "social weight: pull toward the neighbourhood best"),
     )
     b3: float = field(
         default=0.5,
-        metadata=_spec(0.0, 10.0, "1/s", "obstacle weight: push toward the repulsion point"),
+        metadata=spec(0.0, 10.0, "1/s", "obstacle weight: push toward the repulsion point"),
     )
     k_S: float = field(  # noqa: N815 (the paper's symbol)
-        default=1.0, metadata=_spec(0.0, 100.0, "-", "weight of the entropy objective gamma_S")
+        default=1.0, metadata=spec(0.0, 100.0, "-", "weight of the entropy objective gamma_S")
     )
     k_d: float = field(
-        default=1.0, metadata=_spec(0.0, 100.0, "-", "weight of the distance objective gamma_d")
+        default=1.0, metadata=spec(0.0, 100.0, "-", "weight of the distance objective gamma_d")
     )
     R_S_m: float = field(
         default=500.0,
-        metadata=_spec(1e-3, 1e6, "m", "width R_S of the entropy Gaussian gamma_S"),
+        metadata=spec(1e-3, 1e6, "m", "width R_S of the entropy Gaussian gamma_S"),
     )
     R_d_m: float = field(
         default=400.0,
-        metadata=_spec(1e-3, 1e6, "m", "width R_d of the goal-distance Gaussian gamma_d"),
+        metadata=spec(1e-3, 1e6, "m", "width R_d of the goal-distance Gaussian gamma_d"),
     )
     d_obs_m: float = field(
         default=30.0,
-        metadata=_spec(0.0, 1e4, "m", "repulsion range: neighbours closer than this push away"),
+        metadata=spec(0.0, 1e4, "m", "repulsion range: neighbours closer than this push away"),
     )
     v_max_mps: float = field(
-        default=8.0, metadata=_spec(1e-3, 100.0, "m/s", "largest horizontal speed asked for")
+        default=8.0, metadata=spec(1e-3, 100.0, "m/s", "largest horizontal speed asked for")
     )
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            value = getattr(self, f.name)
-            lo, hi = f.metadata["min"], f.metadata["max"]
-            if not (
-                isinstance(value, (int, float))
-                and not isinstance(value, bool)
-                and math.isfinite(value)
-                and lo <= value <= hi
-            ):
-                raise ValueError(
-                    f"RpsoParams.{f.name} = {value!r} {f.metadata['unit']} is outside "
-                    f"[{lo}, {hi}] ({f.metadata['description']})"
-                )
+        check_bounds(self)
 
 
 DEFAULT_PARAMS = RpsoParams()
