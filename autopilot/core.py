@@ -507,7 +507,7 @@ class Autopilot:
             # the next leg starts at the item just left (or here, if it had no position)
             st.leg_start_ne_m = goal
             st.hold_down_m = down
-        radius = item.hover_radius_m if item.command in HOVER_COMMANDS else item.acceptance_radius_m
+        radius = item.reached_radius_m
         hover_item = item.command in HOVER_COMMANDS or item.hold_s > 0
         # A hover point is approached on the leg until HOVER_CAPTURE_RADII radii out, then by the
         # hover law's velocity field, which brings the airship in against the wind at any speed.

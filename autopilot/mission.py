@@ -68,6 +68,11 @@ class MissionItem:
         return self.command in NAV_COMMANDS
 
     @property
+    def reached_radius_m(self) -> float:
+        """Horizontal distance inside which the item counts as reached (hover circle or acceptance)."""
+        return self.hover_radius_m if self.command in HOVER_COMMANDS else self.acceptance_radius_m
+
+    @property
     def dwell_s(self) -> float:
         """How long the item holds once reached (inf for an unlimited loiter)."""
         if self.command is MissionCommand.LOITER_UNLIMITED:
@@ -153,7 +158,7 @@ def mission_step(items: tuple[MissionItem, ...], progress: MissionProgress, hori
     events: list[MissionEvent] = []
     item = items[progress.current]
     if progress.phase is ItemPhase.APPROACH:
-        radius = item.hover_radius_m if item.command in HOVER_COMMANDS else item.acceptance_radius_m
+        radius = item.reached_radius_m
         if item.command in (MissionCommand.RETURN_TO_LAUNCH, MissionCommand.LAND):
             return progress, events  # the mode that follows takes over; the mission ends there
         if horizontal_distance_m <= radius:

@@ -45,6 +45,11 @@ import numpy as np
 from autopilot.core import Autopilot, FlightMode, FollowSetpoint, Measurement, VelocitySetpoint
 from autopilot.guidance import cross_track_error_m, slot_position
 from autopilot.mission import HOVER_COMMANDS, MissionCommand, MissionItem
+from swarm.boids import DEFAULT_PARAMS as BOIDS_PARAMS
+from swarm.boids import boids_agent_velocity
+from swarm.formation import Shape, formation_slots
+from swarm.rpso import DEFAULT_PARAMS as RPSO_PARAMS
+from swarm.rpso import RpsoMemory, rpso_agent_step
 from swarm.types import MemberState, SwarmGoal
 
 IDLE = -1  # mission_seq of a member with no running swarm task
@@ -318,8 +323,6 @@ class SwarmAgent:
 
     # --- formation ---------------------------------------------------------------------------------
     def _formation(self, ap: Autopilot, m: Measurement, own: MemberState, others):
-        from swarm.formation import Shape, formation_slots
-
         items = self.mission.items
         states = {s.sysid: s for s in others}
         # the item the swarm is at: the highest any member flying the task published
@@ -359,10 +362,7 @@ class SwarmAgent:
         down = self._item_down(items, m)
         sp = FollowSetpoint(ahead.p_ned_m[0], ahead.p_ned_m[1], ahead.yaw_rad, ahead.v_ned_mps[0],
                             ahead.v_ned_mps[1], slot.rho_d_m, slot.zeta_d_rad, down)  # fmt: skip
-        if ap.mode is FlightMode.FOLLOW:
-            ap.update_setpoint(sp)
-        else:
-            self._set_mode(ap, FlightMode.FOLLOW, sp)
+        self._fly(ap, FlightMode.FOLLOW, sp)
         slot_ne = slot_position(ahead.ne_m, ahead.yaw_rad, slot.rho_d_m, slot.zeta_d_rad)
         return math.hypot(slot_ne[0] - m.p_ned_m[0], slot_ne[1] - m.p_ned_m[1]), leader
 
@@ -370,15 +370,11 @@ class SwarmAgent:
         """Mirror the leader's item on this airship's mission progress (its MISSION_CURRENT)."""
         if seq >= len(items):
             if not self._task.finished:
-                self._task.finished = True
-                self._texts.append("swarm: mission finished")
-                ap.progress = replace(ap.progress, current=len(items), finished=True)
+                self._finish(ap, items)
             self._task.seq = len(items)
             return
-        if seq != self._task.seq or ap.progress.current != seq:
-            self._task.seq = seq
-            if ap.progress.current != seq:
-                ap.progress = replace(ap.progress, current=seq, finished=False)
+        self._task.seq = seq
+        self._mirror_progress(ap, seq)
 
     def _item_down(self, items, m: Measurement) -> float:
         for item in items[min(self._task.seq, len(items) - 1) :: -1]:
@@ -398,13 +394,11 @@ class SwarmAgent:
         task.seq = _next_positional(items, task.seq)
         if task.seq >= len(items):
             if not task.finished:
-                task.finished = True
-                self._texts.append("swarm: mission finished")
-                ap.progress = replace(ap.progress, current=len(items), finished=True)
+                self._finish(ap, items)
                 self._set_mode(ap, FlightMode.HOLD)
             return math.nan
         item = items[task.seq]
-        radius = item.hover_radius_m if item.command in HOVER_COMMANDS else item.acceptance_radius_m
+        radius = item.reached_radius_m
         goal = SwarmGoal(
             item.north_m, item.east_m, down_m=self._item_down(items, m), radius_m=radius
         )
@@ -417,29 +411,22 @@ class SwarmAgent:
             if task.dwell_s >= item.dwell_s:
                 task.seq, task.dwell_s = _next_positional(items, task.seq + 1), 0.0
                 task.leg_start_ne_m = goal.ne_m
-        if ap.progress.current != task.seq and task.seq < len(items):
-            ap.progress = replace(ap.progress, current=task.seq)
+        if task.seq < len(items):
+            self._mirror_progress(ap, task.seq)
         v = self._velocity(own, others, goal, dt_s)
         task.v_prev_ne_mps = v
         sp = VelocitySetpoint(v[0], v[1], goal.down_m)
-        if ap.mode is FlightMode.VELOCITY:
-            ap.update_setpoint(sp)
-        else:
-            self._set_mode(ap, FlightMode.VELOCITY, sp)
+        self._fly(ap, FlightMode.VELOCITY, sp)
         return error
 
     def _velocity(self, own, others, goal, dt_s) -> tuple[float, float]:
         task = self._task
         if self.config.controller is SwarmController.BOIDS:
-            from swarm.boids import BoidsParams, boids_agent_velocity
-
-            return boids_agent_velocity(own, others, goal, task.v_prev_ne_mps, BoidsParams(), dt_s)
-        from swarm.rpso import RpsoMemory, RpsoParams, rpso_agent_step
-
+            return boids_agent_velocity(own, others, goal, task.v_prev_ne_mps, BOIDS_PARAMS, dt_s)
         if task.rpso_memory is None:
             task.rpso_memory = RpsoMemory()  # no personal best yet: the first step takes here
         v, task.rpso_memory = rpso_agent_step(own, others, goal, task.rpso_memory, task.v_prev_ne_mps,
-                                              RpsoParams(), self.rng)  # fmt: skip
+                                              RPSO_PARAMS, self.rng)  # fmt: skip
         return v
 
     def _best(self) -> dict[str, float]:
@@ -453,6 +440,24 @@ class SwarmAgent:
     def _set_mode(self, ap: Autopilot, mode: FlightMode, setpoint=None) -> None:
         if ap.set_mode(mode, setpoint):
             self._commanded = mode
+
+    def _fly(self, ap: Autopilot, mode: FlightMode, setpoint) -> None:
+        """This step's setpoint: a new one for the mode being flown, or enter the mode with it."""
+        if ap.mode is mode:
+            ap.update_setpoint(setpoint)
+        else:
+            self._set_mode(ap, mode, setpoint)
+
+    def _finish(self, ap: Autopilot, items) -> None:
+        """The swarm's mission is done: this airship's progress says so (MISSION_CURRENT complete)."""
+        self._task.finished = True
+        self._texts.append("swarm: mission finished")
+        ap.progress = replace(ap.progress, current=len(items), finished=True)
+
+    def _mirror_progress(self, ap: Autopilot, seq: int) -> None:
+        """Show the swarm's item as this airship's current item, flown by another law."""
+        if ap.progress.current != seq:
+            ap.progress = replace(ap.progress, current=seq, finished=False)
 
     def _own_state(self, m: Measurement, seq: int) -> MemberState:
         return MemberState(self.sysid, m.t_s, m.p_ned_m, m.v_ned_mps, m.yaw_rad, seq)
