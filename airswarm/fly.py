@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import csv
 import json
-import signal
 import subprocess
 import sys
 import time
@@ -19,7 +18,10 @@ from pathlib import Path
 
 import numpy as np
 
+from airswarm.up import stop_processes
+
 UP_TIMEOUT_S = 120.0
+UP_STOP_TIMEOUT_S = 30.0  # longer than `up` takes to stop its own children
 
 
 def run_fly(args) -> int:
@@ -50,7 +52,7 @@ def run_fly(args) -> int:
         )  # fmt: skip
         result = "finished" if gcs.returncode == 0 else "NOT finished"
     finally:
-        _stop(up)
+        stop_processes([up], UP_STOP_TIMEOUT_S)
     logs = _read_logs(state, args.airships)
     summary = _summarise(logs, args.controller, result)
     (out / "fly_summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
@@ -76,16 +78,6 @@ def _wait_up(up: subprocess.Popen, n: int) -> list[dict]:
         if time.monotonic() > deadline:
             raise SystemExit("airswarm fly: the swarm did not come up in time")
     return lines
-
-
-def _stop(up: subprocess.Popen) -> None:
-    if up.poll() is None:
-        up.send_signal(signal.SIGTERM)
-        try:
-            up.wait(timeout=30)
-        except subprocess.TimeoutExpired:
-            up.kill()
-            up.wait()
 
 
 def _read_logs(state: Path, n: int) -> dict[int, dict[str, np.ndarray]]:

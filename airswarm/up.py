@@ -23,7 +23,7 @@ from autopilot.mavlink.endpoint import API_BASE_PORT, GCS_PORT
 STOP_TIMEOUT_S = 10.0
 
 
-def _free_tcp_port() -> int:
+def free_tcp_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
@@ -31,7 +31,7 @@ def _free_tcp_port() -> int:
 
 def run_up(args) -> int:
     scenario_args = ["--scenario", args.scenario] if args.scenario else []
-    world_port = args.world_port or _free_tcp_port()
+    world_port = args.world_port or free_tcp_port()
     endpoint = f"tcp/127.0.0.1:{world_port}"
     state_dir = Path(args.state_dir)
     state_dir.mkdir(parents=True, exist_ok=True)
@@ -89,15 +89,16 @@ def run_up(args) -> int:
             stop.wait(0.2)
         return 0
     finally:
-        _stop_all(children)
+        stop_processes([p for _, p in children])
 
 
-def _stop_all(children) -> None:
-    for _, p in children:
+def stop_processes(processes, timeout_s: float = STOP_TIMEOUT_S) -> None:
+    """SIGTERM every process still running, then SIGKILL whichever has not exited in time."""
+    for p in processes:
         if p.poll() is None:
             p.send_signal(signal.SIGTERM)
-    deadline = time.monotonic() + STOP_TIMEOUT_S
-    for _, p in children:
+    deadline = time.monotonic() + timeout_s
+    for p in processes:
         try:
             p.wait(timeout=max(0.1, deadline - time.monotonic()))
         except subprocess.TimeoutExpired:

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import json
 import signal
-import socket
 import struct
 import subprocess
 import sys
@@ -21,6 +20,7 @@ import time
 
 import numpy as np
 
+from airswarm.up import free_tcp_port
 from sim_bridge.zenoh_config import build_config, peer_options
 from swarm import wire
 from swarm.types import MemberState
@@ -28,6 +28,7 @@ from swarm.types import MemberState
 WORLD = "bench"
 _AGENT = """
 import sys, time, zenoh
+from airswarm.up import free_tcp_port
 from sim_bridge.zenoh_config import build_config, peer_options
 with zenoh.open(build_config(peer_options(["tcp/127.0.0.1:0"], [sys.argv[1]]))) as s:
     token = s.liveliness().declare_token(sys.argv[2])
@@ -39,7 +40,7 @@ with zenoh.open(build_config(peer_options(["tcp/127.0.0.1:0"], [sys.argv[1]]))) 
 def mesh_latency_p99_ms(n: int = 20, seconds: float = 3.0) -> float:
     import zenoh
 
-    seed_ep = f"tcp/127.0.0.1:{_free_port()}"
+    seed_ep = f"tcp/127.0.0.1:{free_tcp_port()}"
     sessions = [zenoh.open(build_config(peer_options([seed_ep], [])))]
     for _ in range(n - 1):
         sessions.append(zenoh.open(build_config(peer_options(["tcp/127.0.0.1:0"], [seed_ep]))))
@@ -81,17 +82,11 @@ def mesh_latency_p99_ms(n: int = 20, seconds: float = 3.0) -> float:
     return float(np.percentile(lat, 99) * 1000.0) if lat.size else float("nan")
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 def loss_detect_ms_kill(kills: int = 3) -> float:
     import zenoh
 
     times = []
-    seed = f"tcp/127.0.0.1:{_free_port()}"
+    seed = f"tcp/127.0.0.1:{free_tcp_port()}"
     with zenoh.open(build_config(peer_options([seed], []))) as observer:
         gone = threading.Event()
 
