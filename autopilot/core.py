@@ -19,6 +19,14 @@ import math
 from dataclasses import dataclass, field, replace
 
 from autopilot import guidance as gd
+from autopilot.geofence import (
+    FenceAction,
+    FenceStatus,
+    FenceZone,
+    RallyPoint,
+    fence_breach,
+    return_destination,
+)
 from autopilot.mission import (
     HOVER_COMMANDS,
     ItemPhase,
@@ -28,7 +36,7 @@ from autopilot.mission import (
     mission_step,
 )
 from autopilot.params import AutopilotParams
-from autopilot.smc import InnerLoopMeasurement, InnerLoopReference, SlidingModeController
+from autopilot.smc import InnerLoopReference, SlidingModeController
 from autopilot.trim import TrimTable
 from sim_bridge.frames import quat_to_euler, wrap_pi
 from sim_bridge.messages import ActuatorCommand, AirshipSensors
@@ -38,6 +46,14 @@ _wrap = getattr(wrap_pi, "py_func", wrap_pi)
 LANDED_HEIGHT_M = 0.5  # on the ground below this height above home, with a small sink rate
 TAKEOFF_REACHED_M = 2.0  # a takeoff item is done within this of its height
 HOVER_AIRSPEED_CAP_MPS = 13.0
+# The leg law over the kinematic airship's slower yaw-rate response (see Autopilot._leg_parameters).
+KINEMATIC_LOOK_T_S = 5.0
+KINEMATIC_PATH_K_ZETA = 0.5
+# Yaw-rate limit of the hover law over the sliding-mode loop (a light wind can swing round faster
+# than the 0.25 rad/s of the other laws, and the nose is to follow it).
+HOVER_YAW_RATE_MAX_RADPS = 0.4
+# A fly-by turn is planned at this share of the yaw-rate limit, leaving the rest for gusts.
+FLY_BY_TURN_RATE_SHARE = 0.6
 HOVER_CAPTURE_RADII = 2.0  # a hover point's approach switches to the hover law this many radii out
 
 
@@ -51,7 +67,7 @@ class FlightMode(enum.Enum):
     VELOCITY = "VELOCITY"  # ground velocity set from outside (swarm controllers)
     TARGET = "TARGET"  # walk-stop-walk tracking of a ground target
     FOLLOW = "FOLLOW"  # leader/follower: hold a formation slot
-    RETURN = "RETURN"  # fly home at the return height, then hover there
+    RETURN = "RETURN"  # fly home or to a rally point at the return height, then hover there
     LAND = "LAND"  # descend where the mode was entered, disarm on the ground
 
 
@@ -89,18 +105,10 @@ class Measurement:
         tilt = tuple(a[6:10].tolist()) if six_dof else (0.0,) * 4
         thrust = tuple(a[2:6].tolist()) if six_dof else (0.0,) * 4
         return cls(
-            t_s=s.t_s,
-            p_ned_m=tuple(s.p_ned_m.tolist()),
-            v_ned_mps=tuple(s.v_ned_mps.tolist()),
-            roll_rad=roll,
-            pitch_rad=pitch,
-            yaw_rad=yaw,
-            w_frd_radps=tuple(s.w_frd_radps.tolist()),
-            v_air_frd_mps=tuple(s.v_air_frd_mps.tolist()),
-            wind_ned_mps=tuple(s.wind_ned_mps.tolist()),
-            tilt_rad=tilt,
-            thrust_n=thrust,
-        )
+            s.t_s, tuple(s.p_ned_m.tolist()), tuple(s.v_ned_mps.tolist()), roll, pitch, yaw,
+            tuple(s.w_frd_radps.tolist()), tuple(s.v_air_frd_mps.tolist()),
+            tuple(s.wind_ned_mps.tolist()), tilt, thrust,
+        )  # fmt: skip
 
     @property
     def airspeed_mps(self) -> float:
@@ -131,7 +139,8 @@ class CruiseSetpoint:
 class VelocitySetpoint:
     v_north_mps: float
     v_east_mps: float
-    down_m: float = math.nan
+    down_m: float = math.nan  # NaN: the height where the mode was entered, moved by v_down_mps
+    v_down_mps: float = math.nan  # a sink (climb < 0) rate, used when down_m is NaN
 
 
 @dataclass(frozen=True, slots=True)
@@ -155,6 +164,7 @@ class FollowSetpoint:
     rho_d_m: float
     zeta_d_rad: float
     down_m: float = math.nan
+    frame_rad: float = math.nan  # the way the formation faces (NaN: the leader's yaw); follow_slot
 
 
 # --- outputs --------------------------------------------------------------------------------------
@@ -203,7 +213,9 @@ class _ModeState:
     slot_estimator: gd.SlotVelocityEstimator = field(default_factory=gd.SlotVelocityEstimator)
     leg_start_ne_m: tuple[float, float] = (0.0, 0.0)
     land_ne_m: tuple[float, float] = (0.0, 0.0)
-    returned_home: bool = False
+    returned_home: bool = False  # RETURN: reached its destination (home or a rally point)
+    return_point: RallyPoint | None = None  # RETURN: the rally point it flies to; None is home
+    fly_by: gd.FlyByArc | None = None  # MISSION: the turn through a fly-by waypoint under way
 
 
 class Autopilot:
@@ -216,9 +228,22 @@ class Autopilot:
         self.inner_loop = inner_loop
         self.smc = SlidingModeController(trim_table, airship_params, self.params.smc_gains())
         self._hover_gains = self.params.hover_gains()
+        self._path_gains = self._leg_gains()
+        self._station_gains = self._station_keeping_gains()
         # over a moving target the hover keeps close rather than keeping the nose in the wind
         self._target_hover_gains = replace(self._hover_gains, max_nose_off_wind_rad=math.pi / 2)
         self._limits = gd.GuidanceLimits(airspeed_max_mps=HOVER_AIRSPEED_CAP_MPS)
+        # Hovering, the 6-DOF airship yaws on differential thrust, which holds 0.4 rad/s at rest and
+        # at 3 m/s without saturating (measured); the kinematic airship keeps the other laws' limit.
+        self._hover_limits = replace(
+            self._limits,
+            yaw_rate_max_radps=HOVER_YAW_RATE_MAX_RADPS
+            if inner_loop is InnerLoop.SMC
+            else self._limits.yaw_rate_max_radps,
+        )
+        self._last_yaw_rate_ref = 0.0
+        self._item_facts_cache: tuple = (None, None, None)
+        self._leg_params = self._leg_parameters()
         self.armed = True
         self.mode = FlightMode.HOLD
         self.mission: tuple[MissionItem, ...] = ()
@@ -229,13 +254,36 @@ class Autopilot:
         self._wind_ne = (0.0, 0.0)
         self._wind_initialised = False
         self._last: Measurement | None = None
+        self.geofence: tuple[FenceZone, ...] = ()
+        self.rally_points: tuple[RallyPoint, ...] = ()
+        self.fence_status = FenceStatus()
 
     # --- commands from outside (MAVLink, swarm agent, batch host) --------------------------------
     def set_params(self, params: AutopilotParams) -> None:
         self.params = params
         self.smc.gains = params.smc_gains()
         self._hover_gains = params.hover_gains()
+        self._path_gains = self._leg_gains()
+        self._station_gains = self._station_keeping_gains()
+        self._leg_params = self._leg_parameters()
         self._target_hover_gains = replace(self._hover_gains, max_nose_off_wind_rad=math.pi / 2)
+
+    def set_geofence(self, zones: tuple[FenceZone, ...] | list[FenceZone]) -> None:
+        """Replace the fence zones; the new fence is judged afresh (a breach of it acts again)."""
+        self.geofence = tuple(zones)
+        self.fence_status = replace(self.fence_status, breach=None)
+
+    def set_rally_points(self, points: tuple[RallyPoint, ...] | list[RallyPoint]) -> None:
+        """Replace the rally points; a RETURN under way chooses its destination again."""
+        self.rally_points = tuple(points)
+        if self.mode is FlightMode.RETURN:
+            self._entered = False
+
+    @property
+    def fence_enabled(self) -> bool:
+        """A fence is uploaded, or a distance or height limit around home is set."""
+        p = self.params
+        return bool(self.geofence) or p["GF_MAX_HOR_DIST"] > 0.0 or p["GF_MAX_VER_DIST"] > 0.0
 
     def arm(self) -> None:
         if not self.armed:
@@ -302,6 +350,7 @@ class Autopilot:
     # --- the control step ------------------------------------------------------------------------
     def update(self, m: Measurement, dt_s: float) -> AutopilotOutput:
         self._estimate_wind(m, dt_s)
+        self._enforce_geofence(m)
         if not self._entered:
             self._enter(m)
         ref_gd, down_ref, status = self._guidance(m, dt_s)
@@ -314,15 +363,15 @@ class Autopilot:
             else:
                 kinematic = (0.0, 0.0, 0.0)
         elif self.inner_loop is InnerLoop.SMC:
-            inner = InnerLoopMeasurement(m.v_air_frd_mps, m.w_frd_radps, m.roll_rad, m.pitch_rad,
-                                         m.p_ned_m[2], m.v_ned_mps[2])  # fmt: skip
-            command = self.smc.update(inner, reference, dt_s, m.tilt_rad).command
+            command = self.smc.command(m.v_air_frd_mps, m.w_frd_radps, m.roll_rad, m.pitch_rad,
+                                       m.p_ned_m[2], m.v_ned_mps[2], reference, dt_s, m.tilt_rad)  # fmt: skip
         else:
             g = self.smc.gains
             e_z = m.p_ned_m[2] - down_ref
             vd = -max(-g.vz_max_mps, min(g.vz_max_mps, g.lambda_z_per_s * e_z))
             kinematic = (ref_gd.airspeed_mps, ref_gd.yaw_rate_radps, vd)
         self._last = m
+        self._last_yaw_rate_ref = reference.yaw_rate_radps
         events = tuple(self._events)
         self._events.clear()
         return AutopilotOutput(command, kinematic, reference, status, events)
@@ -349,9 +398,57 @@ class Autopilot:
         st.hold_down_m = m.p_ned_m[2]
         st.leg_start_ne_m = st.hold_ne_m
         st.land_ne_m = st.hold_ne_m
+        st.fly_by = None
         if self.mode is FlightMode.LAND and isinstance(st.setpoint, PositionSetpoint):
             st.land_ne_m = (st.setpoint.north_m, st.setpoint.east_m)
+        if self.mode is FlightMode.RETURN:
+            st.returned_home = False
+            st.return_point = return_destination(
+                self.rally_points, st.hold_ne_m, int(self.params["RTL_TYPE"])
+            )
         self._entered = True
+
+    def _enforce_geofence(self, m: Measurement) -> None:
+        """Judge the position against the fence; take GF_ACTION when a breach begins.
+
+        The action is taken once, when the airship leaves the allowed region (as PX4 does), so a
+        ground station may take over while it is still outside. A breach that begins while
+        disarmed, or in RETURN or LAND (modes already bringing the airship to safety), is only
+        reported.
+        """
+        status = self.fence_status
+        p = self.params
+        breach = None
+        if self.fence_enabled:
+            breach = fence_breach(
+                self.geofence, m.p_ned_m, p["GF_MAX_HOR_DIST"], p["GF_MAX_VER_DIST"]
+            )
+        if breach is None:
+            if status.breach is not None:
+                self.fence_status = replace(status, breach=None)
+                if self.fence_enabled:  # (a fence switched off is no news of the airship)
+                    self._events.append(AutopilotEvent("fence_ok", "Geofence: back inside"))
+            return
+        if status.breach is not None:
+            self.fence_status = replace(status, breach=breach)  # still outside: acted already
+            return
+        self.fence_status = FenceStatus(breach, status.breach_count + 1, m.t_s)
+        action = FenceAction(int(p["GF_ACTION"]))
+        if action is FenceAction.NONE:
+            return
+        text = f"Geofence breach: {breach.kind.value}"
+        modes = {
+            FenceAction.HOLD: (FlightMode.HOLD, "holding"),
+            FenceAction.RETURN: (FlightMode.RETURN, "returning"),
+            FenceAction.LAND: (FlightMode.LAND, "landing"),
+        }
+        safe = self.mode in (FlightMode.RETURN, FlightMode.LAND)
+        if action in modes and self.armed and not safe:
+            mode, doing = modes[action]
+            self._events.append(AutopilotEvent("fence", f"{text}, {doing}"))
+            self.set_mode(mode)
+        else:
+            self._events.append(AutopilotEvent("fence", text))
 
     # --- guidance per mode -----------------------------------------------------------------------
     def _guidance(
@@ -368,7 +465,7 @@ class Autopilot:
         hover_gains = self._hover_gains
 
         def hover(centre, radius=hover_radius):
-            return gd.hover_reference(own, m.yaw_rad, centre, radius, wind, hover_gains, limits)
+            return self._hover(own, m, centre, radius)
 
         def status(goal, cross=nan, phase="", seq=-1):
             dist = math.hypot(goal[0] - own[0], goal[1] - own[1]) if goal is not None else nan
@@ -396,6 +493,13 @@ class Autopilot:
             return gd.GuidanceReference(sp.airspeed_mps, r), down, status(None)
         if mode is FlightMode.VELOCITY:
             sp = st.setpoint
+            if math.isnan(sp.down_m) and math.isfinite(sp.v_down_mps):
+                # the height reference moves at the rate asked, kept within the error that asks
+                # the top climb rate of the airship, so it never runs away from it
+                g = self.smc.gains
+                lead = g.vz_max_mps / max(g.lambda_z_per_s, 1e-3)
+                ref = max(st.hold_down_m + sp.v_down_mps * dt_s, m.p_ned_m[2] - lead)
+                st.hold_down_m = min(ref, m.p_ned_m[2] + lead, 0.0)
             down = st.hold_down_m if math.isnan(sp.down_m) else sp.down_m
             return (
                 gd.ground_velocity_reference(
@@ -424,21 +528,40 @@ class Autopilot:
             sp = st.setpoint
             leader = gd.PlanarPose(sp.leader_north_m, sp.leader_east_m, sp.leader_yaw_rad)
             slot = gd.FormationSlot(sp.rho_d_m, sp.zeta_d_rad)
-            slot_ne = gd.slot_position(leader.ne_m, leader.yaw_rad, slot.rho_d_m, slot.zeta_d_rad)
+            frame = None if math.isnan(sp.frame_rad) else sp.frame_rad
+            slot_ne = gd.slot_position(
+                leader.ne_m,
+                leader.yaw_rad if frame is None else frame,
+                slot.rho_d_m,
+                slot.zeta_d_rad,
+            )
             st.slot_estimator, _ = st.slot_estimator.update(slot_ne, dt_s)
             v_ff = gd.feedforward_airspeed_mps(st.slot_estimator.v_ne_mps, wind)
-            ref = gd.follow_slot(
-                gd.PlanarPose(own[0], own[1], m.yaw_rad), leader, slot, v_ff, limits=limits
+            look_s, look_min_m = (
+                (gd.FOLLOWER_LOOKAHEAD_SMC_S, gd.FOLLOWER_LOOKAHEAD_SMC_MIN_M)
+                if self.inner_loop is InnerLoop.SMC
+                else (gd.FOLLOWER_LOOKAHEAD_S, gd.FOLLOWER_LOOKAHEAD_MIN_M)
             )
+            ref = gd.follow_slot(
+                gd.PlanarPose(own[0], own[1], m.yaw_rad), leader, slot, v_ff, limits=limits,
+                lookahead_s=look_s, lookahead_min_m=look_min_m, frame_rad=frame,
+            )  # fmt: skip
             down = st.hold_down_m if math.isnan(sp.down_m) else sp.down_m
             return ref, down, status(slot_ne)
         if mode is FlightMode.RETURN:
-            home = (0.0, 0.0)
+            # home, or the rally point chosen on entry (RTL_TYPE), at the return height; at a
+            # rally point the airship then takes the point's own height
+            rally = st.return_point
+            goal = (0.0, 0.0) if rally is None else (rally.north_m, rally.east_m)
+            if math.hypot(goal[0] - own[0], goal[1] - own[1]) <= hover_radius:
+                st.returned_home = True
             down = -p["RTL_ALT"]
+            if rally is not None and st.returned_home and not math.isnan(rally.down_m):
+                down = rally.down_m
             return (
-                self._go_to(own, m, home, hover_radius, self.progress.cruise_speed_mps, limits),
+                self._go_to(own, m, goal, hover_radius, self.progress.cruise_speed_mps, limits),
                 down,
-                status(home),
+                status(goal),
             )
         # LAND: hold the spot, descend at the landing rate, disarm on the ground
         height = -m.p_ned_m[2]
@@ -452,12 +575,51 @@ class Autopilot:
         """Approach a point along the straight line from where the approach began, then hover."""
         st = self._state
         if math.hypot(goal[0] - own[0], goal[1] - own[1]) <= radius:
-            return gd.hover_reference(
-                own, m.yaw_rad, goal, radius, self._wind_ne, self._hover_gains, limits
-            )
+            return self._hover(own, m, goal, radius)
+        return self._leg_reference(own, m, st.leg_start_ne_m, goal, speed, limits, 4.0 * radius)
+
+    def _hover(self, own, m: Measurement, centre, radius):
+        """The hover law (`guidance.hover_reference`) with this autopilot's gains and limits."""
+        return gd.hover_reference(
+            own, m.yaw_rad, centre, radius, self._wind_ne, self._station_gains,
+            self._hover_limits, turning_radps=self._last_yaw_rate_ref,
+        )  # fmt: skip
+
+    def _leg_parameters(self) -> tuple[float, float, float, float]:
+        """The leg law's parameters, looked up once: lookahead, turn floor, lookahead time, g_min.
+
+        GDN_LOOK_T and GDN_PATH_KZ are tuned over the sliding-mode loop, whose yaw rate lags its
+        reference by about 0.6 s; the kinematic airship's 2.5 s lag asks for a longer look-ahead
+        and a softer heading gain (`_leg_gains`): the waypoint route's mean cross-track error over
+        seeds 1-5 was 5.1 m with the 6-DOF values and 4.3 m with 5 s and 0.5 1/s.
+        """
+        p = self.params
+        look_s = p["GDN_LOOK_T"]
+        if self.inner_loop is InnerLoop.KINEMATIC:
+            look_s = max(look_s, KINEMATIC_LOOK_T_S)
+        return p["GDN_LOOKAHEAD"], p["GDN_TURN_FLOOR"], look_s, p["GDN_MIN_GSPD"]
+
+    def _leg_gains(self) -> gd.SfkcGains:
+        """The leg law's SFKC gains (GDN_PATH_KZ, GDN_PATH_KE; see `_leg_parameters`)."""
+        gains = self.params.path_gains()
+        if self.inner_loop is InnerLoop.KINEMATIC and gains.k_zeta_per_s > KINEMATIC_PATH_K_ZETA:
+            gains = replace(gains, k_zeta_per_s=KINEMATIC_PATH_K_ZETA)
+        return gains
+
+    def _station_keeping_gains(self) -> gd.HoverGains:
+        """The hover law's gains: over the sliding-mode loop, whose yaw rate lags its reference by
+        about 0.6 s, the heading gain GDN_HOV_KPSI, so the nose keeps up with a wandering light
+        wind; the kinematic airship's 2.5 s yaw-rate lag keeps HoverGains' 0.2 1/s (damping 0.71)."""
+        if self.inner_loop is InnerLoop.SMC:
+            return replace(self._hover_gains, k_psi_per_s=self.params["GDN_HOV_KPSI"])
+        return self._hover_gains
+
+    def _leg_reference(self, own, m: Measurement, start, end, speed, limits, ramp_down_m=0.0):
+        """The leg law (`guidance.waypoint_reference`) with this autopilot's parameters."""
+        look, floor, look_s, g_min = self._leg_params
         return gd.waypoint_reference(
-            own, m.yaw_rad, st.leg_start_ne_m, goal, speed, self.params["GDN_LOOKAHEAD"], limits=limits,
-            ramp_down_m=4.0 * radius, wind_ne_mps=self._wind_ne,
+            own, m.yaw_rad, start, end, speed, look, self._path_gains, limits, ramp_down_m,
+            self._wind_ne, floor, lookahead_s=look_s, min_ground_speed_mps=g_min,
         )  # fmt: skip
 
     def _mission_guidance(self, m: Measurement, own, dt_s, limits, status):
@@ -468,8 +630,7 @@ class Autopilot:
             if self.progress.finished and self.mode is FlightMode.MISSION:
                 self.set_mode(FlightMode.HOLD)
                 self._enter(m)
-            ref = gd.hover_reference(own, m.yaw_rad, st.hold_ne_m, self.params["GDN_HOVER_RAD"], self._wind_ne,
-                                     self._hover_gains, limits)  # fmt: skip
+            ref = self._hover(own, m, st.hold_ne_m, self.params["GDN_HOVER_RAD"])
             return ref, st.hold_down_m, status(st.hold_ne_m)
         item = items[self.progress.current]
         if item.command is MissionCommand.RETURN_TO_LAUNCH:
@@ -494,6 +655,9 @@ class Autopilot:
         distance = math.hypot(goal[0] - own[0], goal[1] - own[1])
         if item.command is MissionCommand.TAKEOFF:
             distance = 0.0 if abs(m.p_ned_m[2] - down) < TAKEOFF_REACHED_M else math.inf
+        arc = st.fly_by
+        if arc is not None and arc.corner_ne_m == goal and gd.fly_by_passed(own, arc):
+            distance = 0.0  # a fly-by waypoint is also reached by passing its turn's midpoint
         seq_before = self.progress.current
         self.progress, mission_events = mission_step(items, self.progress, distance, dt_s)
         for ev in mission_events:
@@ -507,8 +671,8 @@ class Autopilot:
             # the next leg starts at the item just left (or here, if it had no position)
             st.leg_start_ne_m = goal
             st.hold_down_m = down
-        radius = item.reached_radius_m
-        hover_item = item.command in HOVER_COMMANDS or item.hold_s > 0
+            return self._mission_guidance(m, own, dt_s, limits, status)  # fly the new item
+        radius, hover_item, following, reach = self._item_facts(item, goal)
         # A hover point is approached on the leg until HOVER_CAPTURE_RADII radii out, then by the
         # hover law's velocity field, which brings the airship in against the wind at any speed.
         capture = hover_item and distance <= HOVER_CAPTURE_RADII * max(radius, 1.0)
@@ -517,20 +681,71 @@ class Autopilot:
             or item.command is MissionCommand.TAKEOFF
             or capture
         ):
-            ref = gd.hover_reference(
-                own, m.yaw_rad, goal, max(radius, 1.0), self._wind_ne, self._hover_gains, limits
-            )
+            ref = self._hover(own, m, goal, max(radius, 1.0))
             cross = math.nan
         else:
-            speed = leg_airspeed_mps(st.leg_start_ne_m, goal, self._wind_ne, self.progress.cruise_speed_mps,
-                                     self.params["GDN_MIN_GSPD"], limits.airspeed_max_mps)  # fmt: skip
-            ref = gd.waypoint_reference(
-                own, m.yaw_rad, st.leg_start_ne_m, goal, speed,
-                self.params["GDN_LOOKAHEAD"], limits=limits, wind_ne_mps=self._wind_ne,
-                turn_speed_floor=self.params["GDN_TURN_FLOOR"],
-            )  # fmt: skip
+            speed = self.progress.cruise_speed_mps
+            if st.fly_by is None and following is not None and distance <= reach:
+                # a fly-by waypoint: the turn onto the next leg follows an arc that begins before
+                # the waypoint, so the airship rolls out on the next leg instead of overshooting it
+                ground_speed = math.hypot(m.v_ned_mps[0], m.v_ned_mps[1])
+                rate = FLY_BY_TURN_RATE_SHARE * limits.yaw_rate_max_radps
+                arc = gd.fly_by_arc(st.leg_start_ne_m, goal, following, ground_speed, rate, radius,
+                                    m.airspeed_mps)  # fmt: skip
+                leg_length = math.hypot(
+                    goal[0] - st.leg_start_ne_m[0], goal[1] - st.leg_start_ne_m[1]
+                )
+                if (
+                    arc is not None
+                    and gd.along_track_m(own, st.leg_start_ne_m, goal) >= leg_length - arc.lead_m
+                ):
+                    st.fly_by = arc
+            ref = None
+            if st.fly_by is not None:
+                look, floor, look_s, g_min = self._leg_params
+                ref = gd.fly_by_reference(
+                    own, m.yaw_rad, st.fly_by, speed, look, self._path_gains, limits, self._wind_ne,
+                    floor, lookahead_s=look_s, min_ground_speed_mps=g_min,
+                )  # fmt: skip
+                if ref is None:
+                    st.fly_by = None  # rolled out on the next leg
+            if ref is None:
+                ref = self._leg_reference(own, m, st.leg_start_ne_m, goal, speed, limits)
             cross = gd.cross_track_error_m(own, st.leg_start_ne_m, goal)
         return ref, down, status(goal, cross, seq=self.progress.current)
+
+    def _item_facts(self, item: MissionItem, goal) -> tuple[float, bool, tuple | None, float]:
+        """(reached radius, hover item, the fly-by's next leg end or None, the distance inside
+        which its arc may begin) of the current item, worked out once per item and leg."""
+        key = (self.progress.current, self._state.leg_start_ne_m, goal)
+        cached_mission, cached_key, facts = self._item_facts_cache
+        if cached_mission is not self.mission or cached_key != key:
+            following = self._fly_by_next(item)
+            reach = -1.0
+            if following is not None:
+                # beyond the longest lead any ground speed gives, with a margin
+                arc = gd.fly_by_arc(key[1], goal, following, math.inf, 1.0, item.reached_radius_m)
+                reach = -1.0 if arc is None else 1.5 * arc.lead_m + 20.0
+            hover_item = item.command in HOVER_COMMANDS or item.hold_s > 0
+            facts = (item.reached_radius_m, hover_item, following, reach)
+            self._item_facts_cache = (self.mission, key, facts)
+        return facts
+
+    def _fly_by_next(self, item: MissionItem) -> tuple[float, float] | None:
+        """Where the next leg goes, when the current item is a fly-by waypoint (no hold) followed by
+        a positioned waypoint or hover point; None otherwise (the leg ends at the item)."""
+        if item.command is not MissionCommand.WAYPOINT or item.hold_s > 0.0:
+            return None
+        for following in self.mission[self.progress.current + 1 :]:
+            if following.command is MissionCommand.CHANGE_SPEED:
+                continue
+            positioned = not (math.isnan(following.north_m) or math.isnan(following.east_m))
+            if positioned and (
+                following.command is MissionCommand.WAYPOINT or following.command in HOVER_COMMANDS
+            ):
+                return (following.north_m, following.east_m)
+            return None
+        return None
 
 
 TARGET_LAW_PAPER = 0  # GDN_TGT_LAW: the paper's constant-airspeed walk, hover inside the limit
@@ -556,23 +771,6 @@ def pursuit_reference(own, yaw_rad, target, target_v, wind, limit_m, k_pos_per_s
     scale = max(closing, 0.0) / distance if distance > 1e-6 else 0.0
     v_g = (target_v[0] + scale * d_n, target_v[1] + scale * d_e)
     return gd.ground_velocity_reference(yaw_rad, v_g, wind, hover_gains, limits), phase
-
-
-def leg_airspeed_mps(
-    start, end, wind_ne, cruise_mps: float, min_ground_mps: float, max_mps: float
-) -> float:
-    """The cruise airspeed, raised where the wind would leave less than ``min_ground_mps`` along the leg.
-
-    The air velocity that gives a ground velocity g along the leg's direction d is g d - wind; its
-    magnitude is the airspeed needed (ArduPlane's minimum-groundspeed idea). Capped at ``max_mps``.
-    """
-    d_n, d_e = end[0] - start[0], end[1] - start[1]
-    length = math.hypot(d_n, d_e)
-    if length < 1e-6:
-        return cruise_mps
-    t_n, t_e = d_n / length, d_e / length
-    needed = math.hypot(min_ground_mps * t_n - wind_ne[0], min_ground_mps * t_e - wind_ne[1])
-    return min(max(cruise_mps, needed), max_mps)
 
 
 __all__ = [

@@ -22,8 +22,11 @@ from sim_bridge import lockstep
 DT_DEFAULT_S = 0.1  # the first frame, or a reset, has no previous frame to take dt from
 MAVLINK_POLL_S = 0.01  # between frames the MAVLink links are read at least this often
 SWARM_SEVERITY = 5  # MAV_SEVERITY_NOTICE: a member lost, a new leader, the task started
-# STATUSTEXT severities of the autopilot's events (MAV_SEVERITY: 4 warning, 5 notice, 6 info)
+# STATUSTEXT severities of the autopilot's events (MAV_SEVERITY: 2 critical, 4 warning, 5 notice,
+# 6 info)
 EVENT_SEVERITY = {
+    "fence": 2,  # a geofence breach (PX4 reports its geofence violation as critical)
+    "fence_ok": 6,
     "refused": 4,
     "landed": 5,
     "mode": 6,
@@ -121,7 +124,12 @@ class AutopilotNode:
                 self.mavlink.send_event(
                     EVENT_SEVERITY.get(event.kind, 6), event.text, event.kind, event.seq
                 )
-        answer = lockstep.encode_actuators(self.sysid, sensors.frame, out.command.to_array())
+        if out.command is not None:
+            answer = lockstep.encode_actuators(self.sysid, sensors.frame, out.command.to_array())
+        else:  # the pseudo-kinematic airship: the references are its commands
+            answer = lockstep.encode_kinematic_command(
+                self.sysid, sensors.frame, out.kinematic_command
+            )
         self._pub.put(answer)
         self._last_frame, self._last_t, self._last_answer = sensors.frame, sensors.t_s, answer
         self.stats.frames += 1

@@ -12,7 +12,8 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
 
-from autopilot.guidance import HoverGains
+from autopilot.geofence import FenceAction
+from autopilot.guidance import HoverGains, SfkcGains
 from autopilot.smc import SmcGains
 
 
@@ -25,6 +26,7 @@ class ParamDef:
     unit: str
     description: str
     is_int: bool = False
+    values: tuple[float, ...] = ()  # when given, the only values accepted (an enumeration)
 
     def check(self, value: float) -> float:
         if (
@@ -39,6 +41,9 @@ class ParamDef:
             )
         if self.is_int and not float(value).is_integer():
             raise ValueError(f"{self.name}: expected a whole number, got {value:g}")
+        if self.values and value not in self.values:
+            allowed = ", ".join(f"{v:g}" for v in self.values)
+            raise ValueError(f"{self.name}: {value:g} is not one of {allowed}")
         return float(value)
 
 
@@ -87,7 +92,10 @@ GUIDANCE_DEFS = [
         "GDN_ACC_RAD", 10.0, 1.0, 200.0, "m", "waypoint acceptance radius when the item gives none"
     ),
     ParamDef("GDN_HOVER_RAD", 20.0, 1.0, 200.0, "m", "hover (station-keeping) radius"),
-    ParamDef("GDN_LOOKAHEAD", 60.0, 5.0, 300.0, "m", "path-following look-ahead distance"),
+    ParamDef("GDN_LOOKAHEAD", 15.0, 5.0, 300.0, "m", "legs: least look-ahead distance"),
+    ParamDef("GDN_LOOK_T", 3.0, 0.0, 60.0, "s", "legs: look-ahead time at the ground speed"),
+    ParamDef("GDN_PATH_KZ", 0.7, 0.2, 2.0, "1/s", "legs: heading gain k_zeta of the path SFKC"),
+    ParamDef("GDN_PATH_KE", -0.1, -1.0, -0.001, "1/s", "legs: leg-heading gain k_eps (< 0)"),
     ParamDef(
         "GDN_MIN_GSPD",
         2.0,
@@ -150,7 +158,10 @@ GUIDANCE_DEFS = [
         "deg",
         "hover: the nose stays this close to the wind inside the circle",
     ),
-    ParamDef("GDN_WIND_TAU", 1.0, 0.1, 60.0, "s", "time constant of the wind estimate"),
+    ParamDef(
+        "GDN_HOV_KPSI", 0.8, 0.02, 2.0, "1/s", "hover, 6-DOF: yaw rate per rad of heading error"
+    ),
+    ParamDef("GDN_WIND_TAU", 0.5, 0.1, 60.0, "s", "time constant of the wind estimate"),
     ParamDef("RTL_ALT", 100.0, 5.0, 1000.0, "m", "return-to-launch height above home"),
     ParamDef("LND_SPEED", 0.5, 0.1, 2.0, "m/s", "landing descent rate"),
     ParamDef("TKO_ALT", 50.0, 2.0, 1000.0, "m", "takeoff height above home when none is given"),
@@ -165,10 +176,48 @@ SWARM_DEFS = [
     ParamDef(
         "SWM_SPACING", 30.0, 12.0, 200.0, "m", "formation: distance of a slot from its leader"
     ),
+    ParamDef("SWM_ALT_STEP", 5.0, 0.0, 50.0, "m", "formation: member k (0 leads) flies k steps up"),
     ParamDef("SWM_STALE", 1.5, 0.2, 10.0, "s", "a member silent this long is taken as lost"),
 ]
 
-PARAM_DEFS: dict[str, ParamDef] = {d.name: d for d in [*_smc_defs(), *GUIDANCE_DEFS, *SWARM_DEFS]}
+# Geofence and return (PX4's names and meanings, src/modules/navigator/geofence_params.c and
+# rtl_params.c; the fence itself is uploaded with the MAVLink mission protocol's FENCE store).
+GF_ACTIONS = tuple(int(a) for a in FenceAction)  # PX4's GF_ACTION values but 4 (termination)
+SAFETY_DEFS = [
+    ParamDef(
+        "GF_ACTION",
+        2,
+        0,
+        5,
+        "",
+        "geofence breach: 0 none, 1 warning, 2 hold, 3 return, 5 land",
+        True,
+        GF_ACTIONS,
+    ),
+    ParamDef(
+        "GF_MAX_HOR_DIST", 0.0, 0.0, 100_000.0, "m", "geofence: farthest from home (0: no limit)"
+    ),
+    ParamDef(
+        "GF_MAX_VER_DIST", 0.0, 0.0, 10_000.0, "m", "geofence: highest above home (0: no limit)"
+    ),
+    ParamDef(
+        "RTL_TYPE",
+        1,
+        0,
+        1,
+        "",
+        "return to: 0 the nearest of home and rally points, 1 the nearest rally point (home if none)",
+        True,
+    ),
+    # PX4's commander_params.c: in OFFBOARD, a setpoint stream silent this long is lost (failsafe:
+    # HOLD). Wall-clock seconds, as the stream comes from a ground station (autopilot/mavlink/
+    # offboard_protocol.py); PX4 allows 0, which would lose every stream at once.
+    ParamDef("COM_OF_LOSS_T", 1.0, 0.1, 60.0, "s", "offboard: setpoint stream lost after (HOLD)"),
+]
+
+PARAM_DEFS: dict[str, ParamDef] = {
+    d.name: d for d in [*_smc_defs(), *GUIDANCE_DEFS, *SWARM_DEFS, *SAFETY_DEFS]
+}
 assert all(len(name) <= 16 for name in PARAM_DEFS), (
     "MAVLink parameter names are at most 16 characters"
 )
@@ -209,6 +258,12 @@ class AutopilotParams:
             max_nose_off_wind_rad=math.radians(self.values["GDN_HOV_NOSE"]),
         )
 
+    def path_gains(self) -> SfkcGains:
+        """The SFKC gains of the leg law (`guidance.waypoint_reference` uses k_zeta and k_eps)."""
+        return SfkcGains(
+            k_zeta_per_s=self.values["GDN_PATH_KZ"], k_eps_per_s=self.values["GDN_PATH_KE"]
+        )
+
     def smc_gains(self) -> SmcGains:
         return SmcGains(**{field: self.values[param] for field, param in _SMC_NAMES.items()})
 
@@ -218,6 +273,80 @@ def check_param(name: str, value: float) -> float:
     if definition is None:
         raise KeyError(f"unknown parameter {name!r}")
     return definition.check(value)
+
+
+# --- the names a PX4 ground station looks for --------------------------------------------------
+# The heartbeat says MAV_AUTOPILOT_PX4 (autopilot/mavlink/command_protocol.py says why), so MAVSDK and
+# QGroundControl read PX4's parameter names. Over MAVLink these are served besides the schema above:
+# an alias reads and writes its tunable (one value, the tunable's bounds; only the tunable is
+# saved), a fixed value describes the emulated airship and refuses every write.
+
+
+@dataclass(frozen=True, slots=True)
+class ParamAlias:
+    """A PX4 name for one of the tunables above."""
+
+    name: str
+    target: str  # the tunable it reads and writes
+    why: str  # who reads it, and what PX4 means by it
+
+
+@dataclass(frozen=True, slots=True)
+class FixedParam:
+    """A read-only PX4 parameter that says what the emulated airship is and has."""
+
+    name: str
+    value: float
+    unit: str
+    why: str
+
+
+_SPEED = "GDN_CRUISE_SPD"
+PX4_ALIASES: tuple[ParamAlias, ...] = (
+    ParamAlias("MIS_TAKEOFF_ALT", "TKO_ALT", "MAVSDK's action.get/set_takeoff_altitude"),
+    ParamAlias("RTL_RETURN_ALT", "RTL_ALT", "MAVSDK's action.get/set_return_to_launch_altitude"),
+    ParamAlias("NAV_ACC_RAD", "GDN_ACC_RAD", "PX4's default waypoint acceptance radius"),
+    ParamAlias("NAV_LOITER_RAD", "GDN_HOVER_RAD", "loiter radius; an airship hovers inside it"),
+    ParamAlias(
+        "FW_AIRSPD_TRIM",
+        _SPEED,
+        "trim (cruise) airspeed: QGroundControl flies an airship like a fixed wing, by airspeed",
+    ),
+)
+# QGroundControl's PX4 plugin reads these once the parameters are in, to decide whether the vehicle
+# is set up (src/AutoPilotPlugins/PX4: AirframeComponent, SensorsComponent, PX4RadioComponent,
+# PowerComponent, PX4AutoPilotPlugin; src/FirmwarePlugin/PX4/PX4FirmwarePlugin.cc). The device ids
+# and the airspeed offset are the values PX4's SITL start-up script gives its simulated sensors.
+PX4_FIXED: tuple[FixedParam, ...] = (
+    FixedParam("SYS_AUTOSTART", 2507, "", "airframe: PX4's 2507 Cloudship airship (set up)"),
+    FixedParam("SYS_HITL", 0, "", "not hardware in the loop (QGroundControl warns at 1)"),
+    FixedParam("SYS_HAS_MAG", 1, "", "a magnetometer is fitted (SYS_STATUS says so too)"),
+    FixedParam("SYS_HAS_NUM_ASPD", 1, "", "one airspeed sensor"),
+    FixedParam("CAL_ACC0_ID", 1376264, "", "accelerometer device id: calibrated"),
+    FixedParam("CAL_GYRO0_ID", 2293768, "", "gyroscope device id: calibrated"),
+    FixedParam("CAL_MAG0_ID", 196616, "", "magnetometer device id: calibrated"),
+    FixedParam("SENS_DPRES_OFF", 0.001, "Pa", "airspeed sensor offset: calibrated"),
+    FixedParam("FW_ARSP_MODE", 0, "", "the airspeed sensor is used (PX4 before 1.15)"),
+    FixedParam("CBRK_AIRSPD_CHK", 0, "", "airspeed checks are not circuit-broken"),
+    FixedParam("COM_RC_IN_MODE", 1, "", "no RC receiver, MAVLink only (no radio setup needed)"),
+    FixedParam("BAT_N_CELLS", 12, "", "battery cells (telemetry's 12S pack)"),
+    FixedParam("BAT_V_CHARGED", 4.2, "V", "cell voltage when full (50.4 V the pack)"),
+    FixedParam("BAT_V_EMPTY", 3.5, "V", "cell voltage when empty (42 V the pack)"),
+    FixedParam(
+        "FW_AIRSPD_MIN", 0.5, "m/s", f"lowest cruise airspeed accepted ({_SPEED}'s minimum)"
+    ),
+    FixedParam(
+        "FW_AIRSPD_MAX", 13.0, "m/s", f"highest cruise airspeed accepted ({_SPEED}'s maximum)"
+    ),
+)
+assert all(a.target in PARAM_DEFS for a in PX4_ALIASES)
+assert (PX4_FIXED[-2].value, PX4_FIXED[-1].value) == (
+    PARAM_DEFS[_SPEED].min,
+    PARAM_DEFS[_SPEED].max,
+)
+assert all(
+    len(n) <= 16 and n not in PARAM_DEFS for n in (x.name for x in (*PX4_ALIASES, *PX4_FIXED))
+)
 
 
 def parameter_table_markdown() -> str:
@@ -230,5 +359,18 @@ def parameter_table_markdown() -> str:
     return "\n".join(lines)
 
 
+def px4_parameter_table_markdown() -> str:
+    """The PX4 names served over MAVLink, as a Markdown table (docs/parameters.md embeds it too)."""
+    lines = ["| PX4 name | is | unit | why |", "|---|---|---|---|"]
+    for a in PX4_ALIASES:
+        d = PARAM_DEFS[a.target]
+        lines.append(f"| `{a.name}` | `{a.target}` | {d.unit} | {a.why} |")
+    for f in PX4_FIXED:
+        lines.append(f"| `{f.name}` | {f.value:.10g}, read-only | {f.unit} | {f.why} |")
+    return "\n".join(lines)
+
+
 if __name__ == "__main__":
     print(parameter_table_markdown())
+    print()
+    print(px4_parameter_table_markdown())

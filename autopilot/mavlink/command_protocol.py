@@ -6,8 +6,9 @@ command does is returned as typed effects (autopilot.mavlink.effects), decided a
 :class:`VehicleState` snapshot the shell passes in, so the ACK can tell the truth before anything
 is applied. A refusal comes with a STATUSTEXT saying why. Results: ACCEPTED; DENIED for bad
 parameters (NaN where a value is needed, a latitude out of range, a mode an airship does not have);
-TEMPORARILY_REJECTED for what waiting or another step fixes (no position yet, disarmed, no offboard
-setpoint); FAILED when a mission is needed and there is none; UNSUPPORTED for unknown commands.
+TEMPORARILY_REJECTED for what waiting or another step fixes (no position yet, disarmed, no live
+offboard setpoint stream); FAILED when a mission is needed and there is none; UNSUPPORTED for
+unknown commands.
 
 Commands
     COMPONENT_ARM_DISARM (param1 1/0; disarming above LANDED_HEIGHT_M needs param2 = 21196, the
@@ -32,14 +33,24 @@ PX4 custom modes (``custom_mode``: main mode in bits 16..23, sub mode in bits 24
     ==================  ========================  ==========================================
     HOLD                AUTO.LOITER (4, 3)        AUTO.LOITER; POSCTL (3, 0) as well
     MISSION             AUTO.MISSION (4, 4)       AUTO.MISSION (FAILED without a mission)
-    GUIDED              AUTO.LOITER (4, 3)        AUTO.TAKEOFF (4, 2): climb to TKO_ALT here;
-                                                  OFFBOARD with a PositionSetpoint
+    GUIDED              AUTO.LOITER (4, 3);       AUTO.TAKEOFF (4, 2): climb to TKO_ALT here;
+                        OFFBOARD (6, 0) when      OFFBOARD with a live stream of position
+                        OFFBOARD entered it       setpoints
     RETURN              AUTO.RTL (4, 5)           AUTO.RTL
     LAND                AUTO.LAND (4, 6)          AUTO.LAND
-    TARGET              AUTO.FOLLOW_TARGET (4, 8) AUTO.FOLLOW_TARGET with a TargetSetpoint
+    TARGET              AUTO.FOLLOW_TARGET (4, 8) AUTO.FOLLOW_TARGET: the FOLLOW_TARGET
+                                                  stream's target, else the process's
+                                                  (``target_source``), else wait here for one
     CRUISE, VELOCITY,   OFFBOARD (6, 0)           OFFBOARD: the mode that the type of the
     FOLLOW                                        shell's live offboard setpoint calls for
     ==================  ========================  ==========================================
+
+OFFBOARD is accepted only while the setpoint stream is live (autopilot/mavlink/offboard_protocol.py,
+which also keeps the stream and its loss failsafe); the ACCEPTED reply carries an EngageOffboard
+effect, and AUTO.FOLLOW_TARGET's an EngageFollowTarget, for the shell to watch the stream. PX4
+accepts AUTO.FOLLOW_TARGET before any target is known and holds position until one comes; so does
+this airship (TARGET over where it is), since MAVSDK's follow_me sends the target only once the
+heartbeat shows FOLLOW_TARGET.
 
 GUIDED shows as PX4's Hold because that is the mode a PX4 vehicle flies a DO_REPOSITION in, and
 QGroundControl offers its map-click "Go to location" only in Hold (its PX4 plugin's guided modes).
@@ -72,6 +83,8 @@ from autopilot.mavlink.effects import (
     NOTHING,
     Arm,
     Effect,
+    EngageFollowTarget,
+    EngageOffboard,
     Outcome,
     RequestMessage,
     SetCruiseSpeed,
@@ -166,10 +179,12 @@ BASE_MODE_FLAGS = (
 )
 
 
-def heartbeat_modes(mode: FlightMode, armed: bool) -> tuple[int, int]:
-    """(base_mode, custom_mode) of HEARTBEAT for a flight mode, PX4-style (see the module table)."""
+def heartbeat_modes(mode: FlightMode, armed: bool, offboard: bool = False) -> tuple[int, int]:
+    """(base_mode, custom_mode) of HEARTBEAT for a flight mode, PX4-style (see the module table);
+    ``offboard``: the mode was entered by OFFBOARD and flies its setpoint stream (GUIDED too)."""
     base = BASE_MODE_FLAGS | (mavlink.MAV_MODE_FLAG_SAFETY_ARMED if armed else 0)
-    return base, px4_custom_mode(*HEARTBEAT_PX4_MODES[mode])
+    parts = (Px4MainMode.OFFBOARD, 0) if offboard else HEARTBEAT_PX4_MODES[mode]
+    return base, px4_custom_mode(*parts)
 
 
 def heartbeat_mode_of(base_mode: int, custom_mode: int) -> tuple[FlightMode | None, bool]:
@@ -183,9 +198,11 @@ def heartbeat_mode_of(base_mode: int, custom_mode: int) -> tuple[FlightMode | No
     return _REPRESENTATIVE.get(px4_mode_parts(custom_mode)), armed
 
 
-def heartbeat_message(mode: FlightMode, armed: bool) -> mavlink.MAVLink_heartbeat_message:
+def heartbeat_message(
+    mode: FlightMode, armed: bool, offboard: bool = False
+) -> mavlink.MAVLink_heartbeat_message:
     """The airship's HEARTBEAT (MAV_TYPE_AIRSHIP, PX4 modes); send it from component 1."""
-    base, custom = heartbeat_modes(mode, armed)
+    base, custom = heartbeat_modes(mode, armed, offboard)
     status = mavlink.MAV_STATE_ACTIVE if armed else mavlink.MAV_STATE_STANDBY
     return mavlink.MAVLink_heartbeat_message(
         mavlink.MAV_TYPE_AIRSHIP, mavlink.MAV_AUTOPILOT_PX4, base, custom, status, 3
@@ -214,6 +231,8 @@ class VehicleState:
     mission_has_nav: bool = False
     params: AutopilotParams = field(default_factory=AutopilotParams.defaults)
     offboard_setpoint: object | None = None  # the latest setpoint of a live offboard stream, if any
+    follow_target: TargetSetpoint | None = None  # a FOLLOW_TARGET stream's, or the process's target
+    yaw_rad: float = math.nan  # NaN: no attitude yet
 
     @classmethod
     def of(
@@ -221,6 +240,8 @@ class VehicleState:
         autopilot: Autopilot,
         p_ned_m: tuple[float, float, float],
         offboard_setpoint: object | None = None,
+        follow_target: TargetSetpoint | None = None,
+        yaw_rad: float = math.nan,
     ) -> VehicleState:
         return cls(
             tuple(p_ned_m),
@@ -230,6 +251,8 @@ class VehicleState:
             any(item.is_nav for item in autopilot.mission),
             autopilot.params,
             offboard_setpoint,
+            follow_target,
+            yaw_rad,
         )
 
     @property
@@ -286,6 +309,7 @@ class _Reply:
     result: int
     effects: tuple[Effect, ...] = ()
     reason: str = ""
+    severity: int = mavlink.MAV_SEVERITY_WARNING  # of the reason's STATUSTEXT
 
 
 def _accept(*effects: Effect) -> _Reply:
@@ -343,7 +367,7 @@ class CommandProtocol:
         )
         if not reply.reason:
             return Outcome((ack,), reply.effects)
-        text = statustext(mavlink.MAV_SEVERITY_WARNING, reply.reason)
+        text = statustext(reply.severity, reply.reason)
         return Outcome((text, ack), reply.effects)
 
     # --- helpers ---------------------------------------------------------------------------------
@@ -458,9 +482,7 @@ class CommandProtocol:
                 )
                 return self._takeoff(takeoff, vehicle)
             if sub == Px4AutoMode.FOLLOW_TARGET:
-                if not isinstance(vehicle.offboard_setpoint, TargetSetpoint):
-                    return _later("FOLLOW_TARGET: no target setpoint")
-                return _accept(SetMode(FlightMode.TARGET, vehicle.offboard_setpoint))
+                return self._follow_target(vehicle)
         elif main == Px4MainMode.POSCTL and sub == 0:
             return self._to(vehicle, FlightMode.HOLD)
         elif main == Px4MainMode.OFFBOARD:
@@ -468,8 +490,24 @@ class CommandProtocol:
             mode = _SETPOINT_MODES.get(type(setpoint))
             if mode is None:
                 return _later("OFFBOARD: no setpoint stream yet")
-            return _accept(SetMode(mode, setpoint))
+            return _accept(SetMode(mode, setpoint), EngageOffboard(mode))
         return _denied(f"PX4 mode {main}.{sub} not available")
+
+    @staticmethod
+    def _follow_target(vehicle: VehicleState) -> _Reply:
+        """AUTO.FOLLOW_TARGET: track the target there is; with none yet, wait over the present
+        position for the first FOLLOW_TARGET, as PX4 does (MAVSDK's follow_me sends its target only
+        once the heartbeat shows FOLLOW_TARGET, so a refusal here would make follow-me impossible)."""
+        target = vehicle.follow_target
+        if target is None and isinstance(vehicle.offboard_setpoint, TargetSetpoint):
+            target = vehicle.offboard_setpoint
+        if target is not None:
+            return _accept(SetMode(FlightMode.TARGET, target), EngageFollowTarget())
+        if not vehicle.has_position:
+            return _later("FOLLOW_TARGET: no position yet")
+        here = TargetSetpoint(vehicle.p_ned_m[0], vehicle.p_ned_m[1])
+        return _Reply(mavlink.MAV_RESULT_ACCEPTED, (SetMode(FlightMode.TARGET, here), EngageFollowTarget()),
+                      "Follow target: waiting for the target", mavlink.MAV_SEVERITY_INFO)  # fmt: skip
 
     def _reposition(self, request: CommandRequest, vehicle: VehicleState) -> _Reply:
         speed, flags, radius = request.param(1), request.param(2), request.param(3)

@@ -2,8 +2,9 @@
 
 A protocol never calls the autopilot: it returns an :class:`Outcome`, the messages to send and the
 effects to apply, in order. Autopilot effects go through :func:`apply_effect`; shell effects
-(message streams) are for the I/O shell, which owns the links and the telemetry timers, and
-``apply_effect`` refuses them with a TypeError rather than drop them unseen.
+(message streams, the offboard and follow-me engagements) are for the I/O shell, which owns the
+links and the timers, and ``apply_effect`` refuses them with a TypeError rather than drop them
+unseen.
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ import math
 from dataclasses import dataclass, replace
 
 from autopilot.core import Autopilot, FlightMode
+from autopilot.geofence import FenceZone, RallyPoint
 from autopilot.mavlink.messages import MAVLinkMessage
 from autopilot.mission import MissionItem
 from autopilot.params import AutopilotParams
@@ -33,6 +35,15 @@ class SetMode:
 
 
 @dataclass(frozen=True, slots=True)
+class UpdateSetpoint:
+    """A new setpoint for ``mode`` (a moving target, the next setpoint of a stream), applied only
+    while the autopilot is still in that mode: the mode's memory is kept, nothing else changes."""
+
+    mode: FlightMode
+    setpoint: object
+
+
+@dataclass(frozen=True, slots=True)
 class SetMission:
     """Replace the mission (an empty tuple clears it)."""
 
@@ -42,6 +53,20 @@ class SetMission:
 @dataclass(frozen=True, slots=True)
 class SetCurrentItem:
     seq: int
+
+
+@dataclass(frozen=True, slots=True)
+class SetGeofence:
+    """Replace the fence zones (an empty tuple clears them)."""
+
+    zones: tuple[FenceZone, ...]
+
+
+@dataclass(frozen=True, slots=True)
+class SetRallyPoints:
+    """Replace the rally points (an empty tuple clears them)."""
+
+    points: tuple[RallyPoint, ...]
 
 
 @dataclass(frozen=True, slots=True)
@@ -62,6 +87,20 @@ class SetParams:
 
 
 @dataclass(frozen=True, slots=True)
+class EngageOffboard:
+    """The mode change before this one was OFFBOARD's: the shell shows OFFBOARD in the heartbeat,
+    feeds the setpoint stream to the autopilot, and takes the stream's loss as a failsafe."""
+
+    mode: FlightMode
+
+
+@dataclass(frozen=True, slots=True)
+class EngageFollowTarget:
+    """The mode change before this one was AUTO.FOLLOW_TARGET's: FOLLOW_TARGET messages update the
+    target from now on."""
+
+
+@dataclass(frozen=True, slots=True)
 class SetMessageInterval:
     """MAV_CMD_SET_MESSAGE_INTERVAL: stream ``msg_id`` every ``interval_us`` (-1 stop, 0 default)."""
 
@@ -77,8 +116,18 @@ class RequestMessage:
     param2: float = 0.0
 
 
-AutopilotEffect = Arm | SetMode | SetMission | SetCurrentItem | SetCruiseSpeed | SetParams
-ShellEffect = SetMessageInterval | RequestMessage
+AutopilotEffect = (
+    Arm
+    | SetMode
+    | UpdateSetpoint
+    | SetMission
+    | SetCurrentItem
+    | SetCruiseSpeed
+    | SetParams
+    | SetGeofence
+    | SetRallyPoints
+)
+ShellEffect = SetMessageInterval | RequestMessage | EngageOffboard | EngageFollowTarget
 Effect = AutopilotEffect | ShellEffect
 
 
@@ -106,6 +155,10 @@ def apply_effect(autopilot: Autopilot, effect: AutopilotEffect) -> bool:
         return True
     if isinstance(effect, SetMode):
         return autopilot.set_mode(effect.mode, effect.setpoint)
+    if isinstance(effect, UpdateSetpoint):
+        if autopilot.mode is effect.mode:  # a mode left meanwhile is not a refusal: nothing to do
+            autopilot.update_setpoint(effect.setpoint)
+        return True
     if isinstance(effect, SetMission):
         autopilot.set_mission(effect.items)
         return True
@@ -119,11 +172,17 @@ def apply_effect(autopilot: Autopilot, effect: AutopilotEffect) -> bool:
     if isinstance(effect, SetParams):
         autopilot.set_params(effect.params)
         return True
+    if isinstance(effect, SetGeofence):
+        autopilot.set_geofence(effect.zones)
+        return True
+    if isinstance(effect, SetRallyPoints):
+        autopilot.set_rally_points(effect.points)
+        return True
     raise TypeError(f"{type(effect).__name__} is for the I/O shell, not the autopilot")
 
 
 def is_shell_effect(effect: Effect) -> bool:
-    return isinstance(effect, SetMessageInterval | RequestMessage)
+    return isinstance(effect, ShellEffect)
 
 
 __all__ = [
@@ -131,15 +190,20 @@ __all__ = [
     "Arm",
     "AutopilotEffect",
     "Effect",
+    "EngageFollowTarget",
+    "EngageOffboard",
     "Outcome",
     "RequestMessage",
     "SetCruiseSpeed",
     "SetCurrentItem",
+    "SetGeofence",
     "SetMessageInterval",
     "SetMission",
     "SetMode",
     "SetParams",
+    "SetRallyPoints",
     "ShellEffect",
+    "UpdateSetpoint",
     "apply_effect",
     "is_shell_effect",
 ]

@@ -7,6 +7,13 @@ fail their checksum, are dropped and counted; nothing a ground station sends can
 
 The shell is polled from the autopilot's own thread between control steps, so protocol effects are
 applied to the ``Autopilot`` without locks.
+
+Two clocks. Telemetry is scheduled on the sim time of each measurement, so a ground station sees a
+consistent vehicle at any speed-up. The protocols' timers (a mission upload's retries and timeout,
+an idle download, the offboard stream's loss, a stale follow target) run on ``clock``, a monotonic
+wall clock (injectable for tests): they are conversations with ground stations, which keep wall
+time, and at a 20x speed-up a 1.5 s timeout in sim time would give a ground station 75 ms. The
+parameter and command protocols have no timers.
 """
 
 from __future__ import annotations
@@ -16,15 +23,20 @@ import hashlib
 import socket
 import struct
 import time
+import traceback
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from autopilot.core import Autopilot, Measurement
+from autopilot.core import Autopilot, FlightMode, Measurement, TargetSetpoint
 from autopilot.mavlink import command_protocol as cp
 from autopilot.mavlink.effects import (
+    EngageFollowTarget,
+    EngageOffboard,
     Outcome,
     RequestMessage,
     SetMessageInterval,
+    SetMode,
     SetParams,
     apply_effect,
 )
@@ -35,8 +47,10 @@ from autopilot.mavlink.mission_protocol import (
     mission_current_for,
     mission_item_reached_message,
 )
+from autopilot.mavlink.offboard_protocol import OffboardProtocol
 from autopilot.mavlink.param_protocol import ParamProtocol, ParamStore
 from autopilot.mavlink.telemetry import TelemetryBuilder, TelemetrySchedule
+from autopilot.params import PX4_ALIASES, PX4_FIXED
 
 API_BASE_PORT = 14540
 GCS_PORT = 14550
@@ -228,6 +242,10 @@ class MavlinkEndpoint:
     signing: bytes | None = (
         None  # MAVLink 2 secret key: unsigned commands are refused, all sent is signed
     )
+    # the process's own target (a swarm agent's, from the mesh), or None: AUTO.FOLLOW_TARGET tracks
+    # it when no FOLLOW_TARGET stream gives one (the process then moves it, not the endpoint)
+    target_source: Callable[[], TargetSetpoint | None] | None = None
+    clock: Callable[[], float] = time.monotonic  # the protocols' timers: wall seconds
 
     def __post_init__(self) -> None:
         self.own = Address(self.sysid, AUTOPILOT_COMPONENT)
@@ -243,11 +261,15 @@ class MavlinkEndpoint:
                 enable_signing(link.mav, self.signing, link_id)
         self.commands = cp.CommandProtocol(self.own, self.home)
         self.missions = MissionProtocol(self.own, self.home)
+        self.offboard = OffboardProtocol(self.own, self.home)
+        self._last_m: Measurement | None = None  # the latest measurement (heading for body frames)
         self.param_store = ParamStore.load(self.params_path) if self.params_path else ParamStore()
-        self.params = ParamProtocol(self.param_store, self.own)
+        px4 = self.autopilot_type == mavlink.MAV_AUTOPILOT_PX4  # PX4's names are looked for
+        self.params = ParamProtocol(self.param_store, self.own, PX4_ALIASES if px4 else (),
+                                    PX4_FIXED if px4 else ())  # fmt: skip
         self._mission_seq: tuple[int, bool] | None = None  # progress of the last MISSION_CURRENT
         self.schedule = TelemetrySchedule()
-        self.telemetry = TelemetryBuilder(self.home, self.autopilot_type, cp.heartbeat_modes)
+        self.telemetry = TelemetryBuilder(self.home, self.autopilot_type, self._heartbeat_modes)
         self.telemetry.uid = self.sysid
         self._requested: list[int] = []  # REQUEST_MESSAGE ids to send once
 
@@ -259,8 +281,31 @@ class MavlinkEndpoint:
         if self.tlog is not None:
             self.tlog.close()
 
+    def _heartbeat_modes(self, mode: FlightMode, armed: bool) -> tuple[int, int]:
+        return cp.heartbeat_modes(mode, armed, self.offboard.shows_offboard(mode))
+
+    def _vehicle(self, wall_s: float, autopilot: Autopilot, p_ned_m) -> cp.VehicleState:
+        """What the commands are judged against: the autopilot, the live offboard setpoint and
+        the target there is (the FOLLOW_TARGET stream's, else the process's)."""
+        loss_s = autopilot.params["COM_OF_LOSS_T"]
+        target = self.offboard.follow_target(wall_s) or self._source_target()
+        yaw = self._last_m.yaw_rad if self._last_m is not None else float("nan")
+        return cp.VehicleState.of(autopilot, p_ned_m, self.offboard.offboard_setpoint(wall_s, loss_s),
+                                  target, yaw)  # fmt: skip
+
+    def _source_target(self) -> TargetSetpoint | None:
+        if self.target_source is None:
+            return None
+        try:
+            return self.target_source()
+        except Exception:  # the process's hook failing must not stop the MAVLink loop
+            traceback.print_exc()
+            return None
+
     def poll(self, now_s: float, autopilot: Autopilot, p_ned_m) -> None:
-        """Read every pending message, answer it, and apply what it asks of the autopilot."""
+        """Read every pending message, answer it, and apply what it asks of the autopilot; then
+        the offboard watchdogs. ``now_s`` is the sim time, which the protocols do not use: they run
+        on the wall clock (``clock``, see the module's docstring)."""
         if self.tcp is not None:
             for conn in self.tcp.accept():
                 link = TcpClientLink(conn, self.sysid)
@@ -277,44 +322,77 @@ class MavlinkEndpoint:
                 if not is_for(msg, self.own):
                     self.stats.not_for_us += 1
                     continue
-                outcome = self._dispatch(msg, now_s, autopilot, p_ned_m)
+                outcome = self._dispatch(msg, self.clock(), autopilot, p_ned_m)
                 for reply in outcome.messages:
                     link.send(reply)
                     self.stats.sent += 1
                 self._apply(outcome, autopilot, link)
+        watched = cp.VehicleState(mode=autopilot.mode, params=autopilot.params)  # all they read
+        outcome = self.offboard.tick(self.clock(), watched)
+        self._send_all(outcome)
+        self._apply(outcome, autopilot, None)
 
-    def _dispatch(self, msg, now_s: float, autopilot: Autopilot, p_ned_m) -> Outcome:
+    def _dispatch(self, msg, wall_s: float, autopilot: Autopilot, p_ned_m) -> Outcome:
         kind = msg.get_type()
         if kind in ("COMMAND_LONG", "COMMAND_INT", "SET_MODE"):
-            return self.commands.handle(msg, now_s, cp.VehicleState.of(autopilot, p_ned_m))
+            return self.commands.handle(msg, wall_s, self._vehicle(wall_s, autopilot, p_ned_m))
         if kind.startswith("MISSION_"):
-            return self.missions.handle(msg, now_s)
+            return self.missions.handle(msg, wall_s)
         if kind.startswith("PARAM_"):
-            return self.params.handle(msg, now_s)
+            return self.params.handle(msg, wall_s)
+        if kind.startswith("SET_POSITION_TARGET_") or kind == "FOLLOW_TARGET":
+            return self.offboard.handle(msg, wall_s, self._vehicle(wall_s, autopilot, p_ned_m))
         return Outcome()
 
     def tick(self, now_s: float) -> None:
-        """Timers of the protocols (a mission upload's retries), answered on every link."""
-        outcome = self.missions.tick(now_s)
+        """Timers of the mission protocol (an upload's retries), on the wall clock (``now_s``,
+        the sim time, is not used), answered on every link."""
+        self._send_all(self.missions.tick(self.clock()))
+
+    def _send_all(self, outcome: Outcome) -> None:
         for link in self.links:
             for msg in outcome.messages:
                 link.send(msg)
+                self.stats.sent += 1
 
-    def _apply(self, outcome: Outcome, autopilot: Autopilot, link: UdpLink) -> None:
+    def _apply(self, outcome: Outcome, autopilot: Autopilot, link: UdpLink | None) -> None:
+        """Apply the effects in order; a refusal is told on ``link`` (None: on every link)."""
         for effect in outcome.effects:
             if isinstance(effect, SetMessageInterval):
                 self.schedule.set_interval(effect.msg_id, effect.interval_us)
             elif isinstance(effect, RequestMessage):
                 self._requested.append(effect.msg_id)
-            elif not apply_effect(autopilot, effect):
-                link.send(
-                    statustext(mavlink.MAV_SEVERITY_WARNING, f"refused: {type(effect).__name__}")
-                )
+            elif isinstance(effect, EngageOffboard):
+                if autopilot.mode is effect.mode:  # the mode change before it was applied
+                    self.offboard.engage_offboard(effect.mode)
+            elif isinstance(effect, EngageFollowTarget):
+                if autopilot.mode is FlightMode.TARGET:
+                    self.offboard.engage_follow_target()
+            elif not (
+                self._set_mode(autopilot, effect)
+                if isinstance(effect, SetMode)
+                else apply_effect(autopilot, effect)
+            ):
+                self._refused(effect, link)
             elif isinstance(effect, SetParams) and self.params_path:
                 self.param_store.save(self.params_path)  # a restart keeps them
 
+    def _set_mode(self, autopilot: Autopilot, effect: SetMode) -> bool:
+        """A mode change ends OFFBOARD and FOLLOW_TARGET (an Engage effect after it renews them);
+        a refused one leaves them as they were."""
+        applied = apply_effect(autopilot, effect)
+        if applied:
+            self.offboard.release()
+        return applied
+
+    def _refused(self, effect, link: UdpLink | None) -> None:
+        text = statustext(mavlink.MAV_SEVERITY_WARNING, f"refused: {type(effect).__name__}")
+        for target in [link] if link is not None else self.links:
+            target.send(text)
+
     def send_telemetry(self, m: Measurement, autopilot: Autopilot) -> None:
         """Every stream due at the measurement's sim time, and any one-off requested messages."""
+        self._last_m = m
         due = self.schedule.due(m.t_s) + self._requested
         self._requested = []
         # progress is news in any mode: a swarm follower's mirrors its leader's mission

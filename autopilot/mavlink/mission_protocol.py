@@ -2,7 +2,10 @@
 
 :class:`MissionProtocol` keeps the three stores a vehicle has (MISSION, FENCE, RALLY) and runs
 their transfers. It is fed decoded messages with ``handle(msg, now_s)`` and the passing of time
-with ``tick(now_s)``; both return an :class:`~autopilot.mavlink.effects.Outcome`.
+with ``tick(now_s)``; both return an :class:`~autopilot.mavlink.effects.Outcome`. ``now_s`` is the
+caller's clock, and the endpoint gives a monotonic wall clock, not the sim time: a transfer is a
+conversation with a ground station, which keeps wall time (at a 20x speed-up, a 1.5 s timeout in
+sim time would cancel the upload of a ground station that answers in 0.1 s).
 
 Upload (GCS -> airship)
     MISSION_COUNT starts it; the airship asks for each item with MISSION_REQUEST_INT, never the
@@ -47,9 +50,10 @@ Items and their checks. Every parameter the airship uses must be finite and in r
   NAV_FENCE_CIRCLE_INCLUSION/EXCLUSION (param1 radius > 0).
 * RALLY store: NAV_RALLY_POINT.
 
-Fence and rally lists are validated and kept (:attr:`MissionProtocol.fence`, ``.rally``), but the
-autopilot does not act on them yet: there is no geofence breach action, and RETURN flies home, not
-to a rally point.
+Fence and rally lists are validated, kept (:attr:`MissionProtocol.fence`, ``.rally``) and given to
+the autopilot with ``SetGeofence`` and ``SetRallyPoints`` effects when an upload completes or a
+store is cleared: the autopilot enforces the fence (autopilot/geofence.py, GF_ACTION) and RETURN
+flies to a rally point (RTL_TYPE). Zones are horizontal: a fence item's altitude is not used.
 
 Frames: MAV_FRAME_GLOBAL_RELATIVE_ALT(_INT) (altitude above home: down = -alt) and
 MAV_FRAME_GLOBAL(_INT) (AMSL: down = -(alt - home alt)) for items with a position; MAV_FRAME_MISSION
@@ -72,7 +76,15 @@ from dataclasses import dataclass, field
 from typing import ClassVar
 
 from autopilot.core import Autopilot, FlightMode
-from autopilot.mavlink.effects import NOTHING, Outcome, SetCurrentItem, SetMission
+from autopilot.geofence import FenceCircle, FencePolygon, RallyPoint
+from autopilot.mavlink.effects import (
+    NOTHING,
+    Outcome,
+    SetCurrentItem,
+    SetGeofence,
+    SetMission,
+    SetRallyPoints,
+)
 from autopilot.mavlink.geo import Home, deg_to_e7, e7_to_deg, geodetic_to_ned, ned_to_geodetic
 from autopilot.mavlink.messages import (
     DEFAULT_ADDRESS,
@@ -484,29 +496,7 @@ def wire_items_from_mission(items: Sequence[MissionItem], home: Home) -> tuple[W
     return tuple(out)
 
 
-# --- fence and rally, as kept (the autopilot does not act on them yet) -------------------------
-
-
-@dataclass(frozen=True, slots=True)
-class FencePolygon:
-    inclusion: bool
-    group: int  # inclusion group (MAVLink: inside all zones of one group, one group at least)
-    vertices_ne_m: tuple[tuple[float, float], ...]
-
-
-@dataclass(frozen=True, slots=True)
-class FenceCircle:
-    inclusion: bool
-    group: int
-    centre_ne_m: tuple[float, float]
-    radius_m: float
-
-
-@dataclass(frozen=True, slots=True)
-class RallyPoint:
-    north_m: float
-    east_m: float
-    down_m: float
+# --- fence and rally, as the autopilot takes them (autopilot/geofence.py) -----------------------
 
 
 def fence_zones(items: Sequence[WireItem], home: Home) -> tuple[FencePolygon | FenceCircle, ...]:
@@ -659,12 +649,12 @@ class MissionProtocol:
 
     @property
     def fence(self) -> tuple[FencePolygon | FenceCircle, ...]:
-        """The fence zones (validated and kept; the autopilot does not enforce them yet)."""
+        """The fence zones (a ``SetGeofence`` effect gives them to the autopilot)."""
         return self._fence
 
     @property
     def rally(self) -> tuple[RallyPoint, ...]:
-        """The rally points (validated and kept; RETURN does not use them yet)."""
+        """The rally points (a ``SetRallyPoints`` effect gives them to the autopilot)."""
         return self._rally
 
     @property
@@ -783,8 +773,10 @@ class MissionProtocol:
             effects = (SetMission(self._mission),)
         elif mission_type == FENCE:
             self._fence = fence_zones(items, self.home)
+            effects = (SetGeofence(self._fence),)
         else:
             self._rally = rally_points(items, self.home)
+            effects = (SetRallyPoints(self._rally),)
         ack = mission_ack_message(partner, mavlink.MAV_MISSION_ACCEPTED, mission_type)
         return Outcome((ack,), effects)
 
@@ -843,8 +835,12 @@ class MissionProtocol:
             if t == MISSION:
                 self._mission = ()
                 effects.append(SetMission(()))
-        self._fence = () if FENCE in cleared else self._fence
-        self._rally = () if RALLY in cleared else self._rally
+            elif t == FENCE:
+                self._fence = ()
+                effects.append(SetGeofence(()))
+            else:
+                self._rally = ()
+                effects.append(SetRallyPoints(()))
         self._last_accepted = None
         ack = mission_ack_message(partner, mavlink.MAV_MISSION_ACCEPTED, mission_type)
         return Outcome((ack,), tuple(effects))

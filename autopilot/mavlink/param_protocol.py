@@ -11,9 +11,16 @@ MAVLink's 16 characters.
   parameter another autopilot has (QGroundControl's PX4 plugin does) times out quietly instead of
   filling the log.
 * PARAM_SET: a known name with a value inside its bounds is applied (a ``SetParams`` effect) and
-  echoed with the new value; a value out of bounds (or not finite) is echoed with the OLD value,
-  as the protocol asks, and a STATUSTEXT says why; an unknown name is ignored with a STATUSTEXT.
-  The param_type of a PARAM_SET is not looked at: all values are REAL32.
+  echoed with the new value; a value out of bounds (or not finite, or not one of an enumeration's)
+  is echoed with the OLD value, as the protocol asks, a STATUSTEXT says why and a PARAM_ERROR
+  (VALUE_OUT_OF_RANGE) tells the GCS; an unknown name gets a STATUSTEXT and a PARAM_ERROR
+  (DOES_NOT_EXIST, index -1), and nothing else. The param_type of a PARAM_SET is not looked at:
+  all values are REAL32, so the C-cast and byte-wise encodings of MAVLink agree on every one.
+* PX4's names (``aliases`` and ``fixed``, autopilot.params' PX4_ALIASES and PX4_FIXED, given when
+  the heartbeat says MAV_AUTOPILOT_PX4) are served after the schema's, in the same list. An alias
+  reads and writes its tunable: one value, the tunable's bounds, and a change is announced with a
+  PARAM_VALUE for every name of that value (the one set first). A fixed value is read-only: a
+  PARAM_SET of it is echoed unchanged with a STATUSTEXT and a PARAM_ERROR (READ_ONLY).
 
 :class:`ParamStore` keeps the values and persists them: ``ParamStore.load(path)`` at start-up,
 ``save(path)`` after a change (the I/O shell does that when it sees a ``SetParams``). The file is
@@ -30,6 +37,7 @@ import json
 import logging
 import math
 import os
+from collections.abc import Sequence
 from pathlib import Path
 
 from autopilot.files import write_atomically
@@ -40,9 +48,10 @@ from autopilot.mavlink.messages import (
     MAVLinkMessage,
     is_for,
     mavlink,
+    sender_of,
     statustext,
 )
-from autopilot.params import PARAM_DEFS, AutopilotParams, check_param
+from autopilot.params import PARAM_DEFS, AutopilotParams, FixedParam, ParamAlias, check_param
 
 log = logging.getLogger(__name__)
 
@@ -137,9 +146,34 @@ class ParamStore:
 class ParamProtocol:
     """The parameter microservice of one airship over a :class:`ParamStore`."""
 
-    def __init__(self, store: ParamStore, own: Address = DEFAULT_ADDRESS) -> None:
+    def __init__(
+        self,
+        store: ParamStore,
+        own: Address = DEFAULT_ADDRESS,
+        aliases: Sequence[ParamAlias] = (),
+        fixed: Sequence[FixedParam] = (),
+    ) -> None:
+        """``aliases`` and ``fixed``: further names served after the store's (the endpoint gives
+        autopilot.params' PX4_ALIASES and PX4_FIXED when the heartbeat says MAV_AUTOPILOT_PX4)."""
         self.store = store
         self.own = own
+        self._target = {name: name for name in store.names}  # served name -> the tunable
+        self._target.update({a.name: a.target for a in aliases})
+        self._fixed = {f.name: f.value for f in fixed}
+        self.names: tuple[str, ...] = (*store.names, *(a.name for a in aliases), *self._fixed)
+        if len(set(self.names)) != len(self.names):
+            raise ValueError("a parameter name is served twice")
+        if any(t not in store.names for t in self._target.values()):
+            raise ValueError("an alias names no parameter of the store")
+        self._index = {name: i for i, name in enumerate(self.names)}
+
+    def __len__(self) -> int:
+        return len(self.names)
+
+    def value_of(self, name: str) -> float:
+        """The value served under ``name`` (a tunable, an alias of one, or a fixed value)."""
+        fixed = self._fixed.get(name)
+        return fixed if fixed is not None else self.store[self._target[name]]
 
     def handle(self, msg: MAVLinkMessage, now_s: float) -> Outcome:
         """``now_s`` is not needed by this protocol (it has no timers); every protocol takes it."""
@@ -147,49 +181,70 @@ class ParamProtocol:
         if kind not in _KINDS or not is_for(msg, self.own):
             return NOTHING
         if kind == "PARAM_REQUEST_LIST":
-            return Outcome(tuple(self.value_message(i) for i in range(len(self.store))))
+            return Outcome(tuple(self.value_message(i) for i in range(len(self))))
         if kind == "PARAM_REQUEST_READ":
             index = (
                 msg.param_index
                 if msg.param_index >= 0
-                else self.store.index_of(param_name(msg.param_id))
+                else self._index.get(param_name(msg.param_id))
             )
-            if index is None or not 0 <= index < len(self.store):
+            if index is None or not 0 <= index < len(self):
                 return NOTHING  # as PX4: no reply for a parameter we do not have
             return Outcome((self.value_message(index),))
-        return self._on_set(param_name(msg.param_id), float(msg.param_value))
+        return self._on_set(param_name(msg.param_id), float(msg.param_value), sender_of(msg))
 
-    def _on_set(self, name: str, value: float) -> Outcome:
-        index = self.store.index_of(name)
+    def _on_set(self, name: str, value: float, partner: Address) -> Outcome:
+        index = self._index.get(name)
         if index is None:
-            return Outcome((statustext(mavlink.MAV_SEVERITY_WARNING, f"Unknown parameter {name}"),))
-        old = self.store[name]
+            text = statustext(mavlink.MAV_SEVERITY_WARNING, f"Unknown parameter {name}")
+            error = _param_error(partner, name, -1, mavlink.MAV_PARAM_ERROR_DOES_NOT_EXIST)
+            return Outcome((text, error))
+        if name in self._fixed:
+            text = statustext(mavlink.MAV_SEVERITY_WARNING, f"{name} is read-only"[:50])
+            error = _param_error(partner, name, index, mavlink.MAV_PARAM_ERROR_READ_ONLY)
+            return Outcome((self.value_message(index), text, error))  # echo of the value kept
+        target = self._target[name]
+        old = self.store[target]
         try:
-            params = self.store.set(name, value)
+            params = self.store.set(target, value)
         except ValueError as exc:
-            warning = statustext(mavlink.MAV_SEVERITY_WARNING, _short_reason(name, value, exc))
-            return Outcome((self.value_message(index), warning))  # echo of the old value
-        effects = (SetParams(params),) if params[name] != old else ()
-        return Outcome((self.value_message(index),), effects)
+            warning = statustext(
+                mavlink.MAV_SEVERITY_WARNING, _short_reason(name, target, value, exc)
+            )
+            error = _param_error(partner, name, index, mavlink.MAV_PARAM_ERROR_VALUE_OUT_OF_RANGE)
+            return Outcome((self.value_message(index), warning, error))  # echo of the old value
+        if params[target] == old:
+            return Outcome((self.value_message(index),))
+        # the echo, then every other name of the same value, so that each GCS's cache stays true
+        twins = [i for i, n in enumerate(self.names) if n != name and self._target.get(n) == target]
+        messages = tuple(self.value_message(i) for i in (index, *twins))
+        return Outcome(messages, (SetParams(params),))
 
     def value_message(self, index: int) -> mavlink.MAVLink_param_value_message:
-        name = self.store.names[index]
+        name = self.names[index]
         return mavlink.MAVLink_param_value_message(
             param_id_bytes(name),
-            self.store[name],
+            self.value_of(name),
             mavlink.MAV_PARAM_TYPE_REAL32,
-            len(self.store),
+            len(self),
             index,
         )
 
 
-def _short_reason(name: str, value: float, exc: ValueError) -> str:
+def _param_error(partner: Address, name: str, index: int, error: int) -> MAVLinkMessage:
+    """PARAM_ERROR to the GCS whose PARAM_SET was refused (MAVLink's newer param protocol)."""
+    return mavlink.MAVLink_param_error_message(
+        partner.system_id, partner.component_id, param_id_bytes(name), index, error
+    )
+
+
+def _short_reason(name: str, target: str, value: float, exc: ValueError) -> str:
     """A refusal that fits STATUSTEXT's 50 characters: name, value, and the bounds."""
-    d = PARAM_DEFS[name]
+    d = PARAM_DEFS[target]
     if not math.isfinite(value):
         return f"{name}: {value} refused"
-    if d.min <= value <= d.max:
-        return str(exc)[:50]  # in bounds but refused (a whole number expected)
+    if d.min <= value <= d.max:  # in bounds but refused (a whole number, one of a list expected)
+        return str(exc).replace(target, name, 1)[:50]
     text = f"{name}: {value:g} not in [{d.min:g}, {d.max:g}]"
     return text if len(text) <= 50 else f"{name}: {value:g} out of bounds"
 

@@ -12,6 +12,7 @@ import math
 from dataclasses import dataclass, field
 
 from autopilot.core import Autopilot, FlightMode, Measurement
+from autopilot.geofence import BreachKind
 from autopilot.mavlink.geo import Home, deg_to_e7, ned_to_global_int
 from autopilot.mavlink.messages import mavlink
 
@@ -40,7 +41,16 @@ CAPABILITIES = (
     | M.MAV_PROTOCOL_CAPABILITY_MAVLINK2
     | M.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE
     | M.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY
+    | M.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
+    | M.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT
 )
+# FENCE_STATUS.breach_type of each rule (MAVLink has no kind for an exclusion zone: a boundary)
+FENCE_BREACH_TYPES = {
+    BreachKind.INCLUSION: M.FENCE_BREACH_BOUNDARY,
+    BreachKind.EXCLUSION: M.FENCE_BREACH_BOUNDARY,
+    BreachKind.MAX_DISTANCE: M.FENCE_BREACH_BOUNDARY,
+    BreachKind.MAX_HEIGHT: M.FENCE_BREACH_MAXALT,
+}
 FLIGHT_SW_VERSION = (0 << 24) | (1 << 16) | (0 << 8) | 255  # 0.1.0, release (MAVLink's packing)
 
 DEFAULT_RATES_HZ = {
@@ -57,6 +67,11 @@ DEFAULT_RATES_HZ = {
     M.MAVLINK_MSG_ID_WIND_COV: 1.0,
     M.MAVLINK_MSG_ID_HOME_POSITION: 0.5,
 }
+# Streams with something to say only sometimes: FENCE_STATUS while a fence is enabled (as ArduPilot
+# sends it; PX4 tells of a breach by STATUSTEXT and the mode change alone, which this airship does
+# too, and clears the geofence bit of SYS_STATUS's health while breached).
+CONDITIONAL_RATES_HZ = {M.MAVLINK_MSG_ID_FENCE_STATUS: 1.0}
+_RATES_HZ = {**DEFAULT_RATES_HZ, **CONDITIONAL_RATES_HZ}
 
 
 @dataclass
@@ -64,7 +79,7 @@ class TelemetrySchedule:
     """Which messages are due at a sim time; intervals per message id (<= 0 disables one)."""
 
     intervals_s: dict[int, float] = field(
-        default_factory=lambda: {k: 1.0 / v for k, v in DEFAULT_RATES_HZ.items()}
+        default_factory=lambda: {k: 1.0 / v for k, v in _RATES_HZ.items()}
     )
     _next_s: dict[int, float] = field(default_factory=dict)
 
@@ -73,7 +88,7 @@ class TelemetrySchedule:
         if interval_us < 0:
             self.intervals_s[msg_id] = -1.0
         elif interval_us == 0:
-            rate = DEFAULT_RATES_HZ.get(msg_id)
+            rate = _RATES_HZ.get(msg_id)
             self.intervals_s[msg_id] = 1.0 / rate if rate else -1.0
         else:
             self.intervals_s[msg_id] = interval_us * 1e-6
@@ -116,8 +131,20 @@ class TelemetryBuilder:
 
     def sys_status(self, m: Measurement, ap: Autopilot):
         volts_mv, amps_ca, remaining = self._battery()
-        return M.MAVLink_sys_status_message(SENSORS, SENSORS, SENSORS, 100, volts_mv, amps_ca, remaining,
+        present = SENSORS | (M.MAV_SYS_STATUS_GEOFENCE if ap.fence_enabled else 0)
+        healthy = present & ~M.MAV_SYS_STATUS_GEOFENCE if ap.fence_status.breach else present
+        return M.MAVLink_sys_status_message(present, present, healthy, 100, volts_mv, amps_ca, remaining,
                                             0, 0, 0, 0, 0, 0)  # fmt: skip
+
+    def fence_status(self, m: Measurement, ap: Autopilot):
+        """FENCE_STATUS while a fence is enabled (None otherwise: the stream is then silent)."""
+        if not ap.fence_enabled:
+            return None
+        status = ap.fence_status
+        kind = FENCE_BREACH_TYPES[status.breach.kind] if status.breach else M.FENCE_BREACH_NONE
+        t_ms = 0 if math.isnan(status.last_breach_t_s) else round(status.last_breach_t_s * 1000)
+        return M.MAVLink_fence_status_message(int(status.breach is not None), status.breach_count & 0xFFFF,
+                                              kind, t_ms & 0xFFFFFFFF, M.FENCE_MITIGATE_NONE)  # fmt: skip
 
     def gps_raw_int(self, m: Measurement, ap: Autopilot):
         g = ned_to_global_int(m.p_ned_m, self.home)
@@ -182,8 +209,8 @@ class TelemetryBuilder:
                                                [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0)  # fmt: skip
 
     def autopilot_version(self, m: Measurement, ap: Autopilot):
-        """AUTOPILOT_VERSION with the capabilities this airship really has (no FTP, no offboard
-        position targets yet), so QGroundControl fetches parameters with PARAM_REQUEST_LIST."""
+        """AUTOPILOT_VERSION with the capabilities this airship really has (offboard position
+        targets, no FTP, so QGroundControl fetches parameters with PARAM_REQUEST_LIST)."""
         return M.MAVLink_autopilot_version_message(
             CAPABILITIES,
             FLIGHT_SW_VERSION,
@@ -270,4 +297,5 @@ _BUILDERS = {
     M.MAVLINK_MSG_ID_WIND_COV: TelemetryBuilder.wind_cov,
     M.MAVLINK_MSG_ID_HOME_POSITION: TelemetryBuilder.home_position,
     M.MAVLINK_MSG_ID_AUTOPILOT_VERSION: TelemetryBuilder.autopilot_version,
+    M.MAVLINK_MSG_ID_FENCE_STATUS: TelemetryBuilder.fence_status,
 }

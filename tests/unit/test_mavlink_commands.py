@@ -32,6 +32,8 @@ from autopilot.mavlink.command_protocol import (
 )
 from autopilot.mavlink.effects import (
     Arm,
+    EngageFollowTarget,
+    EngageOffboard,
     RequestMessage,
     SetCruiseSpeed,
     SetCurrentItem,
@@ -262,10 +264,13 @@ def test_set_mode_with_a_heartbeats_mode_gives_a_mode_with_that_heartbeat(mode):
     if mode is FlightMode.LAND:
         assert effects == ()  # already there
         return
-    (effect,) = effects
+    effect, *engage = effects
     assert heartbeat_modes(effect.mode, True) == (base, custom)
     if mode in SETPOINT_FOR and mode is not FlightMode.GUIDED:
         assert effect == SetMode(mode, SETPOINT_FOR[mode])
+    # OFFBOARD and FOLLOW_TARGET tell the shell to watch their streams
+    watched = {FlightMode.TARGET: [EngageFollowTarget()]}
+    assert engage == watched.get(mode, [EngageOffboard(mode)] if main == 6 else [])
 
 
 @pytest.mark.parametrize(
@@ -315,7 +320,10 @@ def test_offboard_needs_a_setpoint_stream():
     assert result_of(long(M.MAV_CMD_DO_SET_MODE, CUSTOM, 6, 0)) == M.MAV_RESULT_TEMPORARILY_REJECTED
     streaming = VehicleState((0.0, 0.0, -50.0), offboard_setpoint=VelocitySetpoint(1.0, 0.0))
     _, effects, _ = run(long(M.MAV_CMD_DO_SET_MODE, CUSTOM, 6, 0), streaming)
-    assert effects == (SetMode(FlightMode.VELOCITY, VelocitySetpoint(1.0, 0.0)),)
+    assert effects == (
+        SetMode(FlightMode.VELOCITY, VelocitySetpoint(1.0, 0.0)),
+        EngageOffboard(FlightMode.VELOCITY),
+    )
 
 
 @pytest.mark.parametrize(

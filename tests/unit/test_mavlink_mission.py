@@ -12,7 +12,13 @@ import math
 import pytest
 
 from autopilot.core import Autopilot, FlightMode
-from autopilot.mavlink.effects import SetCurrentItem, SetMission, apply_effect
+from autopilot.mavlink.effects import (
+    SetCurrentItem,
+    SetGeofence,
+    SetMission,
+    SetRallyPoints,
+    apply_effect,
+)
 from autopilot.mavlink.geo import Home, deg_to_e7, ned_to_geodetic
 from autopilot.mavlink.messages import mavlink
 from autopilot.mavlink.mission_protocol import (
@@ -450,6 +456,7 @@ def test_clear_all_types_clears_fence_and_rally_too(loaded):
     out = loaded.handle(wire(all_types), 0.0)
     assert ack_of(out).type == R.MAV_MISSION_ACCEPTED
     assert loaded.mission == () and loaded.rally == () and loaded.items(RALLY) == ()
+    assert out.effects == (SetMission(()), SetGeofence(()), SetRallyPoints(()))
 
 
 def test_set_current(loaded):
@@ -502,7 +509,8 @@ def test_fence_upload_keeps_polygons_and_circles_and_leaves_the_mission(loaded):
     items.append(fence(4, CIRCLE_OUT, (100, 100), 30.0))
     requested, out = upload(loaded, items, FENCE)
     assert requested == [0, 1, 2, 3, 4]
-    assert ack_of(out).type == R.MAV_MISSION_ACCEPTED and out.effects == ()
+    assert ack_of(out).type == R.MAV_MISSION_ACCEPTED
+    assert out.effects == (SetGeofence(loaded.fence),)  # the autopilot enforces it
     polygon, circle = loaded.fence
     assert isinstance(polygon, FencePolygon) and polygon.inclusion and polygon.group == 1
     assert [(round(n), round(e)) for n, e in polygon.vertices_ne_m] == square
@@ -537,7 +545,8 @@ def test_rally_points_are_kept_in_local_ned(loaded):
         item(1, R.MAV_CMD_NAV_RALLY_POINT, (0, -300), 700, AMSL, mission_type=RALLY),
     ]
     _, out = upload(loaded, items, RALLY)
-    assert ack_of(out).type == R.MAV_MISSION_ACCEPTED and out.effects == ()
+    assert ack_of(out).type == R.MAV_MISSION_ACCEPTED
+    assert out.effects == (SetRallyPoints(loaded.rally),)  # RETURN may fly to them
     a, b = loaded.rally
     assert isinstance(a, RallyPoint)
     assert (a.north_m, a.down_m) == (pytest.approx(200.0, abs=0.02), pytest.approx(-50.0))

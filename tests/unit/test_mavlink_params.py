@@ -107,22 +107,34 @@ def test_set_of_the_present_value_echoes_without_an_effect(proto):
 @pytest.mark.parametrize("value", [5000.0, 1.0, float("nan"), float("inf")])
 def test_set_out_of_range_echoes_the_old_value_and_says_why(proto, value):
     out = proto.handle(wire(param_set("RTL_ALT", value)), 0.0)
-    echo, text = received(out)
+    echo, text, error = received(out)
     assert (echo.get_type(), echo.param_id, echo.param_value) == ("PARAM_VALUE", "RTL_ALT", 100.0)
     assert text.get_type() == "STATUSTEXT" and text.severity == mavlink.MAV_SEVERITY_WARNING
+    assert (error.get_type(), error.param_id, error.param_index, error.error) == (
+        "PARAM_ERROR",
+        "RTL_ALT",
+        NAMES.index("RTL_ALT"),
+        mavlink.MAV_PARAM_ERROR_VALUE_OUT_OF_RANGE,
+    )
+    assert (error.target_system, error.target_component) == (255, 190)  # to the GCS that set it
     assert text.text.startswith("RTL_ALT:") and len(text.text) <= 50
     assert out.effects == () and proto.store["RTL_ALT"] == 100.0
 
 
 def test_set_out_of_range_names_the_bounds(proto):
-    (_, text) = received(proto.handle(wire(param_set("RTL_ALT", 5000.0)), 0.0))
+    (_, text, _) = received(proto.handle(wire(param_set("RTL_ALT", 5000.0)), 0.0))
     assert text.text == "RTL_ALT: 5000 not in [5, 1000]"
 
 
 def test_set_of_an_unknown_name_is_ignored_with_a_statustext(proto):
     out = proto.handle(wire(param_set("NOT_A_PARAM", 1.0)), 0.0)
-    (text,) = received(out)
+    text, error = received(out)
     assert text.get_type() == "STATUSTEXT" and "NOT_A_PARAM" in text.text
+    assert (error.get_type(), error.param_index, error.error) == (
+        "PARAM_ERROR",
+        -1,
+        mavlink.MAV_PARAM_ERROR_DOES_NOT_EXIST,
+    )
     assert out.effects == ()
 
 

@@ -93,7 +93,8 @@ def test_autopilot_version_claims_only_what_the_airship_does():
     assert v.capabilities & mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT
     assert v.capabilities & mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2
     assert not v.capabilities & mavlink.MAV_PROTOCOL_CAPABILITY_FTP
-    assert not v.capabilities & mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
+    assert v.capabilities & mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
+    assert v.capabilities & mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT
 
 
 def test_battery_is_drawn_by_thrust_by_momentum_theory():

@@ -1,0 +1,224 @@
+"""The MAVLink endpoint in one process over loopback UDP, driven by a clock the test holds: the
+protocols' timers follow the wall clock, not the sim time the node passes; the offboard stream
+reaches the commands (DO_SET_MODE OFFBOARD), the heartbeat shows it, and its loss fails safe."""
+
+from __future__ import annotations
+
+import math
+import socket
+import time
+
+import pytest
+
+from autopilot.core import Autopilot, FlightMode, Measurement, TargetSetpoint
+from autopilot.mavlink.endpoint import MavlinkEndpoint
+from autopilot.mavlink.messages import mavlink
+from autopilot.trim import load_trim_table
+from sim_bridge.noamay import noamay_params
+
+M = mavlink
+NAN = math.nan
+CUSTOM = M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+P = noamay_params()
+VELOCITY_MASK = 0b0000_1001_1100_0111  # MAVSDK's set_velocity_ned: ignore x y z, accel, yaw rate
+HERE = (0.0, 0.0, -150.0)
+
+
+class FakeClock:
+    def __init__(self) -> None:
+        self.t = 100.0
+
+    def __call__(self) -> float:
+        return self.t
+
+
+class Gcs:
+    """A ground station socket talking to the endpoint's API link."""
+
+    def __init__(self) -> None:
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", 0))
+        self.sock.settimeout(0.2)
+        self.mav = M.MAVLink(None, srcSystem=245, srcComponent=190)
+        self.parser = M.MAVLink(None)
+        self.parser.robust_parsing = True
+        self.airship: tuple[str, int] | None = None
+
+    @property
+    def port(self) -> int:
+        return self.sock.getsockname()[1]
+
+    def send(self, msg) -> None:
+        self.sock.sendto(msg.pack(self.mav), self.airship)
+
+    def received(self) -> list:
+        """Everything that has arrived (the endpoint answered before returning from poll)."""
+        out = []
+        self.sock.settimeout(0.05)
+        while True:
+            try:
+                data, _ = self.sock.recvfrom(65535)
+            except (TimeoutError, BlockingIOError):
+                return out
+            out += [m for m in self.parser.parse_buffer(data) or [] if m.get_type() != "BAD_DATA"]
+
+    def close(self) -> None:
+        self.sock.close()
+
+
+@pytest.fixture
+def rig():
+    clock, gcs = FakeClock(), Gcs()
+    target: list[TargetSetpoint | None] = [None]
+    endpoint = MavlinkEndpoint(1, api_port=gcs.port, gcs_port=None, clock=clock,
+                               target_source=lambda: target[0])  # fmt: skip
+    gcs.airship = endpoint.links[0].sock.getsockname()
+    autopilot = Autopilot(P, load_trim_table(P))
+    try:
+        yield clock, gcs, endpoint, autopilot, target
+    finally:
+        endpoint.close()
+        gcs.close()
+
+
+def settle(endpoint, autopilot, sim_s=0.0) -> None:
+    """Let datagrams cross loopback, then one poll and tick of the endpoint at sim time ``sim_s``."""
+    time.sleep(0.02)
+    endpoint.poll(sim_s, autopilot, HERE)
+    endpoint.tick(sim_s)
+
+
+def of_type(msgs, kind: str) -> list:
+    return [m for m in msgs if m.get_type() == kind]
+
+
+def test_mission_upload_retries_follow_the_wall_clock_not_the_sim_time(rig):
+    clock, gcs, endpoint, ap, _ = rig
+    gcs.send(M.MAVLink_mission_count_message(1, 1, 2, M.MAV_MISSION_TYPE_MISSION))
+    settle(endpoint, ap, sim_s=0.0)
+    (request,) = of_type(gcs.received(), "MISSION_REQUEST_INT")
+    assert request.seq == 0
+    # a 20x speed-up: 1.4 s of wall time is 28 s of sim time; no retry, no cancel
+    clock.t += 1.4
+    settle(endpoint, ap, sim_s=28.0)
+    assert gcs.received() == []
+    clock.t += 0.2  # 1.6 s of wall time since the request: asked again, once
+    settle(endpoint, ap, sim_s=32.0)
+    (again,) = of_type(gcs.received(), "MISSION_REQUEST_INT")
+    assert again.seq == 0
+    # and a full 5 retries later (7.5 s of wall time), the upload is given up
+    for _ in range(5):
+        clock.t += 1.6
+        settle(endpoint, ap, sim_s=1000.0)
+    acks = of_type(gcs.received(), "MISSION_ACK")
+    assert [a.type for a in acks] == [M.MAV_MISSION_OPERATION_CANCELLED]
+
+
+def _velocity_setpoint(vx: float, vy: float):
+    return M.MAVLink_set_position_target_local_ned_message(
+        0, 1, 1, M.MAV_FRAME_LOCAL_NED, VELOCITY_MASK, 0, 0, 0, vx, vy, 0.0, 0, 0, 0, 0, 0
+    )
+
+
+def _offboard(gcs):
+    gcs.send(
+        M.MAVLink_command_long_message(1, 1, M.MAV_CMD_DO_SET_MODE, 0, CUSTOM, 6, 0, 0, 0, 0, 0)
+    )
+
+
+def _heartbeat_main_mode(endpoint, ap) -> int:
+    m = Measurement(0.0, HERE, (0.0, 0.0, 0.0), 0.0, 0.0, 0.0, (0.0, 0.0, 0.0), (3.0, 0.0, 0.0),
+                    (0.0, 0.0, 0.0), (0.0,) * 4)  # fmt: skip
+    return (endpoint.telemetry.heartbeat(m, ap).custom_mode >> 16) & 0xFF
+
+
+def test_offboard_needs_the_stream_flies_it_shows_it_and_fails_safe_when_it_stops(rig):
+    clock, gcs, endpoint, ap, _ = rig
+    _offboard(gcs)
+    settle(endpoint, ap)
+    (ack,) = of_type(gcs.received(), "COMMAND_ACK")
+    assert ack.result == M.MAV_RESULT_TEMPORARILY_REJECTED  # no stream yet
+
+    gcs.send(_velocity_setpoint(0.0, 3.0))
+    settle(endpoint, ap)
+    assert ap.mode is FlightMode.HOLD  # a proof of life only
+    clock.t += 0.3
+    _offboard(gcs)
+    settle(endpoint, ap)
+    (ack,) = of_type(gcs.received(), "COMMAND_ACK")
+    assert ack.result == M.MAV_RESULT_ACCEPTED
+    assert ap.mode is FlightMode.VELOCITY and ap._state.setpoint.v_east_mps == 3.0
+    assert _heartbeat_main_mode(endpoint, ap) == 6  # PX4's OFFBOARD
+
+    for _ in range(3):  # the stream goes on at 5 Hz, each setpoint flown
+        clock.t += 0.2
+        gcs.send(_velocity_setpoint(1.0, 2.0))
+        settle(endpoint, ap, sim_s=500.0)  # the sim time is never looked at
+    assert ap.mode is FlightMode.VELOCITY and ap._state.setpoint.v_north_mps == 1.0
+
+    clock.t += 0.99  # silent for 0.99 s: still OFFBOARD
+    settle(endpoint, ap)
+    assert ap.mode is FlightMode.VELOCITY
+    clock.t += 0.02  # 1.01 s > COM_OF_LOSS_T
+    settle(endpoint, ap)
+    assert ap.mode is FlightMode.HOLD
+    texts = [t.text for t in of_type(gcs.received(), "STATUSTEXT")]
+    assert any("Offboard signal lost" in t for t in texts), texts
+    assert _heartbeat_main_mode(endpoint, ap) == 4  # AUTO (LOITER)
+
+
+def test_a_command_mode_change_ends_offboard_without_a_failsafe(rig):
+    clock, gcs, endpoint, ap, _ = rig
+    gcs.send(_velocity_setpoint(0.0, 3.0))
+    _offboard(gcs)
+    settle(endpoint, ap)
+    assert ap.mode is FlightMode.VELOCITY
+    gcs.send(
+        M.MAVLink_command_long_message(1, 1, M.MAV_CMD_NAV_RETURN_TO_LAUNCH, 0, 0, 0, 0, 0, 0, 0, 0)
+    )
+    settle(endpoint, ap)
+    assert ap.mode is FlightMode.RETURN
+    gcs.received()
+    clock.t += 5.0
+    settle(endpoint, ap)
+    assert ap.mode is FlightMode.RETURN
+    assert not of_type(gcs.received(), "STATUSTEXT")
+
+
+def test_follow_target_takes_the_process_target_and_then_the_follow_target_stream(rig):
+    _, gcs, endpoint, ap, target = rig
+    target[0] = TargetSetpoint(500.0, 0.0, 1.0, 0.0)  # the swarm agent's target
+    gcs.send(
+        M.MAVLink_command_long_message(1, 1, M.MAV_CMD_DO_SET_MODE, 0, CUSTOM, 4, 8, 0, 0, 0, 0)
+    )
+    settle(endpoint, ap)
+    (ack,) = of_type(gcs.received(), "COMMAND_ACK")
+    assert ack.result == M.MAV_RESULT_ACCEPTED
+    assert ap.mode is FlightMode.TARGET and ap._state.setpoint == target[0]
+
+    from autopilot.mavlink.geo import Home, deg_to_e7, ned_to_geodetic
+
+    lat, lon, _ = ned_to_geodetic(200.0, 100.0, 0.0, Home())
+    nan = math.nan
+    gcs.send(M.MAVLink_follow_target_message(0, 1, deg_to_e7(lat), deg_to_e7(lon), 600.0, [nan] * 3,
+                                             [nan] * 3, [1.0, nan, nan, nan], [nan] * 3, [nan] * 3,
+                                             0))  # fmt: skip
+    settle(endpoint, ap)
+    sp = ap._state.setpoint
+    assert (sp.north_m, sp.east_m) == pytest.approx((200.0, 100.0), abs=0.05)
+    assert (sp.v_north_mps, sp.v_east_mps) == (0.0, 0.0)
+
+
+def test_offboard_position_setpoints_fly_guided_and_the_heartbeat_says_offboard(rig):
+    _, gcs, endpoint, ap, _ = rig
+    position_mask = 0b0000_1001_1111_1000  # MAVSDK's set_position_ned: ignore v, accel, yaw rate
+    gcs.send(M.MAVLink_set_position_target_local_ned_message(
+        0, 1, 1, M.MAV_FRAME_LOCAL_NED, position_mask, 300.0, 0.0, -150.0, 0, 0, 0, 0, 0, 0, 0, 0))  # fmt: skip
+    _offboard(gcs)
+    settle(endpoint, ap)
+    assert ap.mode is FlightMode.GUIDED and ap._state.setpoint.north_m == 300.0
+    assert _heartbeat_main_mode(endpoint, ap) == 6  # OFFBOARD, where a goto shows Hold
+    gcs.send(M.MAVLink_command_long_message(1, 1, M.MAV_CMD_DO_REPOSITION, 0, -1, 1, 0, NAN,
+                                            -22.81, -47.06, NAN))  # fmt: skip
+    settle(endpoint, ap)
+    assert ap.mode is FlightMode.GUIDED and _heartbeat_main_mode(endpoint, ap) == 4  # a goto now
