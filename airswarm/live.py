@@ -11,13 +11,16 @@ airships 60 m apart at 150 m, a 3 m/s wind from the west, moderate turbulence.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import signal
 import sys
 import threading
 
 from airswarm.scenario import Scenario, ScenarioError, load_scenario
+from autopilot.params import PARAM_DEFS
 
 DEFAULT_WORLD_ID = "default"
+MESH_CONFIG_HELP = "JSON file of Zenoh user/password and TLS settings (docs/mesh-security.md)"
 
 
 def _default_world(n: int, seed: int):
@@ -50,10 +53,13 @@ def _load(path: str | None) -> Scenario | None:
 def world_main(args: argparse.Namespace) -> int:
     import zenoh
 
-    from sim_bridge.lockstep import zenoh_peer_config
     from sim_bridge.world import World
     from sim_bridge.world_server import WorldServer, print_status
+    from sim_bridge.zenoh_config import WORLD_NODE, build_config, use_runtime_threads
 
+    use_runtime_threads()  # a link lost with data unsent must not stall the others
+    security = _mesh_security(args.mesh_config, WORLD_NODE)
+    options = _checked(lambda: world_link_options([args.listen], [], security))
     scenario = _load(args.scenario)
     config = (
         scenario.world_config(args.seed)
@@ -61,7 +67,7 @@ def world_main(args: argparse.Namespace) -> int:
         else _default_world(args.airships, args.seed or 0)
     )
     world = World(config)
-    with zenoh.open(zenoh_peer_config([args.listen], [])) as session:
+    with zenoh.open(build_config(options)) as session:
         server = WorldServer(world, session, args.world_id, args.speedup, args.control_rate_hz,
                              args.answer_timeout_s, status=print_status)  # fmt: skip
         _stop_on_signals(server.stop)
@@ -72,19 +78,26 @@ def world_main(args: argparse.Namespace) -> int:
 def autopilot_main(args: argparse.Namespace) -> int:
     import zenoh
 
-    from autopilot.core import Autopilot, FlightMode
+    from autopilot.core import Autopilot, FlightMode, InnerLoop
     from autopilot.node import AutopilotNode
     from autopilot.params import AutopilotParams
     from autopilot.trim import load_trim_table
-    from sim_bridge.lockstep import zenoh_peer_config
     from sim_bridge.noamay import noamay_params
-    from sim_bridge.zenoh_config import build_config, peer_options
+    from sim_bridge.world import AirshipModel
+    from sim_bridge.zenoh_config import airship_node, build_config, use_runtime_threads
 
+    use_runtime_threads()  # a cut radio link must not stall the world link for 10 s
+    security = _mesh_security(args.mesh_config, airship_node(args.sysid))
+    world_link, radio = _checked(lambda: autopilot_mesh_options(args, security))
     scenario = _load(args.scenario)
     params = noamay_params()
     ap_params = AutopilotParams.from_values(dict(scenario.autopilot_params)) if scenario else None
-    autopilot = Autopilot(params, load_trim_table(params), ap_params)
-    if scenario and scenario.mission:
+    kinematic = scenario is not None and scenario.model is AirshipModel.KINEMATIC
+    inner = InnerLoop.KINEMATIC if kinematic else InnerLoop.SMC  # as the world flies the airship
+    autopilot = Autopilot(params, load_trim_table(params), ap_params, inner)
+    if (
+        scenario and scenario.mission and not scenario.controller.is_swarm
+    ):  # a swarm's comes by MAVLink
         autopilot.set_mission(scenario.mission)
         spec = next((a for a in scenario.airships if a.sysid == args.sysid), None)
         if spec is not None and spec.mode == "mission":
@@ -103,15 +116,21 @@ def autopilot_main(args: argparse.Namespace) -> int:
         tcp_port=args.tcp_port,
         signing=signing_key(args.signing_key) if args.signing_key else None,
     )
-    autopilot.set_params(endpoint.param_store.params)  # the values a previous run saved
-    if scenario and scenario.mission:
+    store = endpoint.param_store  # values a previous run saved (PARAM_SET) win over the scenario's
+    for name, value in scenario.autopilot_params if scenario else ():
+        if store[name] == PARAM_DEFS[name].default:
+            store.set(name, value)
+    autopilot.set_params(store.params)
+    if scenario and scenario.mission and not scenario.controller.is_swarm:
         endpoint.missions.load_mission(scenario.mission)
-    if args.controller == "none":
-        config = zenoh_peer_config(["tcp/127.0.0.1:0"], [args.connect])
-    else:  # the swarm's short lease: a frozen agent or a cut link is noticed within about 1.5 s
-        config = build_config(peer_options(["tcp/127.0.0.1:0"], [args.connect]))
-    with zenoh.open(config) as session:
-        swarm = _swarm_node(args, session, autopilot) if args.controller != "none" else None
+    with contextlib.ExitStack() as sessions:
+        session = sessions.enter_context(zenoh.open(build_config(world_link)))
+        swarm_session = session  # shared, unless the swarm has its radio apart from the world link
+        if radio is not None:
+            swarm_session = sessions.enter_context(zenoh.open(build_config(radio)))
+        swarm = _swarm_node(args, swarm_session, autopilot) if args.controller != "none" else None
+        if swarm is not None:  # FOLLOW_TARGET from the ground tracks the target the mesh reports
+            endpoint.target_source = swarm.target_setpoint
         node = AutopilotNode(
             autopilot, session, args.sysid, args.world_id, mavlink=endpoint, swarm=swarm
         )
@@ -124,6 +143,62 @@ def autopilot_main(args: argparse.Namespace) -> int:
             swarm.close()
     endpoint.close()
     return 0
+
+
+def world_link_options(listen: list[str], connect: list[str], security=None):
+    """A session of the world link: Zenoh's own lease (the link is an airship's wiring, not a radio)."""
+    from sim_bridge.zenoh_config import ZENOH_DEFAULT_LEASE_S, peer_options
+
+    return peer_options(listen, connect, lease_s=ZENOH_DEFAULT_LEASE_S, reconnect_s=None,
+                        security=security)  # fmt: skip
+
+
+def autopilot_mesh_options(args: argparse.Namespace, security=None):
+    """(world link, swarm radio) session options of one autopilot; the radio is None when shared.
+
+    By default one session carries both, with the swarm's 1 s lease when a swarm controller runs,
+    so a cut link cuts the airship from the world as well. With ``--swarm-listen`` or
+    ``--swarm-connect`` the swarm mesh has a session of its own (the airship's radio, the swarm's
+    1 s lease) and the world link keeps Zenoh's lease: cutting the radio leaves the airship's
+    sensors and actuators, as on a real airship.
+    """
+    from sim_bridge.zenoh_config import MeshConfigError, peer_options
+
+    separate = bool(args.swarm_listen or args.swarm_connect)
+    if separate and args.controller == "none":
+        raise MeshConfigError("--swarm-listen/--swarm-connect need a swarm --controller")
+    proto = args.connect.split("/", 1)[0]
+    listen = [args.listen or f"{proto}/127.0.0.1:0"]
+    if args.controller == "none" or separate:
+        world = world_link_options(listen, [args.connect], security)
+    else:  # the swarm's short lease: a frozen agent or a cut link is noticed within about 1.5 s
+        world = peer_options(listen, [args.connect], security=security)
+    if not separate:
+        return world, None
+    connect = list(args.swarm_connect or ())
+    radio_proto = (connect[0] if connect else args.swarm_listen[0]).split("/", 1)[0]
+    listen = list(args.swarm_listen or (f"{radio_proto}/127.0.0.1:0",))
+    return world, peer_options(listen, connect, security=security)
+
+
+def _mesh_security(path: str | None, name: str):
+    """This node's ``MeshSecurity`` from ``--mesh-config``, or None; a bad file stops (exit 2)."""
+    if path is None:
+        return None
+    from sim_bridge.zenoh_config import load_mesh_security
+
+    return _checked(lambda: load_mesh_security(path, name))
+
+
+def _checked(build):
+    """``build()``, or exit 2 with its reason when the mesh options are refused."""
+    from sim_bridge.zenoh_config import MeshConfigError
+
+    try:
+        return build()
+    except MeshConfigError as e:
+        print(f"airswarm: {e}", file=sys.stderr)
+        raise SystemExit(2) from None
 
 
 def _swarm_node(args: argparse.Namespace, session, autopilot):
@@ -169,11 +244,24 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--answer-timeout-s", type=float, default=0.5)
     w.add_argument("--listen", default="tcp/127.0.0.1:7447")
     w.add_argument("--world-id", default=DEFAULT_WORLD_ID)
+    w.add_argument("--mesh-config", default=None, help=MESH_CONFIG_HELP)
     w.set_defaults(func=world_main)
     a = sub.add_parser("autopilot", help="one airship's autopilot")
     a.add_argument("--sysid", type=int, required=True)
     a.add_argument("--scenario", default=None)
-    a.add_argument("--connect", default="tcp/127.0.0.1:7447")
+    a.add_argument("--connect", default="tcp/127.0.0.1:7447", help="the world's Zenoh endpoint")
+    a.add_argument(
+        "--listen", default=None, help="the world link's own endpoint (default PROTO/127.0.0.1:0)"
+    )
+    a.add_argument(
+        "--swarm-listen", action="append", default=None, metavar="ENDPOINT",
+        help="give the swarm mesh its own session (the airship's radio), listening here; repeatable",
+    )  # fmt: skip
+    a.add_argument(
+        "--swarm-connect", action="append", default=None, metavar="ENDPOINT",
+        help="an endpoint of the swarm's own session to dial (other airships' radios); repeatable",
+    )  # fmt: skip
+    a.add_argument("--mesh-config", default=None, help=MESH_CONFIG_HELP)
     a.add_argument("--world-id", default=DEFAULT_WORLD_ID)
     a.add_argument(
         "--api-port", type=int, default=None, help="MAVLink API port (default 14540 + sysid - 1)"

@@ -17,8 +17,14 @@ import threading
 import time
 from pathlib import Path
 
-from airswarm.live import parse_home
+from airswarm.live import MESH_CONFIG_HELP, parse_home
 from autopilot.mavlink.endpoint import API_BASE_PORT, GCS_PORT
+from sim_bridge.zenoh_config import (
+    WORLD_NODE,
+    MeshConfigError,
+    endpoint_protocol,
+    load_mesh_security,
+)
 
 STOP_TIMEOUT_S = 10.0
 
@@ -31,8 +37,23 @@ def free_tcp_port() -> int:
 
 def run_up(args) -> int:
     scenario_args = ["--scenario", args.scenario] if args.scenario else []
+    proto = "tcp"
+    mesh_args = []
+    if args.mesh_config:  # checked here once, so a bad file stops before anything starts
+        try:
+            proto = endpoint_protocol(load_mesh_security(args.mesh_config, WORLD_NODE))
+        except MeshConfigError as e:
+            print(f"airswarm up: {e}", file=sys.stderr)
+            return 2
+        mesh_args = ["--mesh-config", str(Path(args.mesh_config).absolute())]
+    if args.swarm_port is not None and args.controller == "none":
+        print("airswarm up: --swarm-port needs a swarm --controller", file=sys.stderr)
+        return 2
     world_port = args.world_port or free_tcp_port()
-    endpoint = f"tcp/127.0.0.1:{world_port}"
+    endpoint = f"{proto}/127.0.0.1:{world_port}"
+    swarm_seed = None  # the swarm's own sessions (radios): airship 1 listens here, the rest dial it
+    if args.swarm_port is not None:
+        swarm_seed = f"{proto}/127.0.0.1:{args.swarm_port or free_tcp_port()}"
     state_dir = Path(args.state_dir)
     state_dir.mkdir(parents=True, exist_ok=True)
     python = sys.executable
@@ -47,7 +68,7 @@ def run_up(args) -> int:
     try:
         world = subprocess.Popen(
             [python, "-m", "airswarm.live", "world", "--airships", str(args.airships), "--listen", endpoint,
-             "--speedup", str(args.speedup), *scenario_args],
+             "--speedup", str(args.speedup), *scenario_args, *mesh_args],
             stdout=subprocess.DEVNULL if args.json else None,
         )  # fmt: skip
         children.append(("world", world))
@@ -57,7 +78,11 @@ def run_up(args) -> int:
                    "--api-port", str(api_port), "--gcs-port", str(args.gcs_port),
                    "--params-file", str(state_dir / f"params_{k}.json"), "--tlog", str(state_dir / f"airship_{k}.tlog"),
                    "--controller", args.controller, "--swarm-log", str(state_dir / f"swarm_{k}.csv"),
-                   *scenario_args]  # fmt: skip
+                   *scenario_args, *mesh_args]  # fmt: skip
+            if swarm_seed is not None and k == 1:
+                cmd += ["--swarm-listen", swarm_seed]
+            elif swarm_seed is not None:
+                cmd += ["--swarm-listen", f"{proto}/127.0.0.1:0", "--swarm-connect", swarm_seed]
             if args.home:
                 cmd += ["--home", ",".join(str(v) for v in args.home)]
             if args.tcp_base_port:
@@ -131,6 +156,12 @@ def add_parser(sub) -> None:
         default=None,
         help="MAVLink 2 signing passphrase: unsigned commands refused",
     )
+    up.add_argument(
+        "--swarm-port", type=int, default=None,
+        help="give the swarm mesh its own Zenoh sessions, apart from the world link (each airship's "
+             "radio), seeded at this port (0: any free one); default: one session for both",
+    )  # fmt: skip
+    up.add_argument("--mesh-config", default=None, help=MESH_CONFIG_HELP)
     up.add_argument(
         "--state-dir", default="out/state", help="where each airship keeps its parameters"
     )

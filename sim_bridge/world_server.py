@@ -25,6 +25,8 @@ import numpy as np
 from sim_bridge import lockstep
 from sim_bridge.world import World
 
+PACE_SLACK_S = 0.25  # wall time the world may fall behind its pace and still make it up
+
 
 @dataclass
 class WorldServerStats:
@@ -36,6 +38,7 @@ class WorldServerStats:
     stale_or_duplicate: int = 0  # answers for another frame, dropped
     malformed: int = 0  # payloads that were not airswarm actuator messages
     uncontrolled: list[int] = field(default_factory=list)  # sysids with no live autopilot
+    pace_resets: int = 0  # times the world fell behind its pace by more than PACE_SLACK_S
 
 
 class WorldServer:
@@ -64,6 +67,10 @@ class WorldServer:
             k: session.declare_publisher(lockstep.sensors_key(world_id, k)) for k in self.sysids
         }
         self._status_pub = session.declare_publisher(lockstep.status_key(world_id))
+        self._target_pubs = [
+            session.declare_publisher(lockstep.target_key(world_id, j))
+            for j in range(len(world.targets))
+        ]
         self._sub = session.declare_subscriber(lockstep.actuators_key(world_id), self._on_actuators)
         self._live_sub = session.liveliness().declare_subscriber(
             lockstep.autopilot_token_key(world_id), self._on_liveliness, history=True
@@ -74,6 +81,8 @@ class WorldServer:
         try:
             msg = lockstep.decode_actuators(bytes(sample.payload.to_bytes()))
         except lockstep.WireError:
+            msg = None
+        if msg is None or len(msg.u) != self.world.U_cmd.shape[1]:  # not this world's model
             with self._cond:
                 self.stats.malformed += 1
             return
@@ -115,6 +124,10 @@ class WorldServer:
                 self._publishers[sysid].put(
                     lockstep.encode_sensors(sysid, world.sensors(sysid - 1))
                 )
+            for j, (pub, target) in enumerate(zip(self._target_pubs, world.targets, strict=True)):
+                report = lockstep.TargetReport(j, frame, world.t_s, tuple(map(float, target.p_ned_m)),
+                                               tuple(map(float, target.v_ned_mps)))  # fmt: skip
+                pub.put(lockstep.encode_target(report))
             self._wait_for_answers(frame)
             with self._cond:
                 answers, self._answers = self._answers, {}
@@ -131,11 +144,15 @@ class WorldServer:
             self.stats.uncontrolled = [k for k in self.sysids if k not in alive]
             world.step(self.control_every)
             self.stats.frames = world.frame
-            # pace: sim time runs at speedup x wall time, never ahead of it
+            # pace: sim time runs at speedup x wall time, never ahead of it; time lost to a slow
+            # frame is lost (the pace restarts from now), never made up by running faster after
             target_wall = wall0 + (world.t_s - sim0) / self.speedup
             delay = target_wall - time.monotonic()
             if delay > 0:
                 self._stop.wait(delay)
+            elif delay < -PACE_SLACK_S:
+                wall0, sim0 = time.monotonic(), world.t_s
+                self.stats.pace_resets += 1
             if self.status is not None and world.t_s >= next_status:
                 next_status = world.t_s + self.status_every_s * self.speedup
                 self.status(self.snapshot())
@@ -163,6 +180,7 @@ class WorldServer:
             "timeouts": self.stats.timeouts,
             "stale_or_duplicate": self.stats.stale_or_duplicate,
             "malformed": self.stats.malformed,
+            "pace_resets": self.stats.pace_resets,
         }
         self._status_pub.put(json.dumps(snap).encode())
         return snap

@@ -48,6 +48,10 @@ seed and a ``tls/`` listen endpoint on an address the other machines can reach (
 need that address as subjectAltName); gossip meshes them directly, since Zenoh 1.10 routers do not
 relay between peers that cannot reach each other. Open the router before its clients: a client whose
 router cannot be reached fails to open. See docs/mesh-security.md.
+
+A node's ``MeshSecurity`` can also come from a JSON file, one for a whole swarm (``{name}`` is each
+node's name): ``load_mesh_security``, behind the ``--mesh-config`` option of ``airswarm up`` and of
+its world and autopilot processes.
 """
 
 from __future__ import annotations
@@ -66,6 +70,16 @@ KEEP_ALIVES_PER_LEASE = 4
 DEFAULT_RECONNECT_S = 1.0  # longest wait between two dials of a lost connect endpoint
 SWARM_KEY_EXPR = "airswarm/**"
 ROUTER_PORT = 7447  # Zenoh's default router port
+# Zenoh's thread pools (the ZENOH_RUNTIME environment variable, RON). Zenoh 1.10 sets SO_LINGER
+# 10 s on every TCP link (TCP_LINGER_TIMEOUT, fixed at compile time) and drops a dead link on one
+# of its 2 rx (or tx) worker threads: with data still unsent, as after a cut radio, that thread
+# blocks in close() for up to 10 s. Two such links (two airships beyond a cut) stopped every link
+# of the process for 10 s, the world link too (measured: gdb shows both rx workers in
+# drop(LinkUnicastTcp)). With 8 workers a process rides out up to 7 links lost at once.
+ZENOH_RUNTIME_ENV = "ZENOH_RUNTIME"
+ZENOH_RUNTIME_THREADS = (
+    "(rx: (worker_threads: 8), tx: (worker_threads: 8), net: (worker_threads: 4))"
+)
 
 # Every message kind Zenoh 1.x's ACL knows; members may send and receive all of them on swarm keys.
 ACL_MESSAGES = (
@@ -203,6 +217,14 @@ class MeshOptions:
                 "an ACL by user name works only on a router that accepts and never dials; a "
                 "peer, client or dialling router must identify members by TLS common name"
             )
+
+
+def use_runtime_threads() -> None:
+    """Give Zenoh's runtime ``ZENOH_RUNTIME_THREADS`` unless the environment says otherwise.
+
+    Call before the process opens its first session (the runtime reads the variable then).
+    """
+    os.environ.setdefault(ZENOH_RUNTIME_ENV, ZENOH_RUNTIME_THREADS)
 
 
 def _check_credential(what: str, value: str, *, allow_colon: bool) -> None:
@@ -390,6 +412,159 @@ def write_credentials_file(path: str | os.PathLike, users: Mapping[str, str]) ->
     with os.fdopen(fd, "w") as f:
         f.write(credentials_file_text(users))
     return p
+
+
+def read_credentials_file(path: str | os.PathLike) -> dict[str, str]:
+    """The users of a ``dictionary_file``, read as Zenoh reads it: split at the first ':', trimmed."""
+    users: dict[str, str] = {}
+    text = Path(path).read_text(encoding="utf-8")
+    for number, line in enumerate(text.splitlines(), start=1):
+        if not line.strip():
+            continue
+        user, colon, password = line.partition(":")
+        if not colon:
+            raise MeshConfigError(f"{path}:{number}: not a user:password line")
+        users[user.strip()] = password.strip()
+    return users
+
+
+# --- one node's security from a file: the --mesh-config option of `airswarm up` and its processes --
+
+WORLD_NODE = "world"  # the world server's name in credentials, certificates and ACLs
+MESH_CONFIG_KEYS = {
+    "dictionary_file": None,
+    "credentials": ("user", "password"),
+    "tls": (
+        "root_ca_certificate",
+        "certificate",
+        "private_key",
+        "mutual",
+        "verify_name_on_connect",
+    ),
+    "access": ("member_usernames", "member_common_names", "key_exprs"),
+}
+
+
+def airship_node(sysid: int) -> str:
+    """Airship k's name in credentials, certificates and ACLs."""
+    return f"airship-{sysid}"
+
+
+def endpoint_protocol(security: MeshSecurity | None) -> str:
+    """``tls`` when the node has certificates (its endpoints must then be ``tls/``), else ``tcp``."""
+    return "tls" if security is not None and security.tls is not None else "tcp"
+
+
+def mesh_security_from_document(
+    doc: Mapping, name: str, base_dir: str | os.PathLike = "."
+) -> MeshSecurity:
+    """The ``MeshSecurity`` of the node called ``name`` from a mesh configuration document.
+
+    Every key is optional (docs/mesh-security.md has an example): ``dictionary_file`` (the
+    ``user:password`` lines this node accepts), ``credentials`` (``user``, ``password``: what it
+    presents; without ``password``, the user's line of ``dictionary_file``), ``tls``
+    (``root_ca_certificate``, ``certificate``, ``private_key``, ``mutual``,
+    ``verify_name_on_connect``) and ``access`` (``member_usernames``, ``member_common_names``,
+    ``key_exprs``). ``{name}`` in any string is replaced by the node's name (``world``,
+    ``airship-3``), so one document serves a whole swarm; relative paths are taken from
+    ``base_dir``, and every file named must exist.
+    """
+    if not isinstance(doc, Mapping):
+        raise MeshConfigError("a mesh configuration is an object")
+    unknown = sorted(set(doc) - set(MESH_CONFIG_KEYS))
+    if unknown:
+        raise MeshConfigError(f"unknown key(s) {unknown}; known: {sorted(MESH_CONFIG_KEYS)}")
+    doc = _with_name(dict(doc), name)
+    tables = {k: _table(doc, k) for k, allowed in MESH_CONFIG_KEYS.items() if allowed}
+
+    def path(where: str, value: object) -> str:
+        if not isinstance(value, str) or not value:
+            raise MeshConfigError(f"{where}: expected a file name")
+        p = Path(base_dir, value).absolute()
+        if not p.is_file():
+            raise MeshConfigError(f"{where}: no file {p}")
+        return str(p)
+
+    dictionary = None
+    if doc.get("dictionary_file") is not None:
+        dictionary = path("dictionary_file", doc["dictionary_file"])
+    credentials = None
+    if (c := tables["credentials"]) is not None:
+        user = _string(c, "user", "credentials")
+        password = c.get("password")
+        if password is None:
+            if dictionary is None:
+                raise MeshConfigError("credentials: no password, and no dictionary_file to read it")
+            password = read_credentials_file(dictionary).get(user)
+            if password is None:
+                raise MeshConfigError(f"credentials: user {user!r} is not in {dictionary}")
+        if not isinstance(password, str):
+            raise MeshConfigError("credentials.password: expected a string")
+        credentials = UserPassword(user, password)
+    tls = None
+    if (t := tables["tls"]) is not None:
+        files = {k: path(f"tls.{k}", t.get(k)) for k in MESH_CONFIG_KEYS["tls"][:3]}
+        flags = {k: t[k] for k in MESH_CONFIG_KEYS["tls"][3:] if k in t}
+        for k, v in flags.items():
+            if not isinstance(v, bool):
+                raise MeshConfigError(f"tls.{k}: expected true or false")
+        tls = TlsFiles(**files, **flags)
+    access = None
+    if (a := tables["access"]) is not None:
+        lists = {k: tuple(_strings(a, k)) for k in MESH_CONFIG_KEYS["access"] if k in a}
+        access = SwarmAccessPolicy(**lists)
+    return MeshSecurity(credentials, dictionary, tls, access)
+
+
+def load_mesh_security(path: str | os.PathLike, name: str) -> MeshSecurity:
+    """``mesh_security_from_document`` of a JSON file; ``MeshConfigError`` names file and reason."""
+    p = Path(path)
+    try:
+        doc = json.loads(p.read_text(encoding="utf-8"))
+    except OSError as e:
+        raise MeshConfigError(f"{p}: cannot read: {e.strerror or e}") from None
+    except (UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise MeshConfigError(f"{p}: not JSON: {e}") from None
+    try:
+        return mesh_security_from_document(doc, name, p.parent)
+    except MeshConfigError as e:
+        raise MeshConfigError(f"{p}: {e}") from None
+
+
+def _with_name(value, name: str):
+    if isinstance(value, str):
+        return value.replace("{name}", name)
+    if isinstance(value, list):
+        return [_with_name(v, name) for v in value]
+    if isinstance(value, dict):
+        return {k: _with_name(v, name) for k, v in value.items()}
+    return value
+
+
+def _table(doc: dict, key: str) -> dict | None:
+    value = doc.get(key)
+    if value is None:
+        return None
+    if not isinstance(value, dict):
+        raise MeshConfigError(f"{key}: expected an object")
+    unknown = sorted(set(value) - set(MESH_CONFIG_KEYS[key]))
+    if unknown:
+        raise MeshConfigError(f"{key}: unknown key(s) {unknown}; known: {MESH_CONFIG_KEYS[key]}")
+    return value
+
+
+def _string(table: dict, key: str, where: str) -> str:
+    value = table.get(key)
+    if not isinstance(value, str):
+        raise MeshConfigError(f"{where}.{key}: expected a string")
+    return value
+
+
+def _strings(table: dict, key: str) -> list[str]:
+    value = table[key]
+    if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
+        raise MeshConfigError(f"access.{key}: expected a list of strings")
+    return value
 
 
 def example_secure_router(

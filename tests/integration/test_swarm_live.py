@@ -1,13 +1,17 @@
 """The live swarm: `airswarm up` processes over a real Zenoh mesh, driven by real ground tools.
 
-A mission is uploaded to one airship only, and every airship must hold it and fly it; the formation
-leader is SIGKILLed mid-mission and the survivors must finish it under a new leader. Every process a
-test starts is stopped when it ends, also when it fails.
+A mission is uploaded to one airship only, and every airship must hold it and fly it: formation
+(3 in V, 7 in a hexagon), Boids and RPSO with 4 and 7 airships; the formation leader is SIGKILLed
+mid-mission and the survivors must finish it under a new leader; a swarm brought up with a mesh
+password flies, and a session without it is refused. Every process a test starts is stopped when it
+ends, also when it fails. Mission errors from the agents' logs are printed (run with ``-s``).
 """
 
 from __future__ import annotations
 
+import csv
 import json
+import math
 import os
 import random
 import signal
@@ -17,7 +21,18 @@ import time
 from pathlib import Path
 
 import pytest
+import zenoh
 from pymavlink import mavutil
+
+from sim_bridge.zenoh_config import (
+    MeshMode,
+    MeshOptions,
+    MeshSecurity,
+    UserPassword,
+    build_config,
+    peer_options,
+    write_credentials_file,
+)
 
 ROOT = Path(__file__).resolve().parents[2]
 HOME = (-22.8184, -47.0647, 600.0)
@@ -59,13 +74,13 @@ class Swarm:
 def swarm_up(tmp_path):
     started: list[subprocess.Popen] = []
 
-    def start(n: int, controller: str, speedup: float = 10.0) -> Swarm:
+    def start(n: int, controller: str, speedup: float = 10.0, extra: tuple[str, ...] = ()) -> Swarm:
         base = random.randrange(21000, 39000, 100)
         state = tmp_path / "state"
         p = subprocess.Popen(
             [sys.executable, "-m", "airswarm.cli", "up", "--airships", str(n), "--controller", controller,
              "--speedup", str(speedup), "--json", "--api-base-port", str(base), "--gcs-port", "0",
-             "--tcp-base-port", "0", "--state-dir", str(state)],
+             "--tcp-base-port", "0", "--state-dir", str(state), *extra],
             cwd=ROOT, stdout=subprocess.PIPE, text=True,
         )  # fmt: skip
         started.append(p)
@@ -91,19 +106,149 @@ def _fly(swarm: Swarm, n: int, plan: Path, timeout_s: float) -> subprocess.Compl
     )  # fmt: skip
 
 
+def _scenario(path: Path, n: int, shape: int, model: str = "6dof") -> Path:
+    """The embedded default world of ``airswarm up`` as a scenario, with the formation's shape.
+
+    N airships 60 m apart on a line east at 150 m, a 3 m/s wind from the west, moderate turbulence.
+    """
+    lines = [
+        f'[scenario]\nname = "live"\nduration_s = 3600.0\nmodel = "{model}"\n',
+        '[wind]\nspeed_mps = 3.0\nfrom_deg = 270.0\nturbulence = "moderate"\n',
+        f"[autopilot]\nSWM_SHAPE = {shape}\n",
+        *(f"[[airship]]\neast_m = {60.0 * k}\nalt_m = 150.0\n" for k in range(n)),
+    ]
+    path.write_text("\n".join(lines), encoding="utf-8")
+    return path
+
+
+def _mission_errors(state: Path, n: int, controller: str) -> str:
+    """The agents' own error over the flight (swarm/mesh.py's log, error_m), as a line to print.
+
+    Formation: each follower's distance to its slot; Boids and RPSO: the swarm centre's distance
+    off the leg (every member computes it from its view; airship 1's is shown).
+    """
+    ids = range(2, n + 1) if controller == "formation" else (1,)
+    errors = []
+    for k in ids:
+        with (state / f"swarm_{k}.csv").open(encoding="utf-8") as f:
+            rows = [r for r in csv.DictReader(f) if r["role"] in ("follower", "member")]
+        errors += [float(r["error_m"]) for r in rows if not math.isnan(float(r["error_m"]))]
+    if not errors:
+        return "no error logged"
+    mean = sum(errors) / len(errors)
+    std = math.sqrt(sum((e - mean) ** 2 for e in errors) / len(errors))
+    who = "followers' slot" if controller == "formation" else "swarm centre's cross-track"
+    return f"{who} error {mean:.2f} +- {std:.2f} m (max {max(errors):.1f} m, {len(errors)} rows)"
+
+
+# (controller, airships, SWM_SHAPE, model): the paper's setups, formation 3 in V and 7 in a hexagon,
+# Boids and RPSO with 4 and 7, on the 6-DOF model (RPSO, tuned on point masses, finishes there too),
+# and RPSO on the pseudo-kinematic model the paper flew it on.
+SETUPS = [("formation", 3, 0, "6dof"), ("formation", 7, 4, "6dof"), ("boids", 4, 0, "6dof"),
+          ("boids", 7, 0, "6dof"), ("rpso", 4, 0, "6dof"), ("rpso", 7, 0, "6dof"),
+          ("rpso", 4, 0, "kinematic")]  # fmt: skip
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("controller", ["formation", "boids"])
+@pytest.mark.parametrize(
+    ("controller", "n", "shape", "model"), SETUPS, ids=[f"{c}-{n}-{m}" for c, n, _, m in SETUPS]
+)
 def test_a_mission_uploaded_by_mavsdk_to_one_airship_is_flown_by_the_swarm(
-    swarm_up, tmp_path, controller
+    swarm_up, tmp_path, controller, n, shape, model
 ):
-    n = 3
-    swarm = swarm_up(n, controller, speedup=10.0)
+    scenario = _scenario(tmp_path / "live.toml", n, shape, model)
+    swarm = swarm_up(n, controller, speedup=20.0, extra=(str(scenario),))
+    if shape:  # the scenario's [autopilot] table reaches the live parameters (and the GCS)
+        assert _param(swarm, n, "SWM_SHAPE") == shape
     plan = _plan(tmp_path / "route.plan", [(250.0, 0.0), (250.0, 250.0)])
     done = _fly(swarm, n, plan, timeout_s=150.0)
     out = done.stdout
     assert "every airship holds the 2-item mission" in out, out[-3000:]
     assert done.returncode == 0, out[-3000:]
     assert "mission finished on every airship" in out
+    finished = [line for line in out.splitlines() if "mission finished" in line]
+    print(f"\n[live {controller} x{n} {model}] {finished[-1].split('] ')[-1]}; "
+          f"{_mission_errors(swarm.state, n, controller)}")  # fmt: skip
+
+
+def _param(swarm: Swarm, sysid: int, name: str) -> float:
+    conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{swarm.port(sysid)}", source_system=255)
+    try:
+        assert conn.wait_heartbeat(timeout=60) is not None
+        for _ in range(10):
+            conn.mav.param_request_read_send(sysid, 1, name.encode(), -1)
+            msg = conn.recv_match(type="PARAM_VALUE", blocking=True, timeout=1)
+            if msg is not None and msg.param_id == name:
+                return msg.param_value
+        raise AssertionError(f"airship {sysid} did not report {name}")
+    finally:
+        conn.close()
+
+
+ARRIVAL_WINDOW_S = 1.5  # how long a refused session is given to hear the swarm anyway
+
+
+@pytest.mark.slow
+def test_a_swarm_with_a_mesh_password_flies_and_a_session_without_it_is_refused(swarm_up, tmp_path):
+    users = {"world": "pw-world", "ground": "pw-ground"} | {
+        f"airship-{k}": f"pw-{k}" for k in (1, 2, 3)
+    }
+    write_credentials_file(tmp_path / "mesh-users.txt", users)
+    mesh = tmp_path / "mesh.json"  # each process presents its own user, password from the file
+    mesh.write_text(
+        json.dumps({"dictionary_file": "mesh-users.txt", "credentials": {"user": "{name}"}})
+    )
+    world = f"tcp/127.0.0.1:{_free_tcp_port()}"
+    swarm = swarm_up(3, "formation", speedup=20.0, extra=(
+        "--mesh-config", str(mesh), "--world-port", world.rsplit(":", 1)[1], "--swarm-port", "0"))  # fmt: skip
+    plan = _plan(tmp_path / "route.plan", [(250.0, 0.0), (250.0, 250.0)])
+    done = _fly(swarm, 3, plan, timeout_s=150.0)
+    assert done.returncode == 0 and "mission finished on every airship" in done.stdout, done.stdout[
+        -3000:
+    ]
+
+    # a client without the password, or with a wrong one, is refused in the handshake
+    for security in (None, MeshSecurity(credentials=UserPassword("airship-1", "wrong"))):
+        with pytest.raises(zenoh.ZError):
+            zenoh.open(
+                build_config(MeshOptions(MeshMode.CLIENT, connect=(world,), security=security))
+            ).close()
+    # a peer without it opens (peers do not fail on a refused seed) but hears nothing, while one
+    # with a password of the file hears the airships' states over the same window
+    ground = MeshSecurity(credentials=UserPassword("ground", users["ground"]),
+                          dictionary_file=str(tmp_path / "mesh-users.txt"))  # fmt: skip
+    heard: dict[str, int] = {"outsider": 0, "ground": 0}
+
+    def count(who: str):
+        def on(_sample) -> None:
+            heard[who] += 1
+
+        return on
+
+    with (
+        zenoh.open(build_config(peer_options(["tcp/127.0.0.1:0"], [world]))) as outsider,
+        zenoh.open(
+            build_config(peer_options(["tcp/127.0.0.1:0"], [world], security=ground))
+        ) as member,
+    ):
+        subs = [outsider.declare_subscriber("airswarm/**", count("outsider")),
+                member.declare_subscriber("airswarm/**", count("ground"))]  # fmt: skip
+        time.sleep(ARRIVAL_WINDOW_S)
+        assert heard["ground"] > 0, "the positive control heard nothing"
+        assert heard["outsider"] == 0
+        assert not list(outsider.info.peers_zid())
+        del subs
+    print(f"\n[live security] flew with passwords; in {ARRIVAL_WINDOW_S} s the member session heard "
+          f"{heard['ground']} samples, the outsider {heard['outsider']}; clients without the password "
+          "refused at open")  # fmt: skip
+
+
+def _free_tcp_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
 
 
 def _statustexts_until(conn, predicate, timeout_s: float) -> tuple[str | None, list[str]]:
@@ -184,6 +329,67 @@ def test_the_formation_leader_killed_mid_mission_the_next_takes_the_lead_and_the
         finished = conns[3].recv_match(type="MISSION_CURRENT", condition="MISSION_CURRENT.seq>=3",
                                        blocking=True, timeout=120)  # fmt: skip
         assert finished is not None, "the survivors did not finish the mission"
+    finally:
+        for c in conns.values():
+            c.close()
+
+
+def _target_scenario(path: Path) -> Path:
+    """Three airships in their V 80 m south of a ground target that walks north at 2 m/s."""
+    ships = "".join(
+        f"[[airship]]\nnorth_m = {n - 80.0}\neast_m = {e}\nalt_m = 120.0\n"
+        for n, e in ((0.0, 0.0), (-26.0, -15.0), (-26.0, 15.0))
+    )
+    path.write_text(
+        '[scenario]\nname = "live-target"\nduration_s = 3600.0\n'
+        '[wind]\nspeed_mps = 2.0\nfrom_deg = 270.0\n' + ships
+        + '[[target]]\nnorth_m = 0.0\neast_m = 0.0\n  [[target.leg]]\n  kind = "straight"\n'
+        "  duration_s = 3600.0\n  speed_mps = 2.0\n  heading_deg = 0.0\n",
+        encoding="utf-8",
+    )  # fmt: skip
+    return path
+
+
+def test_follow_target_set_on_one_airship_tracks_the_mesh_target_with_the_formation(
+    swarm_up, tmp_path
+):
+    """FOLLOW_TARGET (PX4's AUTO.FOLLOW_TARGET) from the ground on airship 1: the leader tracks the
+    target the world reports on the mesh, the followers keep their slots behind it."""
+    scenario = _target_scenario(tmp_path / "target.toml")
+    swarm = swarm_up(3, "formation", speedup=10.0, extra=(str(scenario),))
+    conns = {}
+    try:
+        for k in (1, 2):
+            conns[k] = mavutil.mavlink_connection(
+                f"udpin:127.0.0.1:{swarm.port(k)}", source_system=255
+            )
+            assert conns[k].wait_heartbeat(timeout=60) is not None
+        custom = mavutil.mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+        conns[1].mav.command_long_send(
+            1, 1, mavutil.mavlink.MAV_CMD_DO_SET_MODE, 0, custom, 4, 8, 0, 0, 0, 0
+        )  # fmt: skip  (AUTO, FOLLOW_TARGET)
+        ack = conns[1].recv_match(type="COMMAND_ACK", blocking=True, timeout=10)
+        assert ack is not None and ack.result == mavutil.mavlink.MAV_RESULT_ACCEPTED, ack
+        text, seen = _statustexts_until(conns[2], lambda t: "target tracking started" in t, 20)
+        assert text is not None, seen
+        # the target is at (2 t, 0) north/east of home at sim time t; 150 s of sim time later the
+        # leader is within the 20 m walk-stop-walk limit of it (plus a margin for the wind)
+        lat0, lon0, _ = HOME
+        distances = []
+        deadline = time.monotonic() + 90
+        while time.monotonic() < deadline:
+            msg = conns[1].recv_match(type="GLOBAL_POSITION_INT", blocking=True, timeout=1)
+            if msg is None or msg.time_boot_ms < 150_000:
+                continue
+            t_s = msg.time_boot_ms / 1000.0
+            n = math.radians(msg.lat / 1e7 - lat0) * 6_378_137.0
+            e = math.radians(msg.lon / 1e7 - lon0) * 6_378_137.0 * math.cos(math.radians(lat0))
+            distances.append(math.hypot(n - 2.0 * t_s, e))
+            if len(distances) >= 20:
+                break
+        assert len(distances) >= 20, "no positions from airship 1 after 150 s of sim time"
+        print(f"leader to target, 150 s on: mean {sum(distances) / len(distances):.1f} m")
+        assert sum(distances) / len(distances) < 30.0
     finally:
         for c in conns.values():
             c.close()

@@ -67,3 +67,53 @@ def test_sensor_message_with_nan_is_refused():
 def test_wrong_sized_commands_cannot_be_sent():
     with pytest.raises(lockstep.WireError):
         lockstep.encode_actuators(1, 0, [0.0] * 3)
+
+
+def test_target_report_round_trip_and_refusals():
+    r = lockstep.TargetReport(0, 42, 4.2, (10.0, -5.0, 0.0), (1.5, 0.5, 0.0))
+    payload = lockstep.encode_target(r)
+    assert lockstep.decode_target(payload) == r
+    assert lockstep.target_key("w", 0) == "airswarm/w/target/0"
+    nan = bytearray(payload)
+    nan[-8:] = struct.pack("<d", math.nan)
+    with pytest.raises(lockstep.WireError, match="non-finite"):
+        lockstep.decode_target(bytes(nan))
+    fast = lockstep.TargetReport(0, 1, 0.1, (0.0, 0.0, 0.0), (500.0, 0.0, 0.0))
+    with pytest.raises(lockstep.WireError, match="out of range"):
+        lockstep.decode_target(lockstep.encode_target(fast))
+    with pytest.raises(lockstep.WireError, match="not an airswarm target"):
+        lockstep.decode_target(b"XXXX" + payload[4:])
+
+
+def _kinematic_sensors():
+    from sim_bridge.world import AirshipModel
+
+    w = World(
+        WorldConfig(
+            starts=(AirshipStart((1.0, 2.0, -100.0), 0.3, 4.0),),
+            model=AirshipModel.KINEMATIC,
+            mean_wind_ned_mps=(0.0, 3.0, 0.0),
+        )
+    )
+    w.command(0, np.array([5.0, 0.01, 0.0]))
+    w.step(7)
+    return w.sensors(0)
+
+
+def test_kinematic_sensor_message_round_trip():
+    s = _kinematic_sensors()
+    assert s.actuators.shape == (3,)  # the airship's (u, r, vd) commands, not 10 actuators
+    sysid, back = lockstep.decode_sensors(lockstep.encode_sensors(4, s))
+    assert sysid == 4 and back.frame == s.frame and back.t_s == s.t_s
+    for name in ("p_ned_m", "v_ned_mps", "q_wxyz", "w_frd_radps", "wind_ned_mps", "actuators"):
+        np.testing.assert_array_equal(getattr(back, name), getattr(s, name))
+
+
+def test_kinematic_command_round_trip_and_refusals():
+    frame = lockstep.decode_actuators(lockstep.encode_kinematic_command(2, 5, (6.0, 0.02, -0.5)))
+    assert frame.sysid == 2 and frame.frame == 5 and frame.u == (6.0, 0.02, -0.5)
+    with pytest.raises(lockstep.WireError):
+        lockstep.encode_kinematic_command(2, 5, [0.0] * 10)
+    foreign = struct.pack("<4sIQ3d", b"ASA1", 2, 5, 1.0, 2.0, 3.0)  # a 6-DOF magic, 3 values
+    with pytest.raises(lockstep.WireError, match="magic"):
+        lockstep.decode_actuators(foreign)
