@@ -120,8 +120,12 @@ def run_scenario(scenario: Scenario, seed: int | None = None, progress: bool = T
     buf, data = _telemetry_buffer(len(samples), n)
     modes = np.full((len(samples), n), "", dtype=object)
     target_ned = np.zeros((len(samples), len(scenario.targets), 3))
-    if scenario.controller is Controller.AUTOPILOT:
+    if scenario.controller is Controller.AUTOPILOT or scenario.controller.is_swarm:
         pilot = _AutopilotFleet(scenario, world)
+        if scenario.controller.is_swarm:
+            from airswarm.batch_swarm import SwarmFleet
+
+            pilot = SwarmFleet(scenario, world, pilot)
         control_every = max(1, round(1.0 / (scenario.control_rate_hz * dt)))
         control_frames = set(range(0, end_frame + 1, control_every))
     else:
@@ -145,7 +149,8 @@ def run_scenario(scenario: Scenario, seed: int | None = None, progress: bool = T
             bar.update(world.t_s)
     bar.done()
     wall = time.perf_counter() - wall0
-    _fill_errors(scenario, data, target_ned)
+    if not scenario.controller.is_swarm:  # a swarm's errors are its members' (batch_swarm.py)
+        _fill_errors(scenario, data, target_ned)
     _fill_nose_into_wind(data, np.array(samples, dtype=float) * dt)
     return RunResult(
         scenario=scenario, controller=scenario.controller.value, task=scenario.task.value,
@@ -204,7 +209,9 @@ class _AutopilotFleet:
 
     def _start(self, ap: Autopilot, spec) -> None:
         mode = spec.mode
-        if mode == "mission":
+        if self.scenario.controller.is_swarm:
+            ap.set_mode(FlightMode.HOLD)  # the swarm agents take it from here
+        elif mode == "mission":
             ap.set_mission(self.scenario.mission)
             ap.set_mode(FlightMode.MISSION)
         elif mode == "target":
@@ -239,13 +246,17 @@ class _AutopilotFleet:
                     CruiseSetpoint(active.airspeed_mps, active.heading_rad, active.down_m)
                 )
             out = ap.update(Measurement.from_sensors(self.world.sensors(i)), self.dt_control)
-            self.outputs[i] = out
-            for ev in out.events:
-                self.event_log.append(f"t = {t_s:7.1f} s  airship {spec.sysid}: {ev.text}")
-            if out.command is not None:
-                self.world.command(i, out.command.to_array())
-            else:
-                self.world.command(i, np.asarray(out.kinematic_command))
+            self.apply(i, out, t_s, spec.sysid)
+
+    def apply(self, i: int, out: AutopilotOutput, t_s: float, sysid: int) -> None:
+        """Airship i's autopilot answered: its command to the world, its events to the log."""
+        self.outputs[i] = out
+        for ev in out.events:
+            self.event_log.append(f"t = {t_s:7.1f} s  airship {sysid}: {ev.text}")
+        if out.command is not None:
+            self.world.command(i, out.command.to_array())
+        else:
+            self.world.command(i, np.asarray(out.kinematic_command))
 
     def record(self, data, modes, k) -> None:
         for i, (ap, out) in enumerate(zip(self.autopilots, self.outputs, strict=True)):

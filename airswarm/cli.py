@@ -59,8 +59,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--quiet", action="store_true", help="no progress line")
     run.set_defaults(func=_cmd_run)
 
-    from airswarm import fly, up
+    from airswarm import fly, paper, up
 
+    paper.add_parser(sub)
     up.add_parser(sub)
     fly.add_parser(sub)
 

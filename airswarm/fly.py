@@ -25,6 +25,21 @@ UP_STOP_TIMEOUT_S = 30.0  # longer than `up` takes to stop its own children
 
 
 def run_fly(args) -> int:
+    if args.scenario:  # the world's airships are the scenario's
+        from airswarm.scenario import ScenarioError, load_scenario
+
+        try:
+            n = len(load_scenario(args.scenario).airships)
+        except ScenarioError as e:
+            print(f"airswarm fly: {e}", file=sys.stderr)
+            return 2
+        if args.airships not in (None, n):
+            print(f"airswarm fly: {args.scenario} has {n} airships, not {args.airships}",
+                  file=sys.stderr)  # fmt: skip
+            return 2
+        args.airships = n
+    elif args.airships is None:
+        args.airships = 3
     out = Path(args.out)
     state = out / "state"
     out.mkdir(parents=True, exist_ok=True)
@@ -166,7 +181,7 @@ def add_parser(sub) -> None:
         "scenario", nargs="?", default=None, help="scenario file of the world (optional)"
     )
     fly.add_argument("--plan", default="scenarios/paper_waypoints.plan", help="QGroundControl plan")
-    fly.add_argument("--airships", type=int, default=3)
+    fly.add_argument("--airships", type=int, default=None, help="default: the scenario's, or 3")
     fly.add_argument("--controller", choices=("formation", "boids", "rpso"), default="formation")
     fly.add_argument("--speedup", type=float, default=10.0)
     fly.add_argument("--out", default="out/fly")

@@ -76,6 +76,10 @@ def compute_metrics(result: RunResult) -> dict:
         s = _stats(result.data["swarm_centre_error_m"][:, 0])
         if s:
             errors_m["swarm_centre"] = s
+    entropy = None
+    if "swarm_entropy_m" in result.data:
+        s = _stats(result.data["swarm_entropy_m"][:, 0])
+        entropy = s["mean"] if s else None
     positions = np.stack(
         [result.data[c] for c in ("north_m", "east_m", "down_m")], axis=2
     )  # (T, N, 3)
@@ -96,6 +100,7 @@ def compute_metrics(result: RunResult) -> dict:
         "mean_wind_ned_mps": list(result.scenario.mean_wind_ned_mps),
         "errors_m": errors_m,
         "min_separation_m": min_sep,
+        "swarm_entropy_m": entropy,
         "task_metrics": task_metrics,
         "max_airspeed_mps": float(np.nanmax(airspeed)),
         "wall_s": result.wall_s,

@@ -10,7 +10,7 @@ from __future__ import annotations
 import enum
 import math
 import tomllib
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -27,6 +27,14 @@ from sim_bridge.world import AirshipModel, AirshipStart, WorldConfig
 class Controller(enum.Enum):
     OPEN_LOOP = "open_loop"  # the airships follow their command schedules
     AUTOPILOT = "autopilot"  # each airship's autopilot flies its mode and the mission
+    # a swarm: each airship's swarm agent (swarm/agent.py) sets its autopilot's setpoints
+    FORMATION = "formation"  # leader/follower: the lowest id leads, the others hold their slots
+    BOIDS = "boids"
+    RPSO = "rpso"
+
+    @property
+    def is_swarm(self) -> bool:
+        return self in (Controller.FORMATION, Controller.BOIDS, Controller.RPSO)
 
 
 class Task(enum.Enum):
@@ -135,6 +143,11 @@ MISSION_ITEM_FIELDS = (
     Field("repeat", int, 0, 0, 10000),
     Field("turns", float, 0.0, 0.0, 1000.0),
 )
+FAULT_FIELDS = (
+    Field("kind", str, REQUIRED, choices=("kill",), description="kill: the autopilot stops"),
+    Field("t_s", float, REQUIRED, 0.0, 86400.0, "s", "when"),
+    Field("sysid", int, REQUIRED, 1, 255, description="which airship"),
+)
 TARGET_FIELDS = (
     Field("north_m", float, 0.0, -1e6, 1e6, "m"),
     Field("east_m", float, 0.0, -1e6, 1e6, "m"),
@@ -200,6 +213,15 @@ class CruiseSchedule:
 
 
 @dataclass(frozen=True, slots=True)
+class Fault:
+    """kill: airship sysid's autopilot stops at t_s; its airship drifts, uncontrolled."""
+
+    kind: str
+    t_s: float
+    sysid: int
+
+
+@dataclass(frozen=True, slots=True)
 class AirshipSpec:
     sysid: int
     role: str
@@ -231,6 +253,7 @@ class Scenario:
     control_rate_hz: float = 10.0
     mission: tuple[MissionItem, ...] = ()
     autopilot_params: tuple[tuple[str, float], ...] = ()  # overrides of the parameter schema
+    faults: tuple[Fault, ...] = ()
 
     def world_config(self, seed: int | None = None) -> WorldConfig:
         return WorldConfig(
@@ -264,8 +287,9 @@ def load_scenario(path: str | Path) -> Scenario:
 
 def _parse(raw: dict[str, Any], path: str) -> Scenario:
     parse_table(
-        raw, (), "", extra=("scenario", "home", "wind", "airship", "target", "mission", "autopilot")
-    )
+        raw, (), "",
+        extra=("scenario", "home", "wind", "airship", "target", "mission", "autopilot", "fault"),
+    )  # fmt: skip
     if "scenario" not in raw:
         raise SchemaError("scenario", "missing table [scenario]")
     sc = parse_table(raw["scenario"], SCENARIO_FIELDS, "scenario")
@@ -327,6 +351,11 @@ def _parse(raw: dict[str, Any], path: str) -> Scenario:
     mission = _parse_mission(raw.get("mission", []))
     autopilot_params = _parse_autopilot_params(raw.get("autopilot", {}))
     controller = Controller(sc["controller"])
+    task = Task(sc["task"])
+    faults = _parse_faults(raw.get("fault", []), len(airships))
+    if controller.is_swarm:
+        _check_swarm(controller, task, mission, targets)
+        airships = [replace(a, role=_swarm_role(controller, a.sysid)) for a in airships]
     if controller is Controller.AUTOPILOT:
         for k, a in enumerate(airships):
             if a.mode == "mission" and not mission:
@@ -335,7 +364,8 @@ def _parse(raw: dict[str, Any], path: str) -> Scenario:
                 raise SchemaError(f"airship[{k}].mode", "mode target needs a [[target]]")
     return Scenario(
         controller=controller,
-        task=Task(sc["task"]),
+        task=task,
+        faults=faults,
         control_rate_hz=sc["control_rate_hz"],
         mission=mission,
         autopilot_params=autopilot_params,
@@ -357,6 +387,40 @@ def _parse(raw: dict[str, Any], path: str) -> Scenario:
         airships=tuple(airships),
         targets=tuple(targets),
     )
+
+
+def _swarm_role(controller: Controller, sysid: int) -> str:
+    """The role a swarm member starts in: the formation's leader is the lowest id (swarm/agent.py)."""
+    if controller is Controller.FORMATION:
+        return "leader" if sysid == 1 else "follower"
+    return "member"
+
+
+def _check_swarm(controller: Controller, task: Task, mission, targets) -> None:
+    if task is Task.WAYPOINT and not mission:
+        raise SchemaError(
+            "mission", f"a {controller.value} swarm on the waypoint task needs [[mission]] items"
+        )
+    if task is Task.TARGET and not targets:
+        raise SchemaError(
+            "target", f"a {controller.value} swarm on the target task needs a [[target]]"
+        )
+    if task not in (Task.WAYPOINT, Task.TARGET):
+        raise SchemaError(
+            "scenario.task", f"a swarm flies the waypoint or the target task, not {task.value}"
+        )
+
+
+def _parse_faults(raw: Any, n_airships: int) -> tuple[Fault, ...]:
+    if not isinstance(raw, list):
+        raise SchemaError("fault", "expected a list of [[fault]] tables")
+    faults = []
+    for j, table in enumerate(raw):
+        f = parse_table(table, FAULT_FIELDS, f"fault[{j}]")
+        if f["sysid"] > n_airships:
+            raise SchemaError(f"fault[{j}].sysid", f"there are {n_airships} airships")
+        faults.append(Fault(f["kind"], f["t_s"], f["sysid"]))
+    return tuple(sorted(faults, key=lambda f: f.t_s))
 
 
 def _schedule(

@@ -42,12 +42,23 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from autopilot.core import Autopilot, FlightMode, FollowSetpoint, Measurement, VelocitySetpoint
-from autopilot.guidance import cross_track_error_m, slot_position
+from autopilot.core import (
+    Autopilot,
+    FlightMode,
+    FollowSetpoint,
+    Measurement,
+    TargetSetpoint,
+    VelocitySetpoint,
+)
+from autopilot.guidance import (
+    TARGET_LIMIT_DISTANCE_M,
+    cross_track_error_m,
+    slot_position,
+)
 from autopilot.mission import HOVER_COMMANDS, MissionCommand, MissionItem
 from swarm.boids import DEFAULT_PARAMS as BOIDS_PARAMS
 from swarm.boids import boids_agent_velocity
-from swarm.formation import Shape, formation_slots
+from swarm.formation import CourseFilter, Shape, formation_slots
 from swarm.rpso import DEFAULT_PARAMS as RPSO_PARAMS
 from swarm.rpso import RpsoMemory, rpso_agent_step
 from swarm.types import MemberState, SwarmGoal
@@ -62,6 +73,13 @@ class SwarmController(enum.Enum):
     FORMATION = "formation"  # leader/follower: SFKC over the SMC (the paper's section IV)
     BOIDS = "boids"  # Reynolds' flocking with the goal as a fictional member
     RPSO = "rpso"  # robotic particle swarm optimisation, fitness of distance and entropy
+
+
+class SwarmTask(enum.Enum):
+    """What a started swarm mission asks of the swarm (the paper's two tasks)."""
+
+    MISSION = 0  # fly the mission's items: waypoints, hover points
+    TARGET = 1  # track the ground target the mesh reports (its latest `receive_target`)
 
 
 class Role(enum.Enum):
@@ -81,6 +99,7 @@ class SwarmMission:
     items: tuple[MissionItem, ...]
     active: bool = False  # the task is running
     start_seq: int = 0  # the item it was started at
+    task: SwarmTask = SwarmTask.MISSION
 
     def supersedes(self, other: SwarmMission | None) -> bool:
         return other is None or (self.version, self.origin_sysid) > (
@@ -94,12 +113,14 @@ class AgentConfig:
     controller: SwarmController = SwarmController.FORMATION
     shape_index: int = 0  # swarm.formation.Shape in declaration order (the SWM_SHAPE parameter)
     spacing_m: float = 30.0  # SWM_SPACING
-    stale_after_s: float = STALE_DEFAULT_S  # SWM_STALE
+    altitude_step_m: float = 0.0  # SWM_ALT_STEP: formation member k (0 = leader) flies k steps up
+    stale_after_s: float = STALE_DEFAULT_S  # SWM_STALE (also: a target report this old is lost)
     republish_s: float = 1.0  # the mission is published again this often (late joiners get it)
 
     @classmethod
     def from_params(cls, controller: SwarmController, params) -> AgentConfig:
-        return cls(controller, int(params["SWM_SHAPE"]), params["SWM_SPACING"], params["SWM_STALE"])
+        return cls(controller, int(params["SWM_SHAPE"]), params["SWM_SPACING"],
+                   params["SWM_ALT_STEP"], params["SWM_STALE"])  # fmt: skip
 
 
 @dataclass
@@ -123,6 +144,7 @@ class AgentOutput:
     role: Role
     leader_sysid: int  # the formation leader (0: none)
     error_m: float  # follower: distance to its slot; NaN otherwise
+    frame_rad: float = math.nan  # follower: the direction its formation faces (slot frame)
 
 
 @dataclass(slots=True)
@@ -142,6 +164,9 @@ class _Task:
     rpso_memory: object | None = None
     leader: int = 0
     leg_start_ne_m: tuple[float, float] | None = None  # Boids/RPSO: where the current leg began
+    course: CourseFilter | None = None  # formation: the way the formation faces
+    course_of: int = 0  # the leader whose course it filters
+    down_m: float = math.nan  # target task: the height this member keeps
 
 
 class SwarmAgent:
@@ -158,6 +183,7 @@ class SwarmAgent:
         self._alive: set[int] = set()
         self._heard: dict[int, _Heard] = {}
         self._incoming: SwarmMission | None = None
+        self._target: tuple[SwarmGoal, float] | None = None  # latest report, time received
         self._engaged = False
         self._left = False
         self._task = _Task()
@@ -198,6 +224,16 @@ class SwarmAgent:
         self.stats.states += 1
         return True
 
+    def receive_target(self, target: SwarmGoal, now_s: float) -> None:
+        """The ground target's latest position and velocity (for the TARGET task)."""
+        self._target = (target, now_s)
+
+    def target(self, now_s: float) -> SwarmGoal | None:
+        """The target as last reported, if reported within the staleness timeout."""
+        if self._target is None or now_s - self._target[1] > self.config.stale_after_s:
+            return None
+        return self._target[0]
+
     def receive_mission(self, mission: SwarmMission) -> bool:
         newest = self._incoming if self._incoming is not None else self.mission
         if not mission.supersedes(newest):
@@ -228,14 +264,14 @@ class SwarmAgent:
         publish = self._local_changes(autopilot)
         changed = self._apply_incoming(autopilot)
         others = [s for s in self.others(now_s) if s.mission_seq != LEFT]
-        error = math.nan
+        error = frame = math.nan
         leader = 0
         own = self._own_state(m, IDLE)
         if self._engaged and self.mission is not None and self.mission.active:
             if self.config.controller is SwarmController.FORMATION:
-                error, leader = self._formation(autopilot, m, own, others)
+                error, leader, frame = self._formation(autopilot, m, others, now_s, dt_s)
             else:
-                error = self._flock(autopilot, m, own, others, dt_s)
+                error = self._flock(autopilot, m, own, others, now_s, dt_s)
         else:
             self._role = Role.LEFT if self._left else Role.IDLE
         self._last_mode = autopilot.mode
@@ -249,7 +285,7 @@ class SwarmAgent:
         texts = tuple(self._texts)
         self._texts.clear()
         return AgentOutput(replace(own, mission_seq=seq, **self._best()), publish, changed, texts,
-                           self._role, leader, error)  # fmt: skip
+                           self._role, leader, error, frame)  # fmt: skip
 
     # --- the ground station's doings, read off the autopilot ---------------------------------------
     def _local_changes(self, ap: Autopilot) -> SwarmMission | None:
@@ -278,6 +314,12 @@ class SwarmAgent:
                 self._commanded = FlightMode.MISSION
                 self._texts.append(f"swarm: mission started at item {ap.progress.current}")
                 publish = self.mission
+            elif mode is FlightMode.TARGET:
+                self.mission = self._next_mission(ap.mission, True, task=SwarmTask.TARGET)
+                self._engage(0)
+                self._commanded = FlightMode.TARGET
+                self._texts.append("swarm: target tracking started")
+                publish = self.mission
             elif self._engaged and not finished_here:
                 self._engaged = False
                 self._left = True
@@ -287,17 +329,22 @@ class SwarmAgent:
                 )
         return publish
 
-    def _next_mission(self, items, active: bool, start: int = 0) -> SwarmMission:
+    def _next_mission(self, items, active: bool, start: int = 0,
+                      task: SwarmTask = SwarmTask.MISSION) -> SwarmMission:  # fmt: skip
         newest = max(
             (x.version for x in (self.mission, self._incoming) if x is not None), default=0
         )
-        return SwarmMission(newest + 1, self.sysid, tuple(items), active, start)
+        return SwarmMission(newest + 1, self.sysid, tuple(items), active, start, task)
 
     def _apply_incoming(self, ap: Autopilot) -> bool:
         incoming, self._incoming = self._incoming, None
         if incoming is None or not incoming.supersedes(self.mission):
             return False
-        same_items = self.mission is not None and incoming.items == self.mission.items
+        same_items = (
+            self.mission is not None
+            and incoming.items == self.mission.items
+            and incoming.task is self.mission.task
+        )
         self.mission = incoming
         changed = False
         if not same_items or ap.mission != incoming.items:
@@ -306,7 +353,8 @@ class SwarmAgent:
             changed = True
         if incoming.active and not (self._engaged and same_items):
             self._engage(incoming.start_seq)
-            self._texts.append(f"swarm: task started by airship {incoming.origin_sysid}")
+            what = "target tracking" if incoming.task is SwarmTask.TARGET else "task"
+            self._texts.append(f"swarm: {what} started by airship {incoming.origin_sysid}")
         elif not incoming.active and self._engaged:
             self._disengage()
             ap.set_mode(FlightMode.HOLD)
@@ -322,8 +370,10 @@ class SwarmAgent:
         self._task = _Task()
 
     # --- formation ---------------------------------------------------------------------------------
-    def _formation(self, ap: Autopilot, m: Measurement, own: MemberState, others):
+    def _formation(self, ap: Autopilot, m: Measurement, others, now_s: float, dt_s: float):
+        """(error, leader, frame) of this step in the formation."""
         items = self.mission.items
+        tracking = self.mission.task is SwarmTask.TARGET
         states = {s.sysid: s for s in others}
         # the item the swarm is at: the highest any member flying the task published
         seen = [s.mission_seq for s in others if s.mission_seq >= 0]
@@ -337,34 +387,67 @@ class SwarmAgent:
             self._task.leader = leader
         if leader == self.sysid:
             self._role = Role.LEADER
+            if tracking:
+                return self._lead_target(ap, m, now_s), leader, math.nan
+            if ap.progress.finished and not self._task.finished:
+                # the autopilot flew the last item (and holds there): the swarm's task is done
+                self._task.finished = True
+                self._texts.append("swarm: mission finished")
+                self._commanded = ap.mode
             if ap.mode is not FlightMode.MISSION and not self._task.finished:
                 seq = min(self._task.seq, len(items) - 1)
                 ap.set_current_item(seq)
                 self._set_mode(ap, FlightMode.MISSION)
             if ap.mode is FlightMode.MISSION or ap.progress.finished:
                 self._task.seq = ap.progress.current
-            if ap.progress.finished and not self._task.finished:
-                self._task.finished = True
-                self._texts.append("swarm: mission finished")
-                self._commanded = ap.mode
-            return math.nan, leader
+            return math.nan, leader, math.nan
         self._role = Role.FOLLOWER
         leader_state = states[leader]
-        if leader_state.mission_seq >= 0:
+        if tracking:
+            pass  # no items to mirror: the leader's progress is the target
+        elif leader_state.mission_seq >= 0:
             self._follow_progress(ap, leader_state.mission_seq, items)
         elif seen:
             self._task.seq = max(self._task.seq, max(seen))
         shape = list(Shape)[min(self.config.shape_index, len(Shape) - 1)]
         slot = formation_slots(shape, members, self.config.spacing_m)[self.sysid]
+        frame = self._formation_frame(leader_state, dt_s)
         ahead = states.get(slot.leader_sysid)
         if ahead is None:
-            return math.nan, leader
-        down = self._item_down(items, m)
-        sp = FollowSetpoint(ahead.p_ned_m[0], ahead.p_ned_m[1], ahead.yaw_rad, ahead.v_ned_mps[0],
-                            ahead.v_ned_mps[1], slot.rho_d_m, slot.zeta_d_rad, down)  # fmt: skip
+            return math.nan, leader, frame
+        down = self._item_down(items, m) if not tracking else self._task_down(m)
+        down -= members.index(self.sysid) * self.config.altitude_step_m
+        ahead_ne = _extrapolated_ne(ahead, m.t_s)
+        sp = FollowSetpoint(ahead_ne[0], ahead_ne[1], ahead.yaw_rad, ahead.v_ned_mps[0],
+                            ahead.v_ned_mps[1], slot.rho_d_m, slot.zeta_d_rad, down, frame)  # fmt: skip
         self._fly(ap, FlightMode.FOLLOW, sp)
-        slot_ne = slot_position(ahead.ne_m, ahead.yaw_rad, slot.rho_d_m, slot.zeta_d_rad)
-        return math.hypot(slot_ne[0] - m.p_ned_m[0], slot_ne[1] - m.p_ned_m[1]), leader
+        slot_ne = slot_position(ahead_ne, frame, slot.rho_d_m, slot.zeta_d_rad)
+        return math.hypot(slot_ne[0] - m.p_ned_m[0], slot_ne[1] - m.p_ned_m[1]), leader, frame
+
+    def _formation_frame(self, leader: MemberState, dt_s: float) -> float:
+        """The way the formation faces: the formation leader's course, filtered (a new leader
+        starts a new filter)."""
+        task = self._task
+        if task.course is None or task.course_of != leader.sysid:
+            task.course, task.course_of = CourseFilter(), leader.sysid
+        return task.course.update(leader.v_ne_mps, leader.yaw_rad, dt_s)
+
+    def _task_down(self, m: Measurement) -> float:
+        """The height a target-tracking follower keeps: the one it had when the task began."""
+        if math.isnan(self._task.down_m):
+            self._task.down_m = m.p_ned_m[2]
+        return self._task.down_m
+
+    def _lead_target(self, ap: Autopilot, m: Measurement, now_s: float) -> float:
+        """The leader tracks the target walk-stop-walk; holds where it is while none is reported."""
+        target = self.target(now_s)
+        if target is None:
+            if ap.mode is not FlightMode.HOLD:
+                self._set_mode(ap, FlightMode.HOLD)
+            return math.nan
+        sp = TargetSetpoint(target.north_m, target.east_m, target.v_north_mps, target.v_east_mps)
+        self._fly(ap, FlightMode.TARGET, sp)
+        return math.hypot(target.north_m - m.p_ned_m[0], target.east_m - m.p_ned_m[1])
 
     def _follow_progress(self, ap: Autopilot, seq: int, items) -> None:
         """Mirror the leader's item on this airship's mission progress (its MISSION_CURRENT)."""
@@ -383,9 +466,13 @@ class SwarmAgent:
         return m.p_ned_m[2]
 
     # --- Boids and RPSO ----------------------------------------------------------------------------
-    def _flock(self, ap: Autopilot, m: Measurement, own: MemberState, others, dt_s: float) -> float:
-        """Set the flock's velocity; returns the swarm centre's distance off the current leg."""
+    def _flock(self, ap: Autopilot, m: Measurement, own: MemberState, others, now_s: float,
+               dt_s: float) -> float:  # fmt: skip
+        """Set the flock's velocity; returns the swarm centre's distance off the current leg
+        (or from the target)."""
         self._role = Role.MEMBER
+        if self.mission.task is SwarmTask.TARGET:
+            return self._flock_target(ap, m, own, others, now_s, dt_s)
         items = self.mission.items
         seen = [s.mission_seq for s in others if s.mission_seq >= 0]
         task = self._task
@@ -418,6 +505,20 @@ class SwarmAgent:
         sp = VelocitySetpoint(v[0], v[1], goal.down_m)
         self._fly(ap, FlightMode.VELOCITY, sp)
         return error
+
+    def _flock_target(self, ap: Autopilot, m: Measurement, own: MemberState, others,
+                      now_s: float, dt_s: float) -> float:  # fmt: skip
+        target = self.target(now_s)
+        if target is None:
+            if ap.mode is not FlightMode.HOLD:
+                self._set_mode(ap, FlightMode.HOLD)
+            return math.nan
+        goal = replace(target, down_m=m.p_ned_m[2], radius_m=TARGET_LIMIT_DISTANCE_M)
+        centre = np.mean([own.ne_m, *(s.ne_m for s in others)], axis=0)
+        v = self._velocity(own, others, goal, dt_s)
+        self._task.v_prev_ne_mps = v
+        self._fly(ap, FlightMode.VELOCITY, VelocitySetpoint(v[0], v[1], goal.down_m))
+        return math.hypot(centre[0] - goal.north_m, centre[1] - goal.east_m)
 
     def _velocity(self, own, others, goal, dt_s) -> tuple[float, float]:
         task = self._task
@@ -463,6 +564,12 @@ class SwarmAgent:
         return MemberState(self.sysid, m.t_s, m.p_ned_m, m.v_ned_mps, m.yaw_rad, seq)
 
 
+def _extrapolated_ne(s: MemberState, t_s: float) -> tuple[float, float]:
+    """Where a member is at sim time ``t_s``, from its last state (at most a second ahead)."""
+    lag = min(max(t_s - s.t_s, 0.0), 1.0)
+    return (s.p_ned_m[0] + s.v_ned_mps[0] * lag, s.p_ned_m[1] + s.v_ned_mps[1] * lag)
+
+
 def _next_positional(items: Sequence[MissionItem], seq: int) -> int:
     """The first item at or after ``seq`` with a position to fly to (len(items) if none)."""
     flyable = {MissionCommand.WAYPOINT, *HOVER_COMMANDS}
@@ -483,4 +590,5 @@ __all__ = [
     "SwarmAgent",
     "SwarmController",
     "SwarmMission",
+    "SwarmTask",
 ]

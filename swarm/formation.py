@@ -45,8 +45,10 @@ from dataclasses import dataclass
 from autopilot.guidance import slot_position
 
 __all__ = [
+    "COURSE_TIME_CONSTANT_S",
     "OBLIQUE_ANGLE_RAD",
     "V_HALF_ANGLE_RAD",
+    "CourseFilter",
     "Shape",
     "Slot",
     "formation_leader",
@@ -63,6 +65,49 @@ OBLIQUE_ANGLE_RAD = math.radians(45.0)
 # Ring 1 of the hexagon: the zeta_d of its corners going round (each side of a ring starts at
 # one); filled from behind, left before right: +30, -30, +90, -90, +150, -150 deg.
 _HEX_RING1_ZETA_DEG_BY_SIDE = (30.0, 90.0, 150.0, -150.0, -90.0, -30.0)
+
+# The formation faces its leader's course over the ground (CourseFilter): the velocity low-passed
+# over COURSE_TIME_CONSTANT_S (at 7 m/s a 1 m/s lateral gust turns the raw course by 8 deg), taken
+# only while the leader makes COURSE_MIN_SPEED_MPS over the ground (slower, in a hover or drifting
+# before the start, the course is the gusts' and the wind's, so the frame is held), and turned at
+# most COURSE_RATE_MAX_RADPS (about the NOAMAY's sustained turn rate in the 6-DOF model, so the
+# slots never swing faster than the followers can follow: 30 m slots at 0.1 rad/s move 3 m/s).
+COURSE_TIME_CONSTANT_S = 3.0
+COURSE_MIN_SPEED_MPS = 3.5
+COURSE_RATE_MAX_RADPS = 0.1
+
+
+@dataclass(slots=True)
+class CourseFilter:
+    """The direction a formation faces: its leader's course, filtered, gated and rate-limited.
+
+    Starts at the leader's yaw (a formation at rest faces the way its leader's nose points).
+    Why not the leader's yaw throughout (the paper's psi_j): in a crosswind the leader crabs, in a
+    hover it turns its nose into the wind, and slots laid out about the yaw swing with it (30 m
+    slots turned 90 degrees sweep 47 m) while the formation's track has not changed at all.
+    """
+
+    time_constant_s: float = COURSE_TIME_CONSTANT_S
+    min_speed_mps: float = COURSE_MIN_SPEED_MPS
+    rate_max_radps: float = COURSE_RATE_MAX_RADPS
+    v_ne_mps: tuple[float, float] = (0.0, 0.0)  # the low-passed ground velocity
+    angle_rad: float = math.nan  # the frame; NaN until the first update
+
+    def update(self, v_ne_mps: tuple[float, float], yaw_rad: float, dt_s: float) -> float:
+        """Take the leader's ground velocity and yaw at this step; returns the frame angle (rad)."""
+        dt = max(dt_s, 0.0)
+        if math.isnan(self.angle_rad):
+            self.angle_rad = yaw_rad
+            self.v_ne_mps = (float(v_ne_mps[0]), float(v_ne_mps[1]))
+        a = -math.expm1(-dt / self.time_constant_s)
+        n, e = self.v_ne_mps
+        n, e = n + a * (v_ne_mps[0] - n), e + a * (v_ne_mps[1] - e)
+        self.v_ne_mps = (n, e)
+        if math.hypot(n, e) >= self.min_speed_mps:
+            turn = math.remainder(math.atan2(e, n) - self.angle_rad, math.tau)
+            step = self.rate_max_radps * dt
+            self.angle_rad = math.remainder(self.angle_rad + min(max(turn, -step), step), math.tau)
+        return self.angle_rad
 
 
 class Shape(enum.Enum):

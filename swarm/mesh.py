@@ -16,11 +16,14 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from autopilot.core import Autopilot, Measurement
+from autopilot.core import Autopilot, Measurement, TargetSetpoint
+from sim_bridge import lockstep
 from swarm import wire
 from swarm.agent import AgentOutput, SwarmAgent
+from swarm.types import SwarmGoal
 
 LOG_FLUSH_S = 1.0
+TRACKED_TARGET = 0  # the world's target the TARGET task tracks (the first one)
 LOG_COLUMNS = "t_s,sysid,role,leader,mission_seq,north_m,east_m,down_m,error_m\n"
 
 
@@ -28,6 +31,7 @@ LOG_COLUMNS = "t_s,sysid,role,leader,mission_seq,north_m,east_m,down_m,error_m\n
 class MeshStats:
     states: int = 0
     missions: int = 0
+    targets: int = 0
     malformed: int = 0  # did not decode: wrong size, magic, NaN or absurd value, id off its key
     last_error: str = ""
 
@@ -52,6 +56,9 @@ class SwarmNode:
         )
         self._state_sub = session.declare_subscriber(wire.state_key(world_id), self._on_state)
         self._mission_sub = session.declare_subscriber(wire.mission_key(world_id), self._on_mission)
+        self._target_sub = session.declare_subscriber(
+            lockstep.target_key(world_id, TRACKED_TARGET), self._on_target
+        )
         self._log = None
         self._log_flushed = 0.0
         if log_path is not None:
@@ -86,6 +93,15 @@ class SwarmNode:
         except wire.WireError as e:
             self._inbox.put(("bad", str(e)))
 
+    def _on_target(self, sample) -> None:
+        try:
+            r = lockstep.decode_target(bytes(sample.payload.to_bytes()))
+        except lockstep.WireError as e:
+            self._inbox.put(("bad", str(e)))
+            return
+        goal = SwarmGoal(r.p_ned_m[0], r.p_ned_m[1], r.v_ned_mps[0], r.v_ned_mps[1])
+        self._inbox.put(("target", goal))
+
     # --- the control thread -----------------------------------------------------------------------
     def deliver(self, now_s: float) -> None:
         """Hand everything that arrived to the agent, in order of arrival."""
@@ -102,6 +118,9 @@ class SwarmNode:
             elif kind == "state":
                 self.stats.states += 1
                 agent.receive_state(value, now_s)
+            elif kind == "target":
+                self.stats.targets += 1
+                agent.receive_target(value, now_s)
             elif kind == "mission":
                 self.stats.missions += 1
                 agent.receive_mission(value)
@@ -125,6 +144,13 @@ class SwarmNode:
                 self._log.flush()
                 self._log_flushed = now
         return out
+
+    def target_setpoint(self) -> TargetSetpoint | None:
+        """The target as the mesh last reported it (None: none within SWM_STALE), for FOLLOW_TARGET."""
+        t = self.agent.target(self._clock())
+        return (
+            None if t is None else TargetSetpoint(t.north_m, t.east_m, t.v_north_mps, t.v_east_mps)
+        )
 
     def close(self) -> None:
         if self._log is not None:

@@ -20,7 +20,7 @@ import math
 import struct
 
 from autopilot.mission import MissionCommand, MissionItem
-from swarm.agent import LEFT, MAX_SYSID, SwarmMission
+from swarm.agent import LEFT, MAX_SYSID, SwarmMission, SwarmTask
 from swarm.types import MemberState
 
 MAGIC_STATE = b"ASM1"  # airswarm member state, format 1
@@ -30,7 +30,9 @@ MAX_SPEED_MPS = 100.0  # an airship does 15 m/s; 100 m/s is a broken or hostile 
 MAX_ITEMS = 1000
 
 _STATE = struct.Struct("<4sId3d3ddi3d")  # magic, sysid, t_s, p_ned, v_ned, yaw, seq, best n/e/f
-_MISSION = struct.Struct("<4sQIBiH")  # magic, version, origin, active, start_seq, count
+_MISSION = struct.Struct("<4sQIBiH")  # magic, version, origin, flags, start_seq, count
+FLAG_ACTIVE = 1  # the task is running
+FLAG_TARGET = 2  # the task is target tracking (else the mission's items)
 _ITEM = struct.Struct("<B8dii")  # command, n, e, d, acc, hold, hover, speed, turns, jump, repeat
 _COMMANDS = list(MissionCommand)
 
@@ -93,9 +95,8 @@ def decode_state(payload: bytes, key_sysid: int | None = None) -> MemberState:
 def encode_mission(m: SwarmMission) -> bytes:
     if len(m.items) > MAX_ITEMS:
         raise WireError(f"a swarm mission has at most {MAX_ITEMS} items, got {len(m.items)}")
-    head = _MISSION.pack(
-        MAGIC_MISSION, m.version, m.origin_sysid, int(m.active), m.start_seq, len(m.items)
-    )
+    flags = (FLAG_ACTIVE if m.active else 0) | (FLAG_TARGET if m.task is SwarmTask.TARGET else 0)
+    head = _MISSION.pack(MAGIC_MISSION, m.version, m.origin_sysid, flags, m.start_seq, len(m.items))
     body = b"".join(
         _ITEM.pack(_COMMANDS.index(i.command), i.north_m, i.east_m, i.down_m, i.acceptance_radius_m, i.hold_s,
                    i.hover_radius_m, i.speed_mps, i.turns, i.jump_to, i.repeat)
@@ -107,13 +108,15 @@ def encode_mission(m: SwarmMission) -> bytes:
 def decode_mission(payload: bytes) -> SwarmMission:
     if len(payload) < _MISSION.size:
         raise WireError(f"swarm mission of {len(payload)} bytes is shorter than its header")
-    magic, version, origin, active, start, count = _MISSION.unpack_from(payload)
+    magic, version, origin, flags, start, count = _MISSION.unpack_from(payload)
     if magic != MAGIC_MISSION:
         raise WireError(f"not an airswarm swarm mission (magic {magic!r})")
     if len(payload) != _MISSION.size + count * _ITEM.size:
         raise WireError(f"swarm mission of {count} items in {len(payload)} bytes")
-    if not 1 <= origin <= MAX_SYSID or active > 1 or not 0 <= start <= max(count - 1, 0):
+    if not 1 <= origin <= MAX_SYSID or not 0 <= start <= max(count - 1, 0):
         raise WireError(f"swarm mission header out of range (origin {origin}, start {start})")
+    if flags & ~(FLAG_ACTIVE | FLAG_TARGET):
+        raise WireError(f"swarm mission with unknown flags {flags:#04x}")
     items = []
     for k in range(count):
         c, n, e, d, acc, hold, hover, speed, turns, jump, repeat = _ITEM.unpack_from(
@@ -134,7 +137,8 @@ def decode_mission(payload: bytes) -> SwarmMission:
         items.append(
             MissionItem(_COMMANDS[c], n, e, d, acc, hold, hover, speed, jump, repeat, turns)
         )
-    return SwarmMission(version, origin, tuple(items), bool(active), start)
+    task = SwarmTask.TARGET if flags & FLAG_TARGET else SwarmTask.MISSION
+    return SwarmMission(version, origin, tuple(items), bool(flags & FLAG_ACTIVE), start, task)
 
 
 def _finite(name: str, v: float, lo: float, hi: float) -> None:

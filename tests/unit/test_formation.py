@@ -11,6 +11,7 @@ from __future__ import annotations
 import itertools
 import math
 
+import numpy as np
 import pytest
 
 from autopilot.guidance import slot_position
@@ -254,3 +255,38 @@ def test_losing_a_member_in_a_chain_closes_the_chain():
     assert after == {3: Slot(1, S, 0.0), 4: Slot(3, S, 0.0)}
     v = formation_slots(Shape.V, [1, 2, 4, 5], S)  # 3 (right arm, first) lost: 4 takes its place
     assert v[4] == Slot(1, S, -V_HALF_ANGLE_RAD)
+
+
+# --- the way a formation faces -----------------------------------------------------------------
+
+
+def test_the_formation_frame_starts_at_the_leaders_yaw_and_holds_while_it_is_slow():
+    from swarm.formation import CourseFilter
+
+    f = CourseFilter()
+    assert f.update((0.0, 2.0), yaw_rad=0.3, dt_s=0.1) == pytest.approx(0.3)  # drifting at 2 m/s
+    for _ in range(100):
+        f.update((0.0, 2.0), 0.3, 0.1)  # 10 s more below COURSE_MIN_SPEED_MPS: held
+    assert f.angle_rad == pytest.approx(0.3)
+
+
+def test_the_formation_frame_turns_to_the_course_no_faster_than_its_rate_limit():
+    from swarm.formation import COURSE_RATE_MAX_RADPS, CourseFilter
+
+    f = CourseFilter()
+    f.update((7.0, 0.0), yaw_rad=0.0, dt_s=0.1)  # flying north
+    angles = [f.update((0.0, 7.0), 0.0, 0.1) for _ in range(300)]  # turned east at once
+    steps = np.diff([0.0, *angles])
+    assert steps.max() <= COURSE_RATE_MAX_RADPS * 0.1 + 1e-12
+    assert angles[-1] == pytest.approx(math.pi / 2, abs=1e-4)  # there after 30 s
+    # 90 deg at 0.1 rad/s takes at least 15.7 s
+    assert angles[150] < math.pi / 2 - 1e-3
+
+
+def test_the_formation_frame_is_the_course_not_the_crabbed_nose():
+    from swarm.formation import CourseFilter
+
+    f = CourseFilter()
+    for _ in range(100):  # flying north over the ground, nose 25 deg into a wind from the west
+        angle = f.update((7.0, 0.0), yaw_rad=math.radians(-25.0), dt_s=0.1)
+    assert angle == pytest.approx(0.0, abs=1e-3)

@@ -172,3 +172,25 @@ def test_boids_and_rpso_members_fly_ground_velocities_toward_the_current_item(co
             math.isfinite(sp.v_north_mps)
             and math.hypot(sp.v_north_mps, sp.v_east_mps) <= 8.0 + 1e-9
         )
+
+
+def test_target_tracking_started_on_one_airship_is_the_swarms_and_lost_with_the_target():
+    from autopilot.core import TargetSetpoint
+    from swarm.types import SwarmGoal
+
+    fleet = Fleet(3)
+    fleet.step()
+    fleet.aps[1].set_mode(FlightMode.TARGET, TargetSetpoint(500.0, 0.0))  # FOLLOW_TARGET on 1
+    for _ in range(3):
+        for agent in fleet.agents.values():
+            agent.receive_target(SwarmGoal(500.0, 20.0, 1.0, 0.0), fleet.t)
+        fleet.step()
+    assert fleet.aps[1].mode is FlightMode.TARGET
+    assert fleet.aps[1]._state.setpoint == TargetSetpoint(500.0, 20.0, 1.0, 0.0)  # the mesh's
+    assert {fleet.aps[k].mode for k in (2, 3)} == {FlightMode.FOLLOW}
+    assert fleet.outputs[1].error_m == pytest.approx(math.hypot(500.0, 20.0 - 40.0), rel=1e-6)
+    assert math.isfinite(fleet.outputs[2].frame_rad)
+    for _ in range(20):  # no target report for 2 s (more than SWM_STALE): the leader holds
+        fleet.step()
+    assert fleet.aps[1].mode is FlightMode.HOLD
+    assert fleet.agents[1].role is Role.LEADER and fleet.agents[1].target(fleet.t) is None

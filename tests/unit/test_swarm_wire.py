@@ -101,3 +101,16 @@ def test_keys_name_their_airship():
     for bad in ("airswarm/default/swarm/state/x", "airswarm/default/swarm/state/0", "a/b/300"):
         with pytest.raises(wire.WireError):
             wire.sysid_of_key(bad)
+
+
+def test_a_target_tracking_mission_keeps_its_task_across_the_wire():
+    from swarm.agent import SwarmTask
+
+    m = SwarmMission(4, 2, (), active=True, task=SwarmTask.TARGET)
+    back = wire.decode_mission(wire.encode_mission(m))
+    assert back == m and back.task is SwarmTask.TARGET
+    flags_at = 4 + 8 + 4  # magic, version, origin
+    bad = bytearray(wire.encode_mission(m))
+    bad[flags_at] = 0x04  # a flag this format does not know
+    with pytest.raises(wire.WireError, match="unknown flags 0x04"):
+        wire.decode_mission(bytes(bad))

@@ -1,0 +1,150 @@
+"""The swarm in the fast batch loop: the live agents on an in-process mesh, flying scenarios.
+
+Short scenarios on the pseudo-kinematic model (fast), one on the 6-DOF model; the paper's own
+setups are in scenarios/paper/ and run by ``airswarm paper``.
+"""
+
+from __future__ import annotations
+
+import math
+import textwrap
+
+import numpy as np
+import pytest
+
+from airswarm.batch import run_scenario
+from airswarm.report import compute_metrics
+from airswarm.scenario import ScenarioError, load_scenario
+
+ROUTE = """
+[[mission]]
+kind = "waypoint"
+north_m = 250.0
+east_m = 0.0
+alt_m = 120.0
+acceptance_m = 20.0
+
+[[mission]]
+kind = "waypoint"
+north_m = 250.0
+east_m = 250.0
+acceptance_m = 20.0
+"""
+TARGET = """
+[[target]]
+north_m = 0.0
+east_m = 0.0
+  [[target.leg]]
+  kind = "straight"
+  duration_s = 200.0
+  speed_mps = 2.0
+  heading_deg = 0.0
+"""
+
+
+def _scenario(tmp_path, controller: str, n: int, *, task: str = "waypoint", model: str = "kinematic",
+              duration_s: float = 150.0, extra: str = "", body: str = ROUTE):  # fmt: skip
+    v_slots = [(0.0, 0.0), (-26.0, -15.0), (-26.0, 15.0), (-52.0, -30.0), (-52.0, 30.0)]
+    ships = "".join(
+        f"\n[[airship]]\nnorth_m = {n_m}\neast_m = {e_m}\nalt_m = 120.0\nairspeed_mps = 6.0\n"
+        for n_m, e_m in v_slots[:n]
+    )  # in the V of 30 m, flying north
+    text = textwrap.dedent(f"""
+        [scenario]
+        name = "test-{controller}-{task}"
+        duration_s = {duration_s}
+        model = "{model}"
+        controller = "{controller}"
+        task = "{task}"
+        seed = 3
+
+        [wind]
+        speed_mps = 2.0
+        from_deg = 270.0
+        """) + extra + ships + body  # fmt: skip
+    path = tmp_path / f"{controller}.toml"
+    path.write_text(text)
+    return load_scenario(path)
+
+
+def _events(result, text: str) -> list[str]:
+    return [n for n in result.notes if text in n]
+
+
+def test_a_formation_flies_the_route_uploaded_to_airship_1_and_finishes_together(tmp_path):
+    result = run_scenario(_scenario(tmp_path, "formation", 3), progress=False)
+    assert len(_events(result, "swarm: mission finished")) == 3, result.notes
+    assert _events(result, "airship 2: swarm: task started by airship 1")
+    assert set(result.modes[-200, 1:]) == {"FOLLOW"}  # the followers hold their slots
+    metrics = compute_metrics(result)
+    followers = metrics["errors_m"]["followers"]
+    assert followers["mean"] < 10.0, followers  # 7.7 m: kinematic model, 2 m/s wind, no turbulence
+    # every member flies its own height: the leader at the mission's, follower k at k steps up
+    heights = -result.data["down_m"][-300]
+    assert heights[1] - heights[0] == pytest.approx(5.0, abs=1.5)
+    assert heights[2] - heights[0] == pytest.approx(10.0, abs=1.5)
+
+
+def test_the_leader_killed_mid_route_the_next_leads_on_from_its_item_and_the_rest_finish(tmp_path):
+    kill = '\n[[fault]]\nkind = "kill"\nt_s = 40.0\nsysid = 1\n'
+    result = run_scenario(_scenario(tmp_path, "formation", 3, extra=kill, duration_s=200.0),
+                          progress=False)  # fmt: skip
+    assert _events(result, "airship 1: killed")
+    took_over = _events(result, "airship 2: swarm: this airship leads from item")
+    assert took_over and "t =    40." in took_over[0], result.notes
+    assert _events(result, "airship 2: swarm: mission finished")
+    assert _events(result, "airship 3: swarm: mission finished")
+    assert not _events(result, "airship 1: swarm: mission finished")
+    # the dead one drifts with the wind (2 m/s toward the east), uncontrolled
+    east = result.data["east_m"][:, 0]
+    k40 = int(np.searchsorted(result.t_s, 45.0))
+    assert east[-1] - east[k40] == pytest.approx(2.0 * (result.t_s[-1] - result.t_s[k40]), rel=0.2)
+
+
+@pytest.mark.parametrize("controller", ["boids", "rpso"])
+def test_boids_and_rpso_fly_the_route_with_the_swarm_centre_measured(tmp_path, controller):
+    result = run_scenario(_scenario(tmp_path, controller, 4, duration_s=250.0), progress=False)
+    assert len(_events(result, "swarm: mission finished")) == 4, result.notes
+    metrics = compute_metrics(result)
+    assert set(metrics["errors_m"]) == {"swarm_centre"}
+    assert metrics["errors_m"]["swarm_centre"]["mean"] < 25.0  # Boids 16.6 m, RPSO 9.8 m
+    assert metrics["swarm_entropy_m"] > 0.0
+    assert metrics["min_separation_m"] > 3.0
+
+
+def test_a_formation_tracks_a_target_the_leader_walks_and_the_followers_keep_their_slots(tmp_path):
+    sc = _scenario(tmp_path, "formation", 3, task="target", body=TARGET, duration_s=200.0)
+    result = run_scenario(sc, progress=False)
+    assert _events(result, "airship 2: swarm: target tracking started by airship 1")
+    assert result.modes[-1, 0] == "TARGET" and set(result.modes[-1, 1:]) == {"FOLLOW"}
+    leader = result.data["error_m"][:, 0]
+    late = result.t_s > 100.0
+    assert np.nanmean(leader[late]) < 15.0  # walk-stop-walk: inside the 20 m limit (10 m)
+    assert np.nanmean(result.data["error_m"][late, 1:]) < 3.0  # 0.8 m
+
+
+def test_the_formation_flies_the_6dof_airships_through_their_sliding_mode_loops(tmp_path):
+    sc = _scenario(tmp_path, "formation", 3, model="6dof", duration_s=120.0)
+    result = run_scenario(sc, progress=False)
+    assert len(_events(result, "swarm: mission finished")) == 3, result.notes
+    assert compute_metrics(result)["errors_m"]["followers"]["mean"] < 6.0  # 3.8 m, no turbulence
+
+
+def test_a_swarm_scenario_without_what_its_task_needs_is_refused_in_one_line(tmp_path):
+    with pytest.raises(ScenarioError, match="needs \\[\\[mission\\]\\]"):
+        _scenario(tmp_path, "boids", 3, body="")
+    with pytest.raises(ScenarioError, match="needs a \\[\\[target\\]\\]"):
+        _scenario(tmp_path, "rpso", 3, task="target", body="")
+    with pytest.raises(ScenarioError, match=r"fault\[0\]\.sysid: there are 3 airships"):
+        _scenario(
+            tmp_path, "formation", 3, extra='[[fault]]\nkind = "kill"\nt_s = 1.0\nsysid = 4\n'
+        )
+    with pytest.raises(ScenarioError, match="waypoint or the target task"):
+        _scenario(tmp_path, "formation", 3, task="hover")
+
+
+def test_the_roles_of_a_swarm_are_its_controllers(tmp_path):
+    assert [a.role for a in _scenario(tmp_path, "formation", 3).airships] == [
+        "leader", "follower", "follower"]  # fmt: skip
+    assert {a.role for a in _scenario(tmp_path, "boids", 3).airships} == {"member"}
+    assert math.isfinite(_scenario(tmp_path, "boids", 3).duration_s)
