@@ -252,6 +252,7 @@ class Autopilot:
         self._entered = False  # the mode's entry actions wait for the first measurement
         self._events: list[AutopilotEvent] = []
         self._wind_ne = (0.0, 0.0)
+        self._wind_nose_ne = (0.0, 0.0)  # the quicker estimate the hover and leg laws steer by
         self._wind_initialised = False
         self._last: Measurement | None = None
         self.geofence: tuple[FenceZone, ...] = ()
@@ -383,13 +384,23 @@ class Autopilot:
     def _estimate_wind(self, m: Measurement, dt_s: float) -> None:
         w_n, w_e = m.wind_ned_mps[0], m.wind_ned_mps[1]
         if not self._wind_initialised:
-            self._wind_ne = (w_n, w_e)
+            self._wind_ne = self._wind_nose_ne = (w_n, w_e)
             self._wind_initialised = True
             return
-        a = min(1.0, max(0.0, dt_s) / self.params["GDN_WIND_TAU"])
+        dt = max(0.0, dt_s)
+        a = min(1.0, dt / self.params["GDN_WIND_TAU"])
         self._wind_ne = (
             self._wind_ne[0] + a * (w_n - self._wind_ne[0]),
             self._wind_ne[1] + a * (w_e - self._wind_ne[1]),
+        )
+        # The hover and leg laws point the nose against the wind (into it, or at the crab angle):
+        # for them lag costs more than gust noise (hover, seed 2: the nose within 30 deg of the
+        # wind 95.5 % of the time with 0.5 s, 93.2 % with 1 s), while the laws that feed the wind
+        # forward into an airspeed (followers, target, velocity) keep GDN_WIND_TAU as it was.
+        b = min(1.0, dt / self.params["GDN_WIND_TAU_N"])
+        self._wind_nose_ne = (
+            self._wind_nose_ne[0] + b * (w_n - self._wind_nose_ne[0]),
+            self._wind_nose_ne[1] + b * (w_e - self._wind_nose_ne[1]),
         )
 
     def _enter(self, m: Measurement) -> None:
@@ -581,7 +592,7 @@ class Autopilot:
     def _hover(self, own, m: Measurement, centre, radius):
         """The hover law (`guidance.hover_reference`) with this autopilot's gains and limits."""
         return gd.hover_reference(
-            own, m.yaw_rad, centre, radius, self._wind_ne, self._station_gains,
+            own, m.yaw_rad, centre, radius, self._wind_nose_ne, self._station_gains,
             self._hover_limits, turning_radps=self._last_yaw_rate_ref,
         )  # fmt: skip
 
@@ -619,7 +630,7 @@ class Autopilot:
         look, floor, look_s, g_min = self._leg_params
         return gd.waypoint_reference(
             own, m.yaw_rad, start, end, speed, look, self._path_gains, limits, ramp_down_m,
-            self._wind_ne, floor, lookahead_s=look_s, min_ground_speed_mps=g_min,
+            self._wind_nose_ne, floor, lookahead_s=look_s, min_ground_speed_mps=g_min,
         )  # fmt: skip
 
     def _mission_guidance(self, m: Measurement, own, dt_s, limits, status):
@@ -704,7 +715,7 @@ class Autopilot:
             if st.fly_by is not None:
                 look, floor, look_s, g_min = self._leg_params
                 ref = gd.fly_by_reference(
-                    own, m.yaw_rad, st.fly_by, speed, look, self._path_gains, limits, self._wind_ne,
+                    own, m.yaw_rad, st.fly_by, speed, look, self._path_gains, limits, self._wind_nose_ne,
                     floor, lookahead_s=look_s, min_ground_speed_mps=g_min,
                 )  # fmt: skip
                 if ref is None:

@@ -4,7 +4,8 @@ Every function here maps the airship's planar pose and its goal to a `GuidanceRe
 forward airspeed and yaw-rate references the layer-3 sliding-mode controller tracks (the paper's
 ``u_a_ref = [u_ref 0 0 0 0 r_ref]``, eq. SFKCoutput). Altitude is not here: the SMC holds it from
 its own reference. Nothing is imported from pymavlink, zenoh, asyncio or the world model; scalars
-use plain `math`: a call costs 2 to 10 us in CPython on the 2-core development machine.
+use plain `math`: a call costs 2 to 10 us in CPython on the 2-core development machine. The leg
+law, most of a mission step's guidance, runs compiled (`_leg_law`, numba; about 3 us a call).
 
 Conventions (docs/conventions.md)
 ---------------------------------
@@ -45,9 +46,12 @@ Two additions the paper's robot-derived law needs on an airship (`sfkc_command`)
 
 The same law serves all the paper's modes, with the goal chosen per mode: a virtual goal ahead
 of the follower's slot (`follow_slot`, which explains why not the slot itself), a carrot on the
-leg (`waypoint_reference`), the target (`target_reference`, WALK). The last two steer the course
-over the ground rather than the yaw (`course_over_ground_rad`), since their goal headings are
-ground directions and a crosswind would otherwise leave a standing offset. Hovering
+leg (`waypoint_reference`), the target (`target_reference`, WALK). The last two steer over the
+ground rather than by the yaw, since their goal headings are ground directions and a crosswind
+would otherwise leave a standing offset: the target walk steers the course
+(`course_over_ground_rad`), the leg law the heading that the wind triangle gives for its
+line-of-sight course (`heading_for_course_rad`), and a fly-by waypoint is turned through on an
+arc tangent to both legs (`fly_by_arc`, `fly_by_reference`). Hovering
 (`hover_reference`) is a velocity field, since a goal that must be held, nose into the wind, at
 zero ground speed is where the polar errors are undefined.
 
@@ -65,11 +69,13 @@ import enum
 import math
 from dataclasses import dataclass, field
 
+import numba
 import numpy as np
 
 from sim_bridge.frames import wrap_pi
 from sim_bridge.param_schema import check_bounds, spec
 
+_njit = numba.njit(cache=True)  # the leg law runs compiled: it is most of a mission step's guidance
 # The convention's own function, called without numba's dispatcher (the same code; about 0.1 us
 # less per call on Python floats, and guidance wraps two or three angles per call).
 _wrap_pi = getattr(wrap_pi, "py_func", wrap_pi)
@@ -90,8 +96,22 @@ TARGET_MOVING_MIN_SPEED_MPS = 0.5
 # of its slot (see follow_slot): 10 s keeps its lateral loop stable with a factor 3 at any speed.
 FOLLOWER_LOOKAHEAD_S = 10.0
 FOLLOWER_LOOKAHEAD_MIN_M = 20.0
+# Over the sliding-mode loop of the 6-DOF airship the yaw rate follows its reference with a lag of
+# about 0.6 s (a first-order fit to r against r_ref over the paper's formation waypoint run: RMS
+# residual 0.024 rad/s at 0.6 s, against 0.048 rad/s at the kinematic model's 2.5 s), so
+# follow_slot's stability condition D > tau_r (k_zeta - k_eps) V / k_zeta asks only 0.8 s * V;
+# 3.5 s keeps a factor 4.5 over it and follows the slot's gust-driven motion much closer
+# (followers' mean error 8.7 m against 13.0 m with 10 s and 20 m, moderate turbulence).
+FOLLOWER_LOOKAHEAD_SMC_S = 3.5
+FOLLOWER_LOOKAHEAD_SMC_MIN_M = 10.0
 # Time constant (s) of the slot-velocity filter (see SlotVelocityEstimator).
 SLOT_VELOCITY_TIME_CONSTANT_S = 2.0
+# A heading command more than this off the nose is reached by turning on the way the airship
+# already turns (see ground_velocity_reference).
+TURN_COMMIT_RAD = math.radians(150.0)
+# A fly-by turn passes its waypoint at most this share of the acceptance radius away, so that the
+# waypoint is still reached (see fly_by_turn_distance_m).
+FLY_BY_MAX_MISS_FRACTION = 1.0
 # Closer than this (m) the bearing to a goal is undefined (see sfkc_errors).
 _COINCIDENT_M = 1e-6
 
@@ -459,41 +479,22 @@ def follow_slot(
     hover_radius_m: float = FOLLOWER_HOVER_RADIUS_M,
     lookahead_s: float = FOLLOWER_LOOKAHEAD_S,
     lookahead_min_m: float = FOLLOWER_LOOKAHEAD_MIN_M,
+    frame_rad: float | None = None,
 ) -> GuidanceReference:
     """The follower law: the SFKC toward the slot, goal heading the leader's yaw.
 
-    **Goal.** The SFKC's goal is a virtual goal L = `follower_lookahead_m` ahead of the slot
-    along the leader's heading, with desired distance rho_d = L and zeta_d = 0. Its equilibrium
-    (rho = zeta = eps = 0) is exactly the slot, flown at the leader's heading, and for a column
-    slot with rho_d = L it is the paper's own follower (goal = the leader at rho_d). Why not the
-    slot itself: for a follower near a goal that moves at V, a lateral offset y obeys
-    ``y_dot = V theta`` (theta the heading off the leader's) and the law steers
-    ``theta_dot = r = -k_zeta theta - (k_zeta - k_eps) y / D``, D the distance to the goal. With
-    the yaw-rate lag tau_r the loop is ``tau_r s^3 + s^2 + k_zeta s + (k_zeta - k_eps) V / D``,
-    stable (Routh) only for ``D > tau_r (k_zeta - k_eps) V / k_zeta``: 19 m at 6 m/s with the
-    default gains and the NOAMAY's 2.5 s lag. With the slot as goal D = rho -> 0 and the follower
-    weaves around its slot; with D = L = 10 s * V the condition holds with a factor 3 at any speed
-    and the lateral mode is speed-independent (natural frequency sqrt((k_zeta - k_eps) / 10 s) =
-    0.21 rad/s, damping 0.83). A follower ahead of its slot (by less than L) gets rho < 0 and
-    slows down, instead of turning back toward a goal behind it.
-
-    **Hover radius.** The slot is a hover point of radius R = ``hover_radius_m`` (paper VI-A:
-    1 m). With d the distance from the follower to the slot:
-
-    * d <= R ("inside"): match the leader, ``u = k_ff v_ff`` and
-      ``r = k_zeta wrap(leader_yaw - own_yaw)`` (heading alignment only, no position term), so
-      the follower does not amplify the leader's small lateral errors;
-    * R < d < 2 R: a linear blend, weight (d - R) / R on the SFKC, so that a follower on the edge
-      does not chatter between the two laws;
-    * d >= 2 R: the SFKC, ``u = (k_rho rho + k_ff v_ff) behind_speed_factor(zeta)``.
-
-    R = 0 gives the SFKC everywhere. Both references are then saturated to the limits.
-    ``v_ff_mps`` is the airspeed feed-forward (`SlotVelocityEstimator`,
-    `feedforward_airspeed_mps`).
+    **Slot frame.** The slot is `slot_position` about the leader turned by ``frame_rad``, the
+    direction the formation faces; None takes the leader's yaw (the paper's psi_j). A swarm passes
+    the leader's course over the ground, low-passed (`swarm.formation.CourseFilter`): in a
+    crosswind the leader crabs, and in a hover it turns its nose into the wind, and with the yaw
+    as the frame the slots would swing about it by the crab or the hover turn (30 m slots by
+    90 degrees sweep 47 m). The goal heading and the lookahead stay along the leader's yaw, so a
+    follower crabs as its leader does. (Steering the courses instead, with the lookahead along
+    the leader's course, did worse on the 6-DOF airships in a hover: 21.7 m against 13.1 m.)
     """
     psi_j = leader.yaw_rad
     c, s = math.cos(psi_j), math.sin(psi_j)
-    a = psi_j + slot.zeta_d_rad
+    a = (psi_j if frame_rad is None else frame_rad) + slot.zeta_d_rad
     slot_n = leader.north_m - slot.rho_d_m * math.cos(a)  # slot_position, inlined
     slot_e = leader.east_m - slot.rho_d_m * math.sin(a)
     look = max(lookahead_min_m, lookahead_s * v_ff_mps)
@@ -533,6 +534,8 @@ def hover_reference(
     wind_ne_mps: NePoint,
     gains_hover: HoverGains = DEFAULT_HOVER_GAINS,
     limits: GuidanceLimits = DEFAULT_LIMITS,
+    *,
+    turning_radps: float = 0.0,
 ) -> GuidanceReference:
     """Station keeping within ``radius_m`` of the centre (paper: 20 m), nose into the wind.
 
@@ -546,7 +549,8 @@ def hover_reference(
     4. Airspeed: the projection of v_a on the nose, ``|v_a| cos(angle nose to v_a)``, clamped at
        0 (the airship does not push while pointing away; it turns first).
     5. Yaw rate ``k_psi wrap(heading_cmd - yaw)``. Both saturated to ``limits``: a floor
-       airspeed_min > 0 turns the hover into a loiter in calm air.
+       airspeed_min > 0 turns the hover into a loiter in calm air. ``turning_radps`` (the last
+       yaw-rate reference) keeps a large turn going the way it began (`ground_velocity_reference`).
     """
     g = gains_hover
     d_n = centre_ne_m[0] - own_ne_m[0]
@@ -567,14 +571,19 @@ def hover_reference(
         and dist <= radius_m
     ):
         # Inside the circle, limit the crosswind part of the asked ground velocity so the needed air
-        # velocity (and so the nose) stays within max_nose_off_wind of the wind's direction.
+        # velocity (and so the nose) stays within max_nose_off_wind of the wind's direction, and
+        # its downwind part to the wind speed less the heading threshold: the airship drifts back
+        # downwind by slowing down, nose still into the wind, instead of turning round to fly
+        # downwind faster than the wind (which a light wind would otherwise ask for).
         u_n, u_e = w_n / wind_speed, w_e / wind_speed
-        along = vg_n * u_n + vg_e * u_e
+        along = min(vg_n * u_n + vg_e * u_e, wind_speed - g.heading_min_airspeed_mps)
         cross = -vg_n * u_e + vg_e * u_n
         limit = max(wind_speed - along, 0.0) * math.tan(g.max_nose_off_wind_rad)
         cross = max(-limit, min(limit, cross))
         vg_n, vg_e = along * u_n - cross * u_e, along * u_e + cross * u_n
-    return ground_velocity_reference(own_yaw_rad, (vg_n, vg_e), wind_ne_mps, g, limits)
+    return ground_velocity_reference(
+        own_yaw_rad, (vg_n, vg_e), wind_ne_mps, g, limits, turning_radps=turning_radps
+    )
 
 
 def ground_velocity_reference(
@@ -583,12 +592,20 @@ def ground_velocity_reference(
     wind_ne_mps: NePoint,
     gains_hover: HoverGains = DEFAULT_HOVER_GAINS,
     limits: GuidanceLimits = DEFAULT_LIMITS,
+    *,
+    turning_radps: float = 0.0,
 ) -> GuidanceReference:
     """References that fly a wanted ground velocity (steps 2-5 of `hover_reference`).
 
     The needed air velocity is ``v_ground - wind``; the nose goes along it (into the wind when it is
     below ``heading_min_airspeed``, or holds with no wind either), the airspeed is its projection on
     the nose, never negative. Also what the swarm controllers' velocity commands are flown with.
+
+    A heading command nearly astern (more than `TURN_COMMIT_RAD` off the nose) is reached by
+    going on turning the way the airship already turns (the sign of ``turning_radps``, the last
+    yaw-rate reference; 0 takes the shortest way): in a light wind whose direction wanders, the
+    shortest way flips from side to side as the wind swings across the tail, and the airship
+    would rock its nose back and forth instead of coming round.
     """
     g = gains_hover
     w_n, w_e = wind_ne_mps
@@ -601,7 +618,10 @@ def ground_velocity_reference(
     else:
         heading = own_yaw_rad
     u = max(va_n * math.cos(own_yaw_rad) + va_e * math.sin(own_yaw_rad), 0.0)
-    return _reference(u, g.k_psi_per_s * _wrap_pi(heading - own_yaw_rad), limits)
+    error = _wrap_pi(heading - own_yaw_rad)
+    if abs(error) > TURN_COMMIT_RAD and turning_radps * error < 0.0:
+        error -= math.copysign(2.0 * math.pi, error)  # keep turning the way the turn began
+    return _reference(u, g.k_psi_per_s * error, limits)
 
 
 # --- Waypoint path following --------------------------------------------------------------------
@@ -659,6 +679,44 @@ def cross_track_error_m(own_ne_m: NePoint, leg_start_ne_m: NePoint, leg_end_ne_m
     return -(own_ne_m[0] - leg_start_ne_m[0]) * t_e + (own_ne_m[1] - leg_start_ne_m[1]) * t_n
 
 
+def heading_for_course_rad(
+    course_rad: float,
+    airspeed_mps: float,
+    wind_ne_mps: NePoint,
+    min_ground_speed_mps: float = 0.0,
+    airspeed_max_mps: float = math.inf,
+) -> tuple[float, float]:
+    """(heading, airspeed) that make good ``course_rad`` over the ground: the wind triangle.
+
+    With the wind's components ``w_par`` along the course and ``w_perp`` across it (positive
+    blowing to the right of it), an airship flying at airspeed u holds the course with its nose
+    ``asin(w_perp / u)`` into the crosswind, and makes ``w_par + sqrt(u^2 - w_perp^2)`` over the
+    ground along it. Where that is below ``min_ground_speed_mps`` (a headwind, or a crosswind as
+    strong as u) the airspeed is raised to ``|g_min course - wind|``, the air velocity that makes
+    exactly g_min along the course, capped at ``airspeed_max_mps``; if even that cannot cancel the
+    crosswind the nose points square across the course, into it.
+    """
+    return _heading_for_course(
+        float(course_rad), float(airspeed_mps), float(wind_ne_mps[0]), float(wind_ne_mps[1]),
+        float(min_ground_speed_mps), float(airspeed_max_mps),
+    )  # fmt: skip
+
+
+@_njit
+def _heading_for_course(course_rad, u, w_n, w_e, min_ground_speed_mps, airspeed_max_mps):
+    """`heading_for_course_rad`, compiled (the leg law calls it twice per step)."""
+    c, s = math.cos(course_rad), math.sin(course_rad)
+    w_par = w_n * c + w_e * s
+    w_perp = -w_n * s + w_e * c
+    slack = u * u - w_perp * w_perp
+    if slack <= 0.0 or w_par + math.sqrt(slack) < min_ground_speed_mps:
+        needed = math.hypot(min_ground_speed_mps - w_par, w_perp)
+        u = min(max(u, needed), airspeed_max_mps)
+    if abs(w_perp) < u:
+        return course_rad - math.asin(w_perp / u), u
+    return course_rad - math.copysign(math.pi / 2, w_perp), u
+
+
 def waypoint_reference(
     own_ne_m: NePoint,
     own_yaw_rad: float,
@@ -671,40 +729,193 @@ def waypoint_reference(
     ramp_down_m: float = 0.0,
     wind_ne_mps: NePoint = (0.0, 0.0),
     turn_speed_floor: float = 1.0,
+    *,
+    lookahead_s: float = 0.0,
+    min_ground_speed_mps: float = 0.0,
+    curvature_per_m: float = 0.0,
 ) -> GuidanceReference:
-    """Fly a leg at the airspeed ``speed_mps``: the SFKC toward a carrot on the leg.
+    """Fly a leg at the airspeed ``speed_mps``: line-of-sight path following, the SFKC on headings.
 
-    The carrot is own position projected on the leg (not before its start) plus ``lookahead_m``
-    along it, not beyond its end; the goal heading is the leg's bearing. The yaw rate is the
-    SFKC's ``k_zeta zeta + k_eps eps`` toward the carrot, with the errors taken from the course
-    over the ground (`course_over_ground_rad`, pass ``wind_ne_mps``) so that a crosswind leaves
-    no cross-track offset. The airspeed is the leg speed (not k_rho rho: the carrot stays a
-    lookahead away) times `behind_speed_factor` and, when ``ramp_down_m > 0`` (the next item is
-    a hover), times ``min(1, remaining / ramp_down_m)`` with ``remaining`` the along-track
-    distance left to the end, so the airship arrives slowly. Past the end the carrot is the end
-    point, behind the airship: it slows and turns back. Switching legs is the caller's (an
-    acceptance radius).
+    **Course.** With ``y`` the cross-track error (`cross_track_error_m`, positive right) and D the
+    lookahead, the course to make good is the line of sight to a point D ahead on the leg,
+    ``chi_los = chi_leg - atan(y / D)`` (Fossen, *Handbook of Marine Craft Hydrodynamics and
+    Motion Control*, 2011, §10.3.2; Breivik's lookahead-based steering). Past the leg's end it is
+    the bearing of the end point, behind the airship: it slows and turns back.
 
-    Lookahead: the cross-track loop is the one analysed in `follow_slot` with D = lookahead and
-    V the ground speed, stable for ``lookahead > tau_r (k_zeta - k_eps) / k_zeta V`` (3.2 s times
-    the ground speed with the default gains); about 10 s times the ground speed (60 m at 6 m/s)
-    gives a well-damped convergence, time constant roughly lookahead / (1.3 V), the eps term
-    adding some 30 % to the intercept angle.
+    **Heading.** The wind triangle (`heading_for_course_rad`, with ``wind_ne_mps``) turns the
+    courses chi_los and chi_leg into the headings psi_los and psi_leg the airship must hold to
+    make them good, raising the airspeed where the wind would leave less than
+    ``min_ground_speed_mps`` along chi_los. The SFKC then works on headings:
+    ``zeta = psi_los - psi`` (the goal's bearing off the nose, in the air), ``eps = psi_leg -
+    psi_los``, ``r = k_zeta zeta + k_eps eps``. In calm air these are the paper's errors toward a
+    carrot D ahead; in wind the crab angle is fed forward, so the course loop has the same gain
+    at any wind (steering the course itself, its gain per yaw is ``u (u + w . nose) / |v_g|^2``:
+    0.6 in a 5 m/s tailwind at 7 m/s, 2.8 in a 4.5 m/s headwind) and a gust across the leg turns
+    the nose as soon as the wind estimate sees it, before the airship has drifted.
+
+    **Lookahead** ``D = max(lookahead_m, lookahead_s g)``, g the ground speed the wind triangle
+    gives along the leg: the cross-track error then closes with a time constant of about
+    ``D / (g (1 - k_eps / k_zeta))``, the same at every ground speed (L1 guidance's constant
+    period, Park, Deyst & How 2004). With the heading loop ``r = k_zeta zeta`` behind the yaw-rate
+    lag tau_r, the cross-track loop ``tau_r s^3 + s^2 + k_zeta s + (k_zeta - k_eps) g / D`` is
+    stable (Routh) for ``D / g > tau_r (k_zeta - k_eps) / k_zeta``.
+
+    **Airspeed.** The airspeed psi_los needs, times ``min(1, remaining / ramp_down_m)`` when
+    ``ramp_down_m > 0`` (remaining: the along-track distance left; the airship arrives slowly),
+    times `turn_speed_factor` of zeta. Switching legs is the caller's (an acceptance radius).
+
+    **Curves.** On a curved path pass the tangent at the nearest point as the leg and the path's
+    curvature (1 / radius, positive turning right): the yaw rate then carries the feed-forward
+    ``curvature g`` that holds the airship on the curve (`fly_by_reference`).
     """
     if not lookahead_m > 0.0:
         raise ValueError(f"lookahead_m must be > 0, got {lookahead_m}")
-    t_n, t_e, length = _leg(leg_start_ne_m, leg_end_ne_m)
-    s_n, s_e = leg_start_ne_m
-    along = (own_ne_m[0] - s_n) * t_n + (own_ne_m[1] - s_e) * t_e if length > 0.0 else 0.0
-    s_carrot = min(max(along, 0.0) + lookahead_m, length)
-    carrot = (s_n + s_carrot * t_n, s_e + s_carrot * t_e)
-    u = speed_mps
-    if ramp_down_m > 0.0:
-        u *= min(max(length - along, 0.0) / ramp_down_m, 1.0)
-    course = course_over_ground_rad(own_yaw_rad, u, wind_ne_mps)
-    e = sfkc_errors(own_ne_m, course, carrot, math.atan2(t_e, t_n))
-    u *= turn_speed_factor(e.zeta_rad, turn_speed_floor)
-    return _reference(u, gains.k_zeta_per_s * e.zeta_rad + gains.k_eps_per_s * e.eps_rad, limits)
+    u, r = _leg_law(
+        own_ne_m[0], own_ne_m[1], own_yaw_rad, leg_start_ne_m[0], leg_start_ne_m[1],
+        leg_end_ne_m[0], leg_end_ne_m[1], speed_mps, lookahead_m, lookahead_s, ramp_down_m,
+        wind_ne_mps[0], wind_ne_mps[1], min_ground_speed_mps, turn_speed_floor, curvature_per_m,
+        gains.k_zeta_per_s, gains.k_eps_per_s, limits.airspeed_min_mps, limits.airspeed_max_mps,
+        limits.yaw_rate_max_radps,
+    )  # fmt: skip
+    return GuidanceReference(u, r)
+
+
+@_njit
+def _leg_law(own_n, own_e, yaw, s_n, s_e, e_n, e_e, speed, look_min, look_s, ramp_down, w_n, w_e,
+             g_min, floor, curvature, k_zeta, k_eps, u_min, u_max, r_max):  # fmt: skip
+    """`waypoint_reference`'s law, compiled: (airspeed, yaw rate), saturated to the limits."""
+    t_n, t_e = e_n - s_n, e_e - s_e
+    length = math.hypot(t_n, t_e)
+    if length <= _COINCIDENT_M:
+        t_n, t_e, length = 1.0, 0.0, 0.0
+    else:
+        t_n, t_e = t_n / length, t_e / length
+    d_n, d_e = own_n - s_n, own_e - s_e
+    along = d_n * t_n + d_e * t_e if length > 0.0 else 0.0
+    cross = -d_n * t_e + d_e * t_n if length > 0.0 else 0.0
+    chi_leg = math.atan2(t_e, t_n)
+    u = speed
+    if ramp_down > 0.0:
+        u *= min(max(length - along, 0.0) / ramp_down, 1.0)
+    psi_leg, u_leg = _heading_for_course(chi_leg, u, w_n, w_e, g_min, u_max)
+    ground_speed = max(u_leg * math.cos(psi_leg - chi_leg) + w_n * t_n + w_e * t_e, 0.0)
+    look = max(look_min, look_s * ground_speed)
+    # the line of sight D ahead on the leg; past its end the bearing of the end (behind)
+    to_end = math.atan2(e_e - own_e, e_n - own_n)
+    chi_los = chi_leg - math.atan2(cross, look) if along < length else to_end
+    psi_los, u_los = _heading_for_course(chi_los, u, w_n, w_e, g_min, u_max)
+    zeta = wrap_pi(psi_los - yaw)
+    eps = wrap_pi(psi_leg - psi_los)
+    c = math.cos(zeta)
+    u_ref = u_los * (max(floor, c) if c >= 0.0 else floor * (1.0 + c))  # turn_speed_factor
+    r = k_zeta * zeta + k_eps * eps + curvature * ground_speed
+    return min(max(u_ref, u_min), u_max), min(max(r, -r_max), r_max)
+
+
+@dataclass(frozen=True, slots=True)
+class FlyByArc:
+    """The circular arc that joins two legs at a fly-by waypoint (`fly_by_arc`)."""
+
+    centre_ne_m: NePoint
+    radius_m: float
+    direction: float  # +1 turning right (clockwise seen from above), -1 turning left
+    corner_ne_m: NePoint  # the waypoint: the next leg starts here
+    next_end_ne_m: NePoint  # where the next leg ends
+    lead_m: float  # the arc leaves the first leg, and joins the next, this far from the corner
+
+
+def fly_by_arc(
+    leg_start_ne_m: NePoint,
+    corner_ne_m: NePoint,
+    next_end_ne_m: NePoint,
+    ground_speed_mps: float,
+    turn_rate_radps: float,
+    acceptance_radius_m: float,
+    airspeed_mps: float = math.nan,
+) -> FlyByArc | None:
+    """The arc tangent to the leg into a fly-by waypoint and the leg out of it, flown at about
+    ``ground_speed / turn_rate`` radius (`fly_by_turn_distance_m` bounds it so that the waypoint
+    is still reached, and so that the arc uses at most half of either leg). None for a straight
+    continuation, a reversal, or a degenerate leg."""
+    t1_n, t1_e, len1 = _leg(leg_start_ne_m, corner_ne_m)
+    t2_n, t2_e, len2 = _leg(corner_ne_m, next_end_ne_m)
+    if len1 == 0.0 or len2 == 0.0:
+        return None
+    turn = _wrap_pi(math.atan2(t2_e, t2_n) - math.atan2(t1_e, t1_n))
+    lead = fly_by_turn_distance_m(
+        turn, ground_speed_mps, turn_rate_radps, acceptance_radius_m, airspeed_mps=airspeed_mps
+    )
+    lead = min(lead, 0.5 * len1, 0.5 * len2)
+    if lead <= 0.0:
+        return None
+    radius = lead / math.tan(0.5 * abs(turn))
+    direction = 1.0 if turn > 0.0 else -1.0
+    # the centre: from the arc's start on the first leg, a radius toward the inside of the turn
+    a_n, a_e = corner_ne_m[0] - lead * t1_n, corner_ne_m[1] - lead * t1_e
+    centre = (a_n - direction * radius * t1_e, a_e + direction * radius * t1_n)
+    return FlyByArc(centre, radius, direction, corner_ne_m, next_end_ne_m, lead)
+
+
+def fly_by_passed(own_ne_m: NePoint, arc: FlyByArc) -> bool:
+    """Whether the airship has passed the arc's midpoint (the bisector of the corner), where a
+    fly-by waypoint counts as reached even if the arc stays outside its acceptance radius."""
+    c_n, c_e = arc.corner_ne_m[0] - arc.centre_ne_m[0], arc.corner_ne_m[1] - arc.centre_ne_m[1]
+    p_n, p_e = own_ne_m[0] - arc.centre_ne_m[0], own_ne_m[1] - arc.centre_ne_m[1]
+    return arc.direction * (c_n * p_e - c_e * p_n) >= 0.0
+
+
+def fly_by_reference(
+    own_ne_m: NePoint, own_yaw_rad: float, arc: FlyByArc, speed_mps: float, lookahead_m: float,
+    gains: SfkcGains = DEFAULT_GAINS, limits: GuidanceLimits = DEFAULT_LIMITS,
+    wind_ne_mps: NePoint = (0.0, 0.0), turn_speed_floor: float = 1.0, *, lookahead_s: float = 0.0,
+    min_ground_speed_mps: float = 0.0,
+) -> GuidanceReference | None:  # fmt: skip
+    """`waypoint_reference` along a fly-by arc: the leg is the arc's tangent at the nearest point
+    and the yaw rate carries the arc's curvature. None once the airship has passed the arc's end
+    on the next leg (then fly that leg)."""
+    past_corner = along_track_m(own_ne_m, arc.corner_ne_m, arc.next_end_ne_m)
+    r_n, r_e = own_ne_m[0] - arc.centre_ne_m[0], own_ne_m[1] - arc.centre_ne_m[1]
+    rho = math.hypot(r_n, r_e)
+    if past_corner >= arc.lead_m or rho < _COINCIDENT_M:
+        return None
+    r_n, r_e = r_n / rho, r_e / rho
+    start = (arc.centre_ne_m[0] + arc.radius_m * r_n, arc.centre_ne_m[1] + arc.radius_m * r_e)
+    tangent = (-arc.direction * r_e, arc.direction * r_n)
+    end = (start[0] + arc.radius_m * tangent[0], start[1] + arc.radius_m * tangent[1])
+    return waypoint_reference(
+        own_ne_m, own_yaw_rad, start, end, speed_mps, lookahead_m, gains, limits, 0.0, wind_ne_mps,
+        turn_speed_floor, lookahead_s=lookahead_s, min_ground_speed_mps=min_ground_speed_mps,
+        curvature_per_m=arc.direction / arc.radius_m,
+    )  # fmt: skip
+
+
+def fly_by_turn_distance_m(
+    turn_rad: float,
+    ground_speed_mps: float,
+    turn_rate_radps: float,
+    acceptance_radius_m: float,
+    max_miss_fraction: float = FLY_BY_MAX_MISS_FRACTION,
+    airspeed_mps: float = math.nan,
+) -> float:
+    """How far before a fly-by waypoint the turn onto the next leg begins (m).
+
+    The arc tangent to both legs with radius R begins ``R tan(turn / 2)`` before the corner and
+    passes ``R (1 / cos(turn / 2) - 1)`` from it. R is the radius the ground track turns on at
+    the yaw rate ``turn_rate``: ``g / turn_rate`` in calm air, ``g^2 / (u turn_rate)`` with the
+    airspeed u given (the course turns ``u / g`` times as fast as the nose in a tail wind, where
+    g > u), then reduced so that the miss distance stays within ``max_miss_fraction`` of the
+    acceptance radius, so the waypoint is still reached (a reversal gets no anticipation at all).
+    """
+    half = 0.5 * min(abs(turn_rad), math.pi)
+    if half < 1e-3 or turn_rate_radps <= 0.0:
+        return 0.0
+    g = max(ground_speed_mps, 0.0)
+    radius = g / turn_rate_radps
+    if airspeed_mps > 0.5:
+        radius *= g / airspeed_mps
+    miss_per_radius = 1.0 / math.cos(half) - 1.0 if half < 0.5 * math.pi - 1e-6 else math.inf
+    radius = min(radius, max_miss_fraction * acceptance_radius_m / miss_per_radius)
+    return radius * math.tan(half) if math.isfinite(radius) else 0.0
 
 
 def turn_speed_factor(zeta_rad: float, floor: float) -> float:

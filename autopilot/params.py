@@ -161,7 +161,10 @@ GUIDANCE_DEFS = [
     ParamDef(
         "GDN_HOV_KPSI", 0.8, 0.02, 2.0, "1/s", "hover, 6-DOF: yaw rate per rad of heading error"
     ),
-    ParamDef("GDN_WIND_TAU", 0.5, 0.1, 60.0, "s", "time constant of the wind estimate"),
+    ParamDef("GDN_WIND_TAU", 1.0, 0.1, 60.0, "s", "time constant of the wind estimate"),
+    ParamDef(
+        "GDN_WIND_TAU_N", 0.5, 0.1, 60.0, "s", "hover and legs: the wind estimate the nose follows"
+    ),
     ParamDef("RTL_ALT", 100.0, 5.0, 1000.0, "m", "return-to-launch height above home"),
     ParamDef("LND_SPEED", 0.5, 0.1, 2.0, "m/s", "landing descent rate"),
     ParamDef("TKO_ALT", 50.0, 2.0, 1000.0, "m", "takeoff height above home when none is given"),

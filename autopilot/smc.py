@@ -29,10 +29,14 @@ reference and a dt, and returns a typed command.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 
-from autopilot.allocation import AllocationResult, Allocator, VirtualCommand
+import numba
+import numpy as np
+
+from autopilot.allocation import AllocationResult, Allocator, VirtualCommand, _allocate
 from autopilot.trim import TrimPoint, TrimTable
+from sim_bridge.messages import ActuatorCommand
 from sim_bridge.noamay import AirshipParams
 
 DT_MIN_S = 0.002  # dt is clamped into [DT_MIN_S, DT_MAX_S], as PX4's modules clamp theirs
@@ -155,7 +159,12 @@ class ChannelModel:
 
 
 class SlidingModeController:
-    """The inner loop: ``update(measurement, reference, dt) -> AllocationResult``."""
+    """The inner loop: ``update(measurement, reference, dt) -> AllocationResult``.
+
+    The four surfaces and the allocation run as one compiled step (`_smc_step`); ``update`` and
+    ``virtual_command`` are its typed faces, and ``command`` the lean one the autopilot calls at
+    every control step (the same numbers, without the intermediate records).
+    """
 
     def __init__(
         self, trim_table: TrimTable, params: AirshipParams, gains: SmcGains | None = None
@@ -166,95 +175,194 @@ class SlidingModeController:
         self.models = tuple(ChannelModel.from_trim(p, params) for p in trim_table.points)
         self.allocator = Allocator(params)
         self.state = SmcState()
+        # the compiled step's inputs: one row of model terms per trim point, the trim airspeeds,
+        # the allocation geometry; its memory (see _MEMORY) and its output row (see _OUT_SIZE)
+        self._models = np.array([[getattr(cm, f) for f in _MODEL_FIELDS] for cm in self.models])
+        self._grid = np.array(trim_table.airspeeds_mps, dtype=float)
+        g = self.allocator._geometry
+        self._geometry = np.array([*g[0], *g[1], *g[2:]], dtype=float)
+        self._out = np.empty(_OUT_SIZE)
+
+    @property
+    def gains(self) -> SmcGains:
+        return self._gains
+
+    @gains.setter
+    def gains(self, gains: SmcGains) -> None:
+        self._gains = gains
+        self._gains_array = np.array([getattr(gains, f.name) for f in fields(SmcGains)])
+
+    @property
+    def state(self) -> SmcState:
+        """The loop's memory, as a record (a snapshot: the loop keeps it in an array)."""
+        m = self._memory.tolist()
+        return SmcState(m[0], m[1], m[2], m[3], m[4] > 0.5, m[5] > 0.5, int(m[6]), tuple(m[7:11]))
+
+    @state.setter
+    def state(self, state: SmcState) -> None:
+        self._memory = np.array([
+            state.int_u, state.int_r, state.int_z, state.last_r_ref, float(state.surge_saturated),
+            float(state.vertical_saturated), float(state.trim_index), *state.tilt_cmd_rad,
+        ], dtype=float)  # fmt: skip
 
     def reset(self) -> None:
         self.state = SmcState()
+
+    def _step(self, v_air_frd, w_frd, roll, pitch, down, v_down, ref: InnerLoopReference,
+              dt_s: float, tilt_now_rad, allocate: bool) -> np.ndarray:  # fmt: skip
+        """Run the compiled step (it carries the memory); its output row."""
+        if math.isnan(ref.airspeed_mps):
+            raise ValueError("the airspeed reference is NaN")
+        t = tilt_now_rad
+        _smc_step(
+            v_air_frd[0], v_air_frd[1], v_air_frd[2], w_frd[1], w_frd[2], roll, pitch, down,
+            v_down, ref.airspeed_mps, ref.yaw_rate_radps, ref.down_m, dt_s, t[0], t[1], t[2], t[3],
+            allocate, self._gains_array, self._models, self._grid, self._geometry, self._memory,
+            self._out,
+        )  # fmt: skip
+        return self._out
 
     def virtual_command(
         self, m: InnerLoopMeasurement, ref: InnerLoopReference, dt_s: float
     ) -> VirtualCommand:
         """The wrench the four sliding surfaces ask for (before allocation)."""
-        g = self.gains
-        st = self.state
-        dt = min(DT_MAX_S, max(DT_MIN_S, dt_s)) if math.isfinite(dt_s) else DT_MAX_S
-        k = self.trim_table.nearest_index(ref.airspeed_mps)
-        st.trim_index = k
-        cm = self.models[k]
-        u_a, v_a, w_a = m.v_air_frd_mps
-        _, q, r = m.w_frd_radps
-
-        # surge
-        e_u = u_a - ref.airspeed_mps
-        if not st.surge_saturated:  # conditional integration: no wind-up against saturation
-            st.int_u = _bounded(st.int_u + g.k_i_u_per_s * e_u * dt, g.integral_limit)
-        s_u = e_u + st.int_u
-        u_dot_des = (
-            -g.k_i_u_per_s * e_u - g.k_u_per_s * s_u - g.eta_u_mps2 * _sat(s_u / g.phi_u_mps)
-        )
-        x_force = cm.x_trim_n + (u_dot_des - cm.a_uu * (u_a - cm.airspeed_mps)) / cm.b_x
-
-        # yaw rate (reference derivative by difference; guidance changes it slowly)
-        r_ref_dot = _bounded((ref.yaw_rate_radps - st.last_r_ref) / dt, R_REF_DOT_MAX_RADPS2)
-        st.last_r_ref = ref.yaw_rate_radps
-        e_r = r - ref.yaw_rate_radps
-        st.int_r = _bounded(st.int_r + g.k_i_r_per_s * e_r * dt, 0.1 * g.integral_limit)
-        s_r = e_r + st.int_r
-        r_dot_des = (
-            r_ref_dot
-            - g.k_i_r_per_s * e_r
-            - g.k_r_per_s * s_r
-            - g.eta_r_radps2 * _sat(s_r / g.phi_r_radps)
-        )
-        yaw_moment = (r_dot_des - cm.a_rr * r - cm.a_rv * v_a) / cm.b_n
-
-        # height: the climb-rate reference comes from the height error, limited
-        e_z = m.down_m - ref.down_m
-        v_down_ref = -_bounded(g.lambda_z_per_s * e_z, g.vz_max_mps)
-        v_down_ref_dot = (
-            -g.lambda_z_per_s * m.v_down_mps if abs(g.lambda_z_per_s * e_z) < g.vz_max_mps else 0.0
-        )
-        e_vz = m.v_down_mps - v_down_ref
-        if not st.vertical_saturated:
-            st.int_z = _bounded(st.int_z + g.k_i_z_per_s2 * e_z * dt, g.integral_limit)
-        s_z = e_vz + st.int_z
-        w_dot_des = (
-            v_down_ref_dot
-            - g.k_i_z_per_s2 * e_z
-            - g.k_z_per_s * s_z
-            - g.eta_z_mps2 * _sat(s_z / g.phi_z_mps)
-        )
-        tilt_factor = max(0.3, math.cos(m.pitch_rad) * math.cos(m.roll_rad))
-        z_force = cm.z_trim_n + (w_dot_des - cm.a_ww * w_a) / (cm.b_z * tilt_factor)
-
-        # pitch: at speed the hull and fins lift, so the height loop also asks for a pitch offset
-        # (nose up when sinking), faded in with dynamic pressure; at low speed pitch holds trim.
-        aero_weight = min(1.0, (u_a / g.v_aero_mps) ** 2) if u_a > 0.0 else 0.0
-        theta_ref = cm.theta_rad + aero_weight * _bounded(
-            g.k_theta_rad_per_mps * e_vz, g.theta_max_rad
-        )
-        s_q = q + g.lambda_q_per_s * (m.pitch_rad - theta_ref)
-        q_dot_des = (
-            -g.lambda_q_per_s * q - g.k_q_per_s * s_q - g.eta_q_radps2 * _sat(s_q / g.phi_q_radps)
-        )
-        q_model = (
-            cm.a_qq * q
-            + cm.a_qtheta * (m.pitch_rad - cm.theta_rad)
-            + cm.a_qw * (w_a - cm.w_trim_mps)
-        )
-        pitch_moment = (q_dot_des - q_model) / cm.b_m
-
-        return VirtualCommand(x_force, z_force, pitch_moment, yaw_moment)
+        out = self._step(m.v_air_frd_mps, m.w_frd_radps, m.roll_rad, m.pitch_rad, m.down_m,
+                         m.v_down_mps, ref, dt_s, (0.0, 0.0, 0.0, 0.0), False).tolist()  # fmt: skip
+        return VirtualCommand(out[0], out[1], out[2], out[3])
 
     def update(self, m: InnerLoopMeasurement, ref: InnerLoopReference, dt_s: float,
                tilt_now_rad: tuple[float, ...]) -> AllocationResult:  # fmt: skip
         """One inner-loop step: sliding surfaces, then allocation onto the actuators."""
-        want = self.virtual_command(m, ref, dt_s)
-        airspeed = math.sqrt(sum(c * c for c in m.v_air_frd_mps))
-        result = self.allocator.allocate(want, airspeed, tilt_now_rad, self.state.tilt_cmd_rad)
-        self.state.tilt_cmd_rad = tuple(result.command.tilt_rad)
-        self.state.surge_saturated = result.surge_limited
-        self.state.vertical_saturated = result.vertical_limited
-        return result
+        out = self._step(m.v_air_frd_mps, m.w_frd_radps, m.roll_rad, m.pitch_rad, m.down_m,
+                         m.v_down_mps, ref, dt_s, tilt_now_rad, True).tolist()  # fmt: skip
+        command = ActuatorCommand(
+            elevator_rad=out[4], rudder_rad=out[5], thrust_n=out[6:10], tilt_rad=out[10:14]
+        )
+        achieved = VirtualCommand(out[14], out[15], out[16], out[17])
+        return AllocationResult(command, achieved, out[18] > 0.5, out[19] > 0.5, out[20] > 0.5)
+
+    def command(self, v_air_frd_mps, w_frd_radps, roll_rad: float, pitch_rad: float,
+                down_m: float, v_down_mps: float, ref: InnerLoopReference, dt_s: float,
+                tilt_now_rad: tuple[float, ...]) -> ActuatorCommand:  # fmt: skip
+        """``update(...).command`` from the measurement's parts (no InnerLoopMeasurement built):
+        the actuator command of one inner-loop step."""
+        out = self._step(v_air_frd_mps, w_frd_radps, roll_rad, pitch_rad, down_m, v_down_mps,
+                         ref, dt_s, tilt_now_rad, True)  # fmt: skip
+        row = out[4:14].copy()
+        row.setflags(write=False)
+        return ActuatorCommand.from_frozen_row(row)
+
+
+# ChannelModel's fields in the order of the compiled step's model rows
+_MODEL_FIELDS = (
+    "airspeed_mps", "theta_rad", "x_trim_n", "z_trim_n", "a_uu", "a_ww", "a_qq", "a_qtheta",
+    "a_qw", "w_trim_mps", "a_rr", "a_rv", "b_x", "b_z", "b_m", "b_n",
+)  # fmt: skip
+# the memory: int_u, int_r, int_z, last_r_ref, surge saturated, vertical saturated (1/0), trim
+# index, the last tilt command x4 (SmcState's fields)
+_MEMORY = 11
+# the output row: the wrench (X, Z, M, N), then the allocation's 17 values (elevator, rudder,
+# thrust x4, tilt x4, achieved X Z M N, surge / yaw / vertical limited)
+_OUT_SIZE = 21
+
+
+@numba.njit(cache=True)
+def _sat_nb(x):
+    return -1.0 if x < -1.0 else 1.0 if x > 1.0 else x
+
+
+@numba.njit(cache=True)
+def _bounded_nb(x, limit):
+    return -limit if x < -limit else limit if x > limit else x
+
+
+@numba.njit(cache=True)
+def _nearest_index_nb(grid, v_ref):
+    """TrimTable.nearest_index on the sorted grid (ties to the lower index), v_ref not NaN."""
+    n = grid.shape[0]
+    v_ref = min(max(v_ref, grid[0]), grid[n - 1])
+    k = np.searchsorted(grid, v_ref)  # bisect_left
+    if k == 0:
+        return 0
+    if k == n or abs(grid[k - 1] - v_ref) <= abs(grid[k] - v_ref):
+        return k - 1
+    return k
+
+
+@numba.njit(cache=True)
+def _smc_step(u_a, v_a, w_a, q, r, roll, pitch, down, v_down, ref_u, ref_r, ref_down, dt_s,
+              t0, t1, t2, t3, allocate, gains, models, grid, geometry, memory, out):  # fmt: skip
+    """The four sliding surfaces of the module docstring, then `allocation._allocate`, compiled.
+
+    The arithmetic is `virtual_command`'s term by term; ``memory`` (see _MEMORY) is read and
+    updated in place, the wrench and the allocation go to ``out`` (see _OUT_SIZE).
+    """
+    int_u, int_r, int_z, last_r_ref = memory[0], memory[1], memory[2], memory[3]
+    surge_saturated, vertical_saturated = memory[4] > 0.5, memory[5] > 0.5
+    (k_u, eta_u, phi_u, k_i_u, k_r, k_i_r, eta_r, phi_r, lambda_z, vz_max, k_z, eta_z, phi_z,
+     k_i_z, lambda_q, k_q, eta_q, phi_q, integral_limit, k_theta, theta_max, v_aero) = (
+        gains[0], gains[1], gains[2], gains[3], gains[4], gains[5], gains[6], gains[7], gains[8],
+        gains[9], gains[10], gains[11], gains[12], gains[13], gains[14], gains[15], gains[16],
+        gains[17], gains[18], gains[19], gains[20], gains[21])  # fmt: skip
+    dt = min(DT_MAX_S, max(DT_MIN_S, dt_s)) if math.isfinite(dt_s) else DT_MAX_S
+    k = _nearest_index_nb(grid, ref_u)
+    cm = models[k]
+    (v_trim, theta_trim, x_trim, z_trim, a_uu, a_ww, a_qq, a_qtheta, a_qw, w_trim, a_rr, a_rv,
+     b_x, b_z, b_m, b_n) = (cm[0], cm[1], cm[2], cm[3], cm[4], cm[5], cm[6], cm[7], cm[8], cm[9],
+                            cm[10], cm[11], cm[12], cm[13], cm[14], cm[15])  # fmt: skip
+
+    # surge
+    e_u = u_a - ref_u
+    if not surge_saturated:  # conditional integration: no wind-up against saturation
+        int_u = _bounded_nb(int_u + k_i_u * e_u * dt, integral_limit)
+    s_u = e_u + int_u
+    u_dot_des = -k_i_u * e_u - k_u * s_u - eta_u * _sat_nb(s_u / phi_u)
+    x_force = x_trim + (u_dot_des - a_uu * (u_a - v_trim)) / b_x
+
+    # yaw rate (reference derivative by difference; guidance changes it slowly)
+    r_ref_dot = _bounded_nb((ref_r - last_r_ref) / dt, R_REF_DOT_MAX_RADPS2)
+    last_r_ref = ref_r
+    e_r = r - ref_r
+    int_r = _bounded_nb(int_r + k_i_r * e_r * dt, 0.1 * integral_limit)
+    s_r = e_r + int_r
+    r_dot_des = r_ref_dot - k_i_r * e_r - k_r * s_r - eta_r * _sat_nb(s_r / phi_r)
+    yaw_moment = (r_dot_des - a_rr * r - a_rv * v_a) / b_n
+
+    # height: the climb-rate reference comes from the height error, limited
+    e_z = down - ref_down
+    v_down_ref = -_bounded_nb(lambda_z * e_z, vz_max)
+    v_down_ref_dot = -lambda_z * v_down if abs(lambda_z * e_z) < vz_max else 0.0
+    e_vz = v_down - v_down_ref
+    if not vertical_saturated:
+        int_z = _bounded_nb(int_z + k_i_z * e_z * dt, integral_limit)
+    s_z = e_vz + int_z
+    w_dot_des = v_down_ref_dot - k_i_z * e_z - k_z * s_z - eta_z * _sat_nb(s_z / phi_z)
+    tilt_factor = max(0.3, math.cos(pitch) * math.cos(roll))
+    z_force = z_trim + (w_dot_des - a_ww * w_a) / (b_z * tilt_factor)
+
+    # pitch: at speed the hull and fins lift, so the height loop also asks for a pitch offset
+    aero_weight = min(1.0, (u_a / v_aero) ** 2) if u_a > 0.0 else 0.0
+    theta_ref = theta_trim + aero_weight * _bounded_nb(k_theta * e_vz, theta_max)
+    s_q = q + lambda_q * (pitch - theta_ref)
+    q_dot_des = -lambda_q * q - k_q * s_q - eta_q * _sat_nb(s_q / phi_q)
+    q_model = a_qq * q + a_qtheta * (pitch - theta_trim) + a_qw * (w_a - w_trim)
+    pitch_moment = (q_dot_des - q_model) / b_m
+
+    memory[0], memory[1], memory[2], memory[3], memory[6] = int_u, int_r, int_z, last_r_ref, k
+    out[0], out[1], out[2], out[3] = x_force, z_force, pitch_moment, yaw_moment
+    if allocate:
+        ge = geometry
+        g = ((ge[0], ge[1], ge[2], ge[3]), (ge[4], ge[5], ge[6], ge[7]), ge[8], ge[9], ge[10],
+             ge[11], ge[12], ge[13], ge[14], ge[15], ge[16], ge[17], ge[18], ge[19])  # fmt: skip
+        airspeed = math.sqrt(u_a * u_a + v_a * v_a + w_a * w_a)
+        a = _allocate(x_force, z_force, pitch_moment, yaw_moment, airspeed, (t0, t1, t2, t3),
+                      (memory[7], memory[8], memory[9], memory[10]), g)  # fmt: skip
+        for i in range(17):
+            out[4 + i] = a[i]
+        for i in range(4):
+            memory[7 + i] = a[6 + i]  # the tilt commanded
+        memory[4] = a[14]  # surge limited
+        memory[5] = a[16]  # vertical limited
 
 
 def _bounded(x: float, limit: float) -> float:

@@ -30,10 +30,13 @@ import numba
 import numpy as np
 
 from sim_bridge import vec3
-from sim_bridge.frames import euler_to_quat, quat_normalise, quat_to_dcm
+from sim_bridge.frames import euler_to_quat, quat_normalise
 from sim_bridge.noamay import FIN_HORIZONTAL, AirshipParams, propeller_thrust_limit_n
 
 _jit = numba.njit(cache=True)
+# The force models are inlined into the derivative: as separate functions each call passed the
+# parameter record (nine arrays) by value with its reference counts, a fifth of a step's cost.
+_jit_inline = numba.njit(cache=True, inline="always")
 
 X_V = 0  # v_frd, 3 components
 X_W = 3  # w_frd, 3 components
@@ -44,12 +47,12 @@ N_STATE = 13
 # A wrench is (force_frd_n, moment_frd_nm), each a vec3 tuple (see vec3.py for why tuples).
 
 
-@_jit
+@_jit_inline
 def wrench_add(a, b):
     return vec3.add(a[0], b[0]), vec3.add(a[1], b[1])
 
 
-@_jit
+@_jit_inline
 def mass_times(M: np.ndarray, v: vec3.Vec3, w: vec3.Vec3):
     """M @ [v; w] for a 6x6 matrix, returned as the two 3-vector halves."""
     top = (
@@ -95,7 +98,7 @@ def mass_times(M: np.ndarray, v: vec3.Vec3, w: vec3.Vec3):
     return top, bottom
 
 
-@_jit
+@_jit_inline
 def coriolis_wrench(v_frd, w_frd, v_rel_frd, p: AirshipParams):
     """F_d + F_w: rigid-body and added-mass Coriolis/centripetal terms and the wind-acceleration term."""
     p1_rb, p2_rb = mass_times(p.M_rb, v_frd, w_frd)
@@ -114,17 +117,49 @@ def coriolis_wrench(v_frd, w_frd, v_rel_frd, p: AirshipParams):
     return vec3.add(force, f_w), vec3.add(moment, m_w)
 
 
-@_jit
-def gravity_buoyancy_wrench(R_frd2ned: np.ndarray, p: AirshipParams):
-    """F_g: weight at the CG, buoyancy at the CV (the body origin)."""
-    g_frd = vec3.scale(p.g_mps2, vec3.row(R_frd2ned, 2))  # R^T (0, 0, g)
+@_jit_inline
+def dcm_rows(q_wxyz):
+    """R_frd2ned of a unit quaternion as three row tuples: `frames.quat_to_dcm`'s numbers without
+    its array (an allocation per derivative call)."""
+    w, x, y, z = q_wxyz[0], q_wxyz[1], q_wxyz[2], q_wxyz[3]
+    return (
+        (1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - w * z), 2.0 * (x * z + w * y)),
+        (2.0 * (x * y + w * z), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - w * x)),
+        (2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y)),
+    )
+
+
+@_jit_inline
+def rows_vec(R, a):
+    """R @ a for R as `dcm_rows` gives it (`vec3.mat_vec`'s arithmetic)."""
+    return (
+        R[0][0] * a[0] + R[0][1] * a[1] + R[0][2] * a[2],
+        R[1][0] * a[0] + R[1][1] * a[1] + R[1][2] * a[2],
+        R[2][0] * a[0] + R[2][1] * a[1] + R[2][2] * a[2],
+    )
+
+
+@_jit_inline
+def rows_t_vec(R, a):
+    """R.T @ a for R as `dcm_rows` gives it (`vec3.mat_t_vec`'s arithmetic)."""
+    return (
+        R[0][0] * a[0] + R[1][0] * a[1] + R[2][0] * a[2],
+        R[0][1] * a[0] + R[1][1] * a[1] + R[2][1] * a[2],
+        R[0][2] * a[0] + R[1][2] * a[1] + R[2][2] * a[2],
+    )
+
+
+@_jit_inline
+def gravity_buoyancy_wrench(R_frd2ned, p: AirshipParams):
+    """F_g: weight at the CG, buoyancy at the CV (the body origin); R as `dcm_rows` gives it."""
+    g_frd = vec3.scale(p.g_mps2, R_frd2ned[2])  # R^T (0, 0, g)
     force = vec3.scale(p.mass_kg - p.displaced_mass_kg, g_frd)
     r_cg = (p.r_cg_frd_m[0], p.r_cg_frd_m[1], p.r_cg_frd_m[2])
     moment = vec3.cross(r_cg, vec3.scale(p.mass_kg, g_frd))
     return force, moment
 
 
-@_jit
+@_jit_inline
 def fin_normal_coefficient(alpha_rad: float, p: AirshipParams) -> float:
     """Normal-force coefficient of one fin: linear to stall, never below a flat plate's.
 
@@ -138,7 +173,7 @@ def fin_normal_coefficient(alpha_rad: float, p: AirshipParams) -> float:
     return magnitude if s >= 0.0 else -magnitude
 
 
-@_jit
+@_jit_inline
 def aero_wrench(v_rel_frd, w_frd, u: np.ndarray, p: AirshipParams):
     """F_a: hull axial drag, hull cross-flow, Munk-moment relief, and the four fins with their flaps."""
     rho = p.rho_air_kgpm3
@@ -184,50 +219,83 @@ def aero_wrench(v_rel_frd, w_frd, u: np.ndarray, p: AirshipParams):
     return force, moment
 
 
-@_jit
+@_jit_inline
 def propulsion_wrench(u: np.ndarray, v_rel_frd, p: AirshipParams):
     """F_p: four tilting thrusters; tilt rotates the thrust about the body y axis.
 
     Each propeller gives at most its limit at the inflow along its axis (noamay.thrust_limit_n).
     """
+    return propulsion_wrench_tilted(u, tilt_cos_sin(u), v_rel_frd, p)
+
+
+@_jit_inline
+def tilt_cos_sin(u: np.ndarray):
+    """((cos, sin) of each thruster's tilt): held over an integration step, so worked out once."""
+    return (
+        (math.cos(u[6]), math.sin(u[6])),
+        (math.cos(u[7]), math.sin(u[7])),
+        (math.cos(u[8]), math.sin(u[8])),
+        (math.cos(u[9]), math.sin(u[9])),
+    )
+
+
+@_jit_inline
+def propulsion_wrench_tilted(u: np.ndarray, tilt_cs, v_rel_frd, p: AirshipParams):
+    """`propulsion_wrench` with the tilts' cosines and sines given (`tilt_cos_sin`)."""
     force = (0.0, 0.0, 0.0)
     moment = (0.0, 0.0, 0.0)
     for i in range(4):
-        tilt = u[6 + i]
-        inflow = v_rel_frd[0] * math.cos(tilt) - v_rel_frd[2] * math.sin(tilt)
+        c, s = tilt_cs[i]
+        inflow = v_rel_frd[0] * c - v_rel_frd[2] * s
         limit = propeller_thrust_limit_n(p.thrust_max_n, p.prop_zero_thrust_mps, inflow)
         thrust = min(u[2 + i], limit)  # reverse thrust (negative) is limited by thrust_min_n alone
-        f = (thrust * math.cos(tilt), 0.0, -thrust * math.sin(tilt))
+        f = (thrust * c, 0.0, -thrust * s)
         r = (p.thruster_pos_frd_m[i, 0], p.thruster_pos_frd_m[i, 1], p.thruster_pos_frd_m[i, 2])
         force = vec3.add(force, f)
         moment = vec3.add(moment, vec3.cross(r, f))
     return force, moment
 
 
-@_jit
+@_jit_inline
 def body_accelerations(x: np.ndarray, u: np.ndarray, wind_ned: np.ndarray, p: AirshipParams):
     """(v_dot_frd, w_dot_frd, R_frd2ned) from the sum of the wrenches."""
+    return body_accelerations_tilted(x, u, tilt_cos_sin(u), wind_ned, p)
+
+
+@_jit_inline
+def body_accelerations_tilted(x: np.ndarray, u: np.ndarray, tilt_cs, wind_ned: np.ndarray,
+                              p: AirshipParams):  # fmt: skip
+    """`body_accelerations` with the tilts' cosines and sines given (`tilt_cos_sin`)."""
     v_frd = (x[X_V], x[X_V + 1], x[X_V + 2])
     w_frd = (x[X_W], x[X_W + 1], x[X_W + 2])
-    R = quat_to_dcm(x[X_Q : X_Q + 4])
-    v_rel_frd = vec3.sub(v_frd, vec3.mat_t_vec(R, (wind_ned[0], wind_ned[1], wind_ned[2])))
+    R = dcm_rows(x[X_Q : X_Q + 4])
+    v_rel_frd = vec3.sub(v_frd, rows_t_vec(R, (wind_ned[0], wind_ned[1], wind_ned[2])))
     tau = wrench_add(
         wrench_add(coriolis_wrench(v_frd, w_frd, v_rel_frd, p), gravity_buoyancy_wrench(R, p)),
-        wrench_add(aero_wrench(v_rel_frd, w_frd, u, p), propulsion_wrench(u, v_rel_frd, p)),
+        wrench_add(
+            aero_wrench(v_rel_frd, w_frd, u, p), propulsion_wrench_tilted(u, tilt_cs, v_rel_frd, p)
+        ),
     )
     v_dot, w_dot = mass_times(p.M_inv, tau[0], tau[1])
     return v_dot, w_dot, R
 
 
-@_jit
+@_jit_inline
 def state_derivative_into(
     x: np.ndarray, u: np.ndarray, wind_ned: np.ndarray, p: AirshipParams, x_dot: np.ndarray
 ) -> None:
     """Write f(x, u, d) into x_dot (the allocation-free form used by the integrator)."""
-    v_dot, w_dot, R = body_accelerations(x, u, wind_ned, p)
+    state_derivative_tilted_into(x, u, tilt_cos_sin(u), wind_ned, p, x_dot)
+
+
+@_jit_inline
+def state_derivative_tilted_into(x: np.ndarray, u: np.ndarray, tilt_cs, wind_ned: np.ndarray,
+                                 p: AirshipParams, x_dot: np.ndarray) -> None:  # fmt: skip
+    """`state_derivative_into` with the tilts' cosines and sines given (`tilt_cos_sin`)."""
+    v_dot, w_dot, R = body_accelerations_tilted(x, u, tilt_cs, wind_ned, p)
     qw, qx, qy, qz = x[X_Q], x[X_Q + 1], x[X_Q + 2], x[X_Q + 3]
     wx, wy, wz = x[X_W], x[X_W + 1], x[X_W + 2]
-    p_dot = vec3.mat_vec(R, (x[X_V], x[X_V + 1], x[X_V + 2]))
+    p_dot = rows_vec(R, (x[X_V], x[X_V + 1], x[X_V + 2]))
     x_dot[0], x_dot[1], x_dot[2] = v_dot
     x_dot[3], x_dot[4], x_dot[5] = w_dot
     # q_dot = 1/2 q * (0, w)
@@ -262,16 +330,17 @@ def rk4_step_into(
     u and the wind are held over the step; the quaternion is renormalised at the end.
     """
     k1, k2, k3, k4, xs = work[0], work[1], work[2], work[3], work[4]
-    state_derivative_into(x, u, wind_ned, p, k1)
+    cs = tilt_cos_sin(u)  # u is held over the step
+    state_derivative_tilted_into(x, u, cs, wind_ned, p, k1)
     for i in range(N_STATE):
         xs[i] = x[i] + 0.5 * dt_s * k1[i]
-    state_derivative_into(xs, u, wind_ned, p, k2)
+    state_derivative_tilted_into(xs, u, cs, wind_ned, p, k2)
     for i in range(N_STATE):
         xs[i] = x[i] + 0.5 * dt_s * k2[i]
-    state_derivative_into(xs, u, wind_ned, p, k3)
+    state_derivative_tilted_into(xs, u, cs, wind_ned, p, k3)
     for i in range(N_STATE):
         xs[i] = x[i] + dt_s * k3[i]
-    state_derivative_into(xs, u, wind_ned, p, k4)
+    state_derivative_tilted_into(xs, u, cs, wind_ned, p, k4)
     for i in range(N_STATE):
         x[i] += dt_s / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
     x[X_Q : X_Q + 4] = quat_normalise(x[X_Q : X_Q + 4])
@@ -287,7 +356,7 @@ def rk4_step(
     return x_next
 
 
-@_jit
+@_jit_inline
 def clamp_command(u_cmd: np.ndarray, p: AirshipParams) -> np.ndarray:
     """Saturate a commanded actuator vector to the actuators' ranges (NaN commands become neutral)."""
     out = np.empty(10)
@@ -303,7 +372,7 @@ def clamp_command(u_cmd: np.ndarray, p: AirshipParams) -> np.ndarray:
     return out
 
 
-@_jit
+@_jit_inline
 def actuator_step(
     u_actual: np.ndarray, u_cmd: np.ndarray, dt_s: float, p: AirshipParams
 ) -> np.ndarray:
@@ -311,18 +380,29 @@ def actuator_step(
 
     Thrust: first-order lag, exact over the step. Tilt and surfaces: rate-limited servos.
     """
-    target = clamp_command(u_cmd, p)
-    out = np.empty(10)
+    out = u_actual.copy()
+    actuator_step_into(out, u_cmd, dt_s, p)
+    return out
+
+
+@_jit_inline
+def actuator_step_into(u: np.ndarray, u_cmd: np.ndarray, dt_s: float, p: AirshipParams) -> None:
+    """`actuator_step` in place on ``u`` (no arrays made: the world calls it every step)."""
     surface_step = p.surface_rate_radps * dt_s
     for i in range(2):
-        out[i] = u_actual[i] + min(surface_step, max(-surface_step, target[i] - u_actual[i]))
+        c = u_cmd[i] if math.isfinite(u_cmd[i]) else 0.0  # clamp_command, element by element
+        target = min(p.surface_max_rad, max(-p.surface_max_rad, c))
+        u[i] = u[i] + min(surface_step, max(-surface_step, target - u[i]))
     lag = 1.0 - math.exp(-dt_s / p.motor_tau_s)
     for i in range(2, 6):
-        out[i] = u_actual[i] + lag * (target[i] - u_actual[i])
+        c = u_cmd[i] if math.isfinite(u_cmd[i]) else 0.0
+        target = min(p.thrust_max_n, max(p.thrust_min_n, c))
+        u[i] = u[i] + lag * (target - u[i])
     tilt_step = p.tilt_rate_radps * dt_s
     for i in range(6, 10):
-        out[i] = u_actual[i] + min(tilt_step, max(-tilt_step, target[i] - u_actual[i]))
-    return out
+        c = u_cmd[i] if math.isfinite(u_cmd[i]) else 0.0
+        target = min(p.tilt_max_rad, max(p.tilt_min_rad, c))
+        u[i] = u[i] + min(tilt_step, max(-tilt_step, target - u[i]))
 
 
 def rest_state(

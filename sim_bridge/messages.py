@@ -13,11 +13,16 @@ import numpy as np
 
 from sim_bridge.noamay import N_ACTUATORS, U_ELEVATOR, U_RUDDER, U_THRUST, U_TILT
 
+_FLOAT64 = np.dtype(np.float64)
+
 
 def _frozen(values, size: int, name: str) -> np.ndarray:
-    a = np.array(values, dtype=float).reshape(-1)
-    if a.shape != (size,):
-        raise ValueError(f"{name} needs {size} values, got {a.shape[0]}")
+    if type(values) is np.ndarray and values.dtype is _FLOAT64 and values.shape == (size,):
+        a = values.copy()  # the common case, at a third of the cost (messages are built per step)
+    else:
+        a = np.array(values, dtype=float).reshape(-1)
+        if a.shape != (size,):
+            raise ValueError(f"{name} needs {size} values, got {a.shape[0]}")
     a.setflags(write=False)
     return a
 
@@ -48,6 +53,21 @@ class ActuatorCommand:
     def from_array(cls, u: np.ndarray) -> ActuatorCommand:
         return cls(float(u[U_ELEVATOR]), float(u[U_RUDDER]), u[U_THRUST], u[U_TILT])
 
+    @classmethod
+    def from_frozen_row(cls, row: np.ndarray) -> ActuatorCommand:
+        """The command of a read-only float64 (10,) row in `to_array`'s order that nobody writes
+        again: its slices become the arrays, with no copies (an inner loop makes one per step)."""
+        if row.shape != (N_ACTUATORS,) or row.dtype is not _FLOAT64 or row.flags.writeable:
+            raise ValueError("from_frozen_row needs a read-only float64 row of 10 actuators")
+        command = object.__new__(cls)
+        elevator, rudder = row[U_ELEVATOR : U_RUDDER + 1].tolist()
+        setattr_ = object.__setattr__
+        setattr_(command, "elevator_rad", elevator)
+        setattr_(command, "rudder_rad", rudder)
+        setattr_(command, "thrust_n", row[U_THRUST])
+        setattr_(command, "tilt_rad", row[U_TILT])
+        return command
+
 
 @dataclass(frozen=True, slots=True)
 class AirshipSensors:
@@ -63,18 +83,20 @@ class AirshipSensors:
     wind_ned_mps: np.ndarray  # (3,) wind at the airship (mean + turbulence)
     actuators: np.ndarray  # (10,) actual actuator positions, the order of ActuatorCommand.to_array
 
+    # The properties take .tolist(): arithmetic on Python floats is several times quicker than on
+    # numpy scalars, and gives the same numbers.
     @property
     def airspeed_mps(self) -> float:
-        u, v, w = self.v_air_frd_mps
+        u, v, w = self.v_air_frd_mps.tolist()
         return math.sqrt(u * u + v * v + w * w)
 
     @property
     def sideslip_rad(self) -> float:
-        u, v, w = self.v_air_frd_mps
+        u, v, w = self.v_air_frd_mps.tolist()
         speed = math.sqrt(u * u + v * v + w * w)
         return math.asin(v / speed) if speed > 1e-6 else 0.0
 
     @property
     def angle_of_attack_rad(self) -> float:
-        u, _, w = self.v_air_frd_mps
+        u, _, w = self.v_air_frd_mps.tolist()
         return math.atan2(w, u) if abs(u) + abs(w) > 1e-6 else 0.0

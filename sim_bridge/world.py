@@ -20,7 +20,17 @@ import numba
 import numpy as np
 
 from sim_bridge import kinematic
-from sim_bridge.dynamics import N_STATE, X_P, X_Q, X_V, X_W, actuator_step, rk4_step_into
+from sim_bridge.dynamics import (
+    N_STATE,
+    X_P,
+    X_Q,
+    X_V,
+    X_W,
+    actuator_step_into,
+    dcm_rows,
+    rk4_step_into,
+    rows_t_vec,
+)
 from sim_bridge.frames import euler_to_quat, quat_to_dcm
 from sim_bridge.messages import AirshipSensors
 from sim_bridge.noamay import N_ACTUATORS, AirshipParams, noamay_params
@@ -69,15 +79,16 @@ class WorldConfig:
     kinematic_params: kinematic.KinematicParams = kinematic.DEFAULT_PARAMS
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _turbulence_axes(wind_mean_ned, R_frd2ned) -> tuple[float, float]:
     """(cos, sin) of the direction the low-altitude Dryden axes point: along the mean wind
-    (MIL-F-8785C), or along the airship's heading when there is no mean wind to speak of."""
+    (MIL-F-8785C), or along the airship's heading when there is no mean wind to speak of.
+    R_frd2ned as `dynamics.dcm_rows` gives it."""
     speed = math.hypot(wind_mean_ned[0], wind_mean_ned[1])
     if speed > MIN_MEAN_WIND_FOR_AXES_MPS:
         return wind_mean_ned[0] / speed, wind_mean_ned[1] / speed
-    h = math.hypot(R_frd2ned[0, 0], R_frd2ned[1, 0])
-    return (R_frd2ned[0, 0] / h, R_frd2ned[1, 0] / h) if h > 1e-9 else (1.0, 0.0)
+    h = math.hypot(R_frd2ned[0][0], R_frd2ned[1][0])
+    return (R_frd2ned[0][0] / h, R_frd2ned[1][0] / h) if h > 1e-9 else (1.0, 0.0)
 
 
 @numba.njit(cache=True)
@@ -85,9 +96,9 @@ def _advance_one(
     i, X, A, U_cmd, wind_mean_ned, turb, noise_k, wind_out, dt_s, w20_mps, v_min_mps, p, work
 ):
     x = X[i]
-    R = quat_to_dcm(x[X_Q : X_Q + 4])
+    R = dcm_rows(x[X_Q : X_Q + 4])
     wind_mean = (wind_mean_ned[i, 0], wind_mean_ned[i, 1], wind_mean_ned[i, 2])
-    v_rel = mat_t_vec(R, wind_mean)
+    v_rel = rows_t_vec(R, wind_mean)
     airspeed = math.sqrt((x[0] - v_rel[0]) ** 2 + (x[1] - v_rel[1]) ** 2 + (x[2] - v_rel[2]) ** 2)
     height_m = max(-x[X_P + 2], 0.0)
     if w20_mps > 0.0:
@@ -100,16 +111,21 @@ def _advance_one(
         gust_ned = (0.0, 0.0, 0.0)
     for j in range(3):
         wind_out[i, j] = wind_mean[j] + gust_ned[j]
-    A[i] = actuator_step(A[i], U_cmd[i], dt_s, p)
+    actuator_step_into(A[i], U_cmd[i], dt_s, p)
     rk4_step_into(x, A[i], wind_out[i], dt_s, p, work)
     # Ground: the airship cannot sink below home ground level (down = 0); it rests there.
     if x[X_P + 2] > 0.0:
         x[X_P + 2] = 0.0
-        R = quat_to_dcm(x[X_Q : X_Q + 4])
-        v_ned = mat_vec(R, (x[X_V], x[X_V + 1], x[X_V + 2]))
+        R_ground = quat_to_dcm(x[X_Q : X_Q + 4])
+        v_ned = mat_vec(R_ground, (x[X_V], x[X_V + 1], x[X_V + 2]))
         if v_ned[2] > 0.0:
-            v_frd = mat_t_vec(R, (v_ned[0], v_ned[1], 0.0))
+            v_frd = mat_t_vec(R_ground, (v_ned[0], v_ned[1], 0.0))
             x[X_V], x[X_V + 1], x[X_V + 2] = v_frd
+
+
+# The serial driver takes the body inlined (no call, with the parameter record, per airship and
+# step); the parallel one calls it, as numba's parfor analysis cannot take the inlined tuples.
+_advance_one_inlined = numba.njit(cache=True, inline="always")(_advance_one.py_func)
 
 
 @numba.njit(cache=True)
@@ -118,7 +134,7 @@ def _advance_serial(
 ):
     for k in range(n_steps):
         for i in range(X.shape[0]):
-            _advance_one(
+            _advance_one_inlined(
                 i,
                 X,
                 A,
@@ -179,6 +195,15 @@ def _sensor_block_6dof(x, wind_ned, actuators):
     return out
 
 
+@numba.njit(cache=True)
+def _sensor_blocks_6dof(X, wind_ned, A):
+    """`_sensor_block_6dof` of every airship, one row each (one call per frame, not per airship)."""
+    out = np.empty((X.shape[0], 29))
+    for i in range(X.shape[0]):
+        out[i] = _sensor_block_6dof(X[i], wind_ned[i], A[i])
+    return out
+
+
 class World:
     """N airships, the wind and the targets, advanced in fixed steps on a frame counter."""
 
@@ -227,6 +252,7 @@ class World:
             self.U_cmd[:, kinematic.CMD_AIRSPEED_MPS] = [s.airspeed_mps for s in config.starts]
         self.targets: list[TargetState] = [target_init(plan) for plan in config.targets]
         self._sensor_cache: dict[int, AirshipSensors] = {}
+        self._sensor_blocks: tuple[int, np.ndarray] | None = None  # (frame, every airship's block)
 
     # --- commands -------------------------------------------------------------------------------
     def command(self, i: int, u: np.ndarray) -> None:
@@ -327,20 +353,18 @@ class World:
 
     def _make_sensors(self, i: int) -> AirshipSensors:
         if self.model is AirshipModel.SIX_DOF:
-            # one read-only array, the message's fields are views of it (one allocation, not seven)
-            b = _sensor_block_6dof(self.X[i], self.wind_ned_mps[i], self.A[i])
-            b.setflags(write=False)
-            return AirshipSensors(
-                frame=self.frame,
-                t_s=self.t_s,
-                p_ned_m=b[0:3],
-                v_ned_mps=b[3:6],
-                q_wxyz=b[6:10],
-                w_frd_radps=b[10:13],
-                v_air_frd_mps=b[13:16],
-                wind_ned_mps=b[16:19],
-                actuators=b[19:29],
-            )
+            # one read-only row per airship, worked out for all at the first request of a frame;
+            # the message's fields are views of it (one allocation per frame, not seven per airship)
+            blocks = self._sensor_blocks
+            if blocks is None or blocks[0] != self.frame:
+                rows = _sensor_blocks_6dof(self.X, self.wind_ned_mps, self.A)
+                rows.setflags(write=False)
+                blocks = self._sensor_blocks = (self.frame, rows)
+            b = blocks[1][i]
+            # frame, t_s, p_ned_m, v_ned_mps, q_wxyz, w_frd_radps, v_air_frd_mps, wind_ned_mps,
+            # actuators (positional: a keyword call costs a quarter more, per airship and frame)
+            return AirshipSensors(self.frame, self.t_s, b[0:3], b[3:6], b[6:10], b[10:13],
+                                  b[13:16], b[16:19], b[19:29])  # fmt: skip
         k = self.K[i]
         yaw = float(k[kinematic.COL_YAW_RAD])
         u = float(k[kinematic.COL_AIRSPEED_MPS])

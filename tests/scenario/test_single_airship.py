@@ -1,8 +1,9 @@
 """Closed-loop behaviour of one airship's autopilot in the 6-DOF world, 3 m/s wind, moderate turbulence.
 
 Each test flies a shipped scenario file through the batch host, as `airswarm run` does, and checks
-the task's figures against named tolerances. The tolerances are what the present controller meets
-with margin over several seeds; where the goal of the issue is tighter, the test says so.
+the task's figures against named tolerances: the issue's goals where the controller meets them
+over several seeds (hover: 95.5 % nose into the wind at worst over seeds 1-10; waypoint route:
+2.4 m at worst over seeds 1-10), looser ones where it does not yet.
 """
 
 from __future__ import annotations
@@ -22,8 +23,8 @@ STEADY_AIRSPEED_ERROR_MPS = (
     1.0  # mean airspeed over each step's second half within this of the reference
 )
 HOVER_INSIDE_FRACTION = 0.95  # the issue's figure: inside the 20 m circle at least 95 % of the time
-HOVER_NOSE_FRACTION = 0.75  # nose within 30 deg of the (10 s averaged) wind; the issue asks 95 %
-WAYPOINT_MEAN_XTRACK_M = 5.0  # mean cross-track error on the legs; the issue asks under 3 m
+HOVER_NOSE_FRACTION = 0.95  # the issue's figure: nose within 30 deg of the (10 s averaged) wind
+WAYPOINT_MEAN_XTRACK_M = 3.0  # the issue's figure: mean cross-track error on the legs, under 3 m
 TARGET_MEAN_ERROR_M = 60.0  # walk-stop-walk: mean distance to the target (paper's leader: 21.3 m)
 
 
@@ -50,8 +51,9 @@ def test_hover_holds_inside_20_m_nose_into_the_wind(seed):
     assert tm["nose_into_wind_fraction"] >= HOVER_NOSE_FRACTION
 
 
-def test_waypoint_route_with_hover_points_is_flown_along_its_legs():
-    result, metrics = _fly("waypoint_route")
+@pytest.mark.parametrize("seed", [None, 3])  # the scenario's seed 5, and the worst of 1-10
+def test_waypoint_route_with_hover_points_is_flown_along_its_legs(seed):
+    result, metrics = _fly("waypoint_route", seed)
     reached = [n for n in result.notes if "reached item" in n]
     assert len(reached) == 4, result.notes  # every item, hover points included
     assert any("mission finished" in n for n in result.notes)

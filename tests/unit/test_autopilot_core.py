@@ -149,6 +149,38 @@ def test_return_flies_home():
     assert out.status.distance_to_goal_m < 25.0
 
 
+@pytest.mark.parametrize(("acceptance_m", "mean_cross_m"), [(15.0, 4.5), (3.0, 10.0)])
+def test_fly_by_waypoints_are_turned_through_and_reached_in_a_crosswind(acceptance_m, mean_cross_m):
+    """Two fly-by corners of 90 degrees flown by the kinematic airship in a 3 m/s crosswind: each
+    is reached (inside its acceptance radius, or by passing its turn's midpoint when the turn's arc
+    cannot pass that close) and the airship keeps near the route, never turning back to a corner.
+    A tight radius keeps the arc tight too, and the airship then overshoots the next leg.
+    (Measured: 3.5 m and 8.0 m; turning at the acceptance radius without the arc, 6.0 m and 8.7 m.)"""
+    from sim_bridge.world import AirshipModel
+
+    world = World(WorldConfig(starts=(AirshipStart((0.0, 0.0, -100.0), 0.0, 6.0),),
+                              model=AirshipModel.KINEMATIC, mean_wind_ned_mps=(0.0, 3.0, 0.0)))  # fmt: skip
+    ap = Autopilot(P, TABLE, inner_loop=InnerLoop.KINEMATIC)
+    route = tuple(
+        MissionItem(MissionCommand.WAYPOINT, n, e, acceptance_radius_m=acceptance_m)
+        for n, e in ((300.0, 0.0), (300.0, 300.0), (600.0, 300.0))
+    )
+    ap.set_mission(route)
+    ap.set_mode(FlightMode.MISSION)
+    reached, cross = [], []
+    for _ in range(2000):
+        out = ap.update(Measurement.from_sensors(world.sensors(0)), 0.1)
+        world.command(0, np.asarray(out.kinematic_command))
+        world.step(10)
+        reached += [e.seq for e in out.events if e.kind == "reached"]
+        if math.isfinite(out.status.cross_track_m):
+            cross.append(abs(out.status.cross_track_m))
+        if ap.mode is not FlightMode.MISSION:
+            break
+    assert reached == [0, 1, 2]
+    assert np.mean(cross) < mean_cross_m, np.mean(cross)
+
+
 @pytest.mark.parametrize("seq", [-1, 5])
 def test_set_current_item_out_of_range_is_refused(seq):
     ap = Autopilot(P, TABLE)

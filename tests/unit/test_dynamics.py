@@ -15,7 +15,9 @@ from sim_bridge.dynamics import (
     X_V,
     X_W,
     actuator_step,
+    actuator_step_into,
     clamp_command,
+    dcm_rows,
     propulsion_wrench,
     rest_state,
     rk4_step_into,
@@ -248,3 +250,21 @@ def test_propeller_thrust_falls_with_inflow_to_zero_at_its_pitch_speed():
 
 def test_state_vector_layout():
     assert N_STATE == 13 and (X_V, X_W, X_Q, X_P) == (0, 3, 6, 10)
+
+
+def test_dcm_rows_are_quat_to_dcm_without_the_array():
+    rng = np.random.default_rng(4)
+    for _ in range(50):
+        q = euler_to_quat(*rng.uniform(-math.pi, math.pi, 3))
+        np.testing.assert_array_equal(np.array(dcm_rows(q)), quat_to_dcm(q))
+
+
+def test_actuator_step_in_place_equals_actuator_step():
+    rng = np.random.default_rng(5)
+    u = rng.normal(0.0, 1.0, 10)
+    for _ in range(50):
+        cmd = rng.normal(0.0, 40.0, 10)
+        cmd[rng.integers(10)] = math.nan  # a NaN command is neutral in both
+        expected = actuator_step(u, cmd, 0.01, P)
+        actuator_step_into(u, cmd, 0.01, P)
+        np.testing.assert_array_equal(u, expected)

@@ -33,8 +33,14 @@ from autopilot.guidance import (
     course_over_ground_rad,
     cross_track_error_m,
     feedforward_airspeed_mps,
+    fly_by_arc,
+    fly_by_passed,
+    fly_by_reference,
+    fly_by_turn_distance_m,
     follow_slot,
     follower_lookahead_m,
+    ground_velocity_reference,
+    heading_for_course_rad,
     hover_reference,
     is_stable,
     nose_into_wind_error_rad,
@@ -56,6 +62,7 @@ from sim_bridge.kinematic import (
 )
 
 G = DEFAULT_GAINS
+gd_along = along_track_m
 LIM = DEFAULT_LIMITS
 DT_S = 0.1  # control step of the closed loops (s)
 
@@ -585,6 +592,116 @@ def test_course_over_ground():
     assert course_over_ground_rad(0.3, 6.0, (0.0, 0.0)) == pytest.approx(0.3)
     assert course_over_ground_rad(0.0, 3.0, (0.0, 3.0)) == pytest.approx(math.pi / 4)
     assert course_over_ground_rad(0.7, 0.0, (0.0, 0.0)) == 0.7  # no ground speed: the yaw
+
+
+def test_wind_triangle_hand_cases():
+    # calm air: the nose along the course, at the airspeed asked
+    assert heading_for_course_rad(0.4, 6.0, (0.0, 0.0)) == pytest.approx((0.4, 6.0))
+    # north at 5 m/s in 3 m/s blowing east: nose asin(3/5) = 36.87 deg left, 4 m/s over ground
+    assert heading_for_course_rad(0.0, 5.0, (0.0, 3.0)) == pytest.approx((-math.asin(0.6), 5.0))
+    # a 6 m/s headwind against 5 m/s: raised to 6 + 2 = 8 m/s for 2 m/s over the ground
+    assert heading_for_course_rad(0.0, 5.0, (-6.0, 0.0), 2.0, 13.0) == pytest.approx((0.0, 8.0))
+    # a crosswind stronger than the cap: nose square into it, at the cap
+    heading, u = heading_for_course_rad(0.0, 5.0, (0.0, 9.0), 2.0, 8.0)
+    assert (heading, u) == pytest.approx((-math.pi / 2, 8.0))
+
+
+def test_waypoint_in_a_crosswind_crabs_from_the_wind_triangle_on_track():
+    # on track, nose at the crab angle: no yaw rate asked, the airspeed unchanged
+    crab = -math.asin(3.0 / 6.0)
+    ref = waypoint_reference((50.0, 0.0), crab, (0.0, 0.0), (500.0, 0.0), 6.0, 60.0,
+                             wind_ne_mps=(0.0, 3.0))  # fmt: skip
+    assert ref == pytest.approx(GuidanceReference(6.0, 0.0), abs=1e-12)
+
+
+def test_waypoint_against_a_headwind_keeps_the_least_ground_speed():
+    leg = ((0.0, 0.0), (500.0, 0.0))
+    ref = waypoint_reference((50.0, 0.0), 0.0, *leg, 6.0, 60.0, wind_ne_mps=(-7.0, 0.0),
+                             min_ground_speed_mps=2.0)  # fmt: skip
+    assert ref.airspeed_mps == pytest.approx(9.0)
+
+
+def test_lookahead_grows_with_the_ground_speed():
+    # 30 m right of track at 6 m/s: with 15 m and 3 s the look-ahead is 18 m, atan(30 / 18)
+    leg = ((0.0, 0.0), (500.0, 0.0))
+    free = SfkcGains(k_zeta_per_s=0.5, k_eps_per_s=-1e-9)  # r = zeta / 2 (unsaturated below)
+    wide = GuidanceLimits(yaw_rate_max_radps=1.0)
+    ref = waypoint_reference((50.0, 30.0), 0.0, *leg, 6.0, 15.0, free, wide, lookahead_s=3.0)
+    assert ref.yaw_rate_radps == pytest.approx(-0.5 * math.atan2(30.0, 18.0), rel=1e-6)
+
+
+def test_fly_by_arc_is_tangent_to_both_legs_and_passes_inside_the_acceptance_radius():
+    start, corner, end = (0.0, 0.0), (200.0, 0.0), (200.0, 200.0)  # north, then a right turn east
+    arc = fly_by_arc(start, corner, end, 8.0, 0.15, 15.0, 6.0)
+    assert arc.direction == 1.0
+    t1 = (corner[0] - arc.lead_m, corner[1])  # where the arc leaves the first leg
+    t2 = (corner[0], corner[1] + arc.lead_m)  # and joins the next
+    assert math.dist(arc.centre_ne_m, t1) == pytest.approx(arc.radius_m)
+    assert math.dist(arc.centre_ne_m, t2) == pytest.approx(arc.radius_m)
+    miss = math.dist(arc.centre_ne_m, corner) - arc.radius_m
+    assert 0.0 < miss <= 15.0 + 1e-9
+    # the radius the course turns on at 0.15 rad/s in a 2 m/s tail wind, g^2 / (u r), capped
+    lead = fly_by_turn_distance_m(math.pi / 2, 8.0, 0.15, 15.0, airspeed_mps=6.0)
+    assert lead == pytest.approx(arc.lead_m)
+    assert lead == pytest.approx(min(8.0**2 / (6.0 * 0.15), 15.0 / (math.sqrt(2) - 1)))
+    # a reversal and a straight continuation get no arc
+    assert fly_by_arc(start, corner, (0.0, 0.0), 8.0, 0.15, 15.0) is None
+    assert fly_by_arc(start, corner, (400.0, 0.0), 8.0, 0.15, 15.0) is None
+    # the midpoint of the arc: passed on the next leg's side of the bisector
+    assert not fly_by_passed((190.0, 5.0), arc) and fly_by_passed((195.0, 12.0), arc)
+
+
+def test_fly_by_turn_rolls_out_on_the_next_leg_without_overshoot():
+    start, corner, end = (0.0, 0.0), (300.0, 0.0), (300.0, 300.0)  # north, then east
+    arc = fly_by_arc(start, corner, end, 6.0, 0.15, 15.0, 6.0)
+    # the kinematic airship's 2.5 s yaw-rate lag needs D / g > 2.5 (k_zeta - k_eps) / k_zeta = 3 s
+    # (waypoint_reference): the autopilot's values for it, 5 s and k_zeta = 0.5
+    gains, look_s = SfkcGains(k_zeta_per_s=0.5), 5.0
+    x = _airship(150.0, 0.0, 0.0, 6.0)
+    phase, cross_next = "leg", []
+    while gd_along(_ne(x), corner, end) < 250.0 and len(cross_next) < 3000:
+        own = _ne(x)
+        if phase == "leg" and gd_along(own, start, corner) >= 300.0 - arc.lead_m:
+            phase = "arc"
+        ref = fly_by_reference(own, _yaw(x), arc, 6.0, 15.0, gains, lookahead_s=look_s)
+        if phase == "arc" and ref is None:
+            phase = "next"
+        if phase != "arc":
+            leg = (start, corner) if phase == "leg" else (corner, end)
+            ref = waypoint_reference(own, _yaw(x), *leg, 6.0, 15.0, gains, lookahead_s=look_s)
+        if phase != "leg":
+            cross_next.append(cross_track_error_m(own, corner, end))
+        x = _fly(x, ref)
+    assert phase == "next"
+    assert max(abs(c) for c in cross_next[-100:]) < 2.5  # on the next leg
+    # from the arc's start, lead_m to the right of the next leg's line, the airship closes on it
+    # and crosses it by less than 5 m (3.7 m with this lag; turning at the waypoint instead, 15 m
+    # from it, overshoots by 22 m)
+    assert cross_next[0] == pytest.approx(arc.lead_m, abs=1.0)
+    assert min(cross_next) > -5.0
+
+
+def test_a_turn_nearly_astern_goes_on_the_way_it_began():
+    wind = (0.0, 0.0)
+    # the ground velocity asked is 170 deg to the right of the nose: the shortest way is right...
+    v = (math.cos(math.radians(170.0)), math.sin(math.radians(170.0)))
+    assert ground_velocity_reference(0.0, v, wind).yaw_rate_radps > 0.0
+    # ...but an airship already turning left keeps turning left, and one turning right, right
+    assert ground_velocity_reference(0.0, v, wind, turning_radps=-0.2).yaw_rate_radps < 0.0
+    assert ground_velocity_reference(0.0, v, wind, turning_radps=0.2).yaw_rate_radps > 0.0
+    # well ahead of the beam the shortest way is kept whatever the turn
+    ahead = (math.cos(math.radians(100.0)), math.sin(math.radians(100.0)))
+    assert ground_velocity_reference(0.0, ahead, wind, turning_radps=-0.2).yaw_rate_radps > 0.0
+
+
+def test_hover_in_a_light_wind_drifts_back_nose_into_the_wind():
+    # 8 m upwind of the centre in a 0.5 m/s wind: the field asks 1.6 m/s downwind, faster than the
+    # wind; the hover asks no more than the wind allows with the nose kept into it
+    gains = HoverGains(k_pos_per_s=0.2, max_nose_off_wind_rad=math.radians(10.0))
+    wind = (0.0, 0.5)  # from the west
+    ref = hover_reference((0.0, -8.0), -math.pi / 2, (0.0, 0.0), 20.0, wind, gains)
+    assert ref.yaw_rate_radps == pytest.approx(0.0, abs=1e-12)  # the nose stays west
+    assert ref.airspeed_mps == pytest.approx(DEFAULT_HOVER_GAINS.heading_min_airspeed_mps)
 
 
 # --- target tracking: walk-stop-walk ------------------------------------------------------------

@@ -105,3 +105,32 @@ def test_still_air_height_step_is_climbed_at_the_limited_rate():
     x0 = rest_state((0.0, 0.0, -100.0))
     traj = _fly(InnerLoopReference(0.0, 0.0, -130.0), 120.0, x0)
     assert traj[-1, X_P + 2] == pytest.approx(-130.0, abs=1.5)
+
+
+def test_the_lean_command_is_the_update_s_command_and_the_state_round_trips():
+    a, b = SlidingModeController(TABLE, P), SlidingModeController(TABLE, P)
+    rng = np.random.default_rng(2)
+    tilt = (0.0, 0.0, 0.0, 0.0)
+    for _ in range(200):
+        x = rest_state((0.0, 0.0, -100.0 + rng.normal(0.0, 3.0)))
+        x[X_V : X_V + 3] = rng.normal([6.0, 0.0, 0.0], [3.0, 0.5, 0.5])
+        x[X_W : X_W + 3] = rng.normal(0.0, 0.05, 3)
+        m = _meas(x)
+        ref = InnerLoopReference(abs(rng.normal(6.0, 3.0)), rng.normal(0.0, 0.1), -100.0)
+        full = a.update(m, ref, 0.1, tilt)
+        lean = b.command(m.v_air_frd_mps, m.w_frd_radps, m.roll_rad, m.pitch_rad, m.down_m,
+                         m.v_down_mps, ref, 0.1, tilt)  # fmt: skip
+        np.testing.assert_array_equal(lean.to_array(), full.command.to_array())
+        assert a.state == b.state
+        tilt = tuple(0.8 * full.command.tilt_rad)
+    assert a.state.trim_index >= 0
+    b.state = a.state  # a record written back reads back the same
+    assert b.state == a.state
+    b.reset()
+    assert b.state.int_u == 0.0 and b.state.trim_index == -1
+
+
+def test_a_nan_airspeed_reference_is_refused():
+    smc = SlidingModeController(TABLE, P)
+    with pytest.raises(ValueError, match="NaN"):
+        smc.virtual_command(_meas(rest_state()), InnerLoopReference(math.nan, 0.0, 0.0), 0.1)

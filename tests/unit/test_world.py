@@ -139,3 +139,31 @@ def test_sensors_are_read_only_copies():
     _fly(w, 10.0, CRUISE)
     np.testing.assert_array_equal(s.p_ned_m, before)  # the old message did not move with the world
     assert s.frame == 0 and not np.array_equal(w.sensors(0).p_ned_m, before)
+
+
+def test_every_airships_sensors_of_a_frame_come_from_the_same_state():
+    w = World(_config(n=3))
+    _fly(w, 2.0, CRUISE)
+    first = [w.sensors(i) for i in range(3)]
+    assert [s.frame for s in first] == [w.frame] * 3
+    for i, s in enumerate(first):
+        np.testing.assert_array_equal(s.p_ned_m, w.X[i, 10:13])
+        np.testing.assert_array_equal(s.actuators, w.A[i])
+        assert w.sensors(i) is s  # built once per frame
+    _fly(w, 0.5)
+    assert w.sensors(1).frame == w.frame and w.sensors(1) is not first[1]
+    np.testing.assert_array_equal(w.sensors(2).p_ned_m, w.X[2, 10:13])
+
+
+def test_an_actuator_command_from_a_frozen_row_shares_it_and_needs_it_read_only():
+    from sim_bridge.messages import ActuatorCommand
+
+    row = np.arange(10, dtype=float)
+    with pytest.raises(ValueError, match="read-only"):
+        ActuatorCommand.from_frozen_row(row)
+    row.setflags(write=False)
+    cmd = ActuatorCommand.from_frozen_row(row)
+    np.testing.assert_array_equal(cmd.to_array(), row)
+    assert cmd.elevator_rad == 0.0 and type(cmd.rudder_rad) is float
+    with pytest.raises(ValueError):
+        cmd.thrust_n[0] = 5.0
