@@ -93,7 +93,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -106,6 +106,7 @@ __all__ = [
     "BoidsParams",
     "boids_agent_velocity",
     "boids_step",
+    "leg_goal",
     "limit_velocity",
 ]
 
@@ -196,6 +197,10 @@ class BoidsParams:
     )
     d_lim_m: float = field(
         default=25.0, metadata=spec(0.0, 10_000.0, "m", "range of the repulsion (d_lim)")
+    )
+    t_lead_s: float = field(
+        default=6.0,
+        metadata=spec(0.0, 60.0, "s", "the attraction acts on positions this far ahead (0: now)"),
     )
     d_view_m: float = field(
         default=math.inf,
@@ -305,6 +310,29 @@ def _goal_seen(P: np.ndarray, p_goal: np.ndarray, params: BoidsParams) -> np.nda
     return P + off * scale[:, None]
 
 
+def leg_goal(
+    goal: SwarmGoal,
+    leg_start_ne_m: tuple[float, float],
+    centre_ne_m: tuple[float, float],
+    lookahead_m: float,
+) -> SwarmGoal:
+    """The goal of a flock on a waypoint leg: on the leg from ``leg_start_ne_m`` to the goal,
+    ``lookahead_m`` ahead of the flock centre's projection on it (from the start, if the centre
+    is behind it), and the goal itself once that point would be past it (a zero-length leg or an
+    infinite look-ahead: the goal). The rest of the goal (velocity, height, radius) is kept."""
+    t_n = goal.north_m - leg_start_ne_m[0]
+    t_e = goal.east_m - leg_start_ne_m[1]
+    length = math.hypot(t_n, t_e)
+    if length <= _COINCIDENT_M or math.isinf(lookahead_m):
+        return goal
+    t_n, t_e = t_n / length, t_e / length
+    along = (centre_ne_m[0] - leg_start_ne_m[0]) * t_n + (centre_ne_m[1] - leg_start_ne_m[1]) * t_e
+    s = max(along, 0.0) + lookahead_m
+    if s >= length:
+        return goal
+    return replace(goal, north_m=leg_start_ne_m[0] + s * t_n, east_m=leg_start_ne_m[1] + s * t_e)
+
+
 def _combine(
     v_prev: np.ndarray,
     v_r: np.ndarray,
@@ -314,10 +342,49 @@ def _combine(
     params: BoidsParams,
     dt_s: float,
 ) -> np.ndarray:
-    """The paper's weighted update (plus the separation), before the output limits."""
+    """The paper's weighted update (plus the separation), before the output limits; the
+    separation is served first out of v_max (`_prioritised`)."""
     d = params.delta_at(dt_s)
-    rules = params.k_r * v_r + params.k_m * v_m + params.k_a * v_a + params.k_s * v_s
-    return d * v_prev + (1.0 - d) * rules
+    rules = params.k_r * v_r + params.k_m * v_m + params.k_a * v_a
+    return d * v_prev + (1.0 - d) * _prioritised(rules, params.k_s * v_s, params.v_max_mps)
+
+
+def _prioritised(R: np.ndarray, S: np.ndarray, v_max: float) -> np.ndarray:
+    """R + S (N, 2), with R scaled down (by the largest lambda in [0, 1]) so that the sum is at
+    most v_max long, and S alone scaled to v_max if it is longer: the separation first."""
+    out = R + S
+    over = np.hypot(out[:, 0], out[:, 1]) > v_max
+    if not over.any():
+        return out
+    r, s = R[over], S[over]
+    s2 = np.einsum("ij,ij->i", s, s)
+    r2 = np.einsum("ij,ij->i", r, r)
+    rs = np.einsum("ij,ij->i", r, s)
+    alone = s2 >= v_max * v_max
+    lam = np.zeros(len(r))
+    ok = ~alone
+    lam[ok] = (-rs[ok] + np.sqrt(rs[ok] ** 2 - r2[ok] * (s2[ok] - v_max * v_max))) / r2[ok]
+    o = lam[:, None] * r + s
+    o[alone] = s[alone] * (v_max / np.sqrt(s2[alone]))[:, None]
+    out[over] = o
+    return out
+
+
+def _prioritised_one(
+    rn: float, re: float, sn: float, se: float, v_max: float
+) -> tuple[float, float]:
+    """`_prioritised` for one member, on floats."""
+    tn, te = rn + sn, re + se
+    if math.hypot(tn, te) <= v_max:
+        return tn, te
+    s2 = sn * sn + se * se
+    if s2 >= v_max * v_max:
+        k = v_max / math.sqrt(s2)
+        return sn * k, se * k
+    r2 = rn * rn + re * re
+    rs = rn * sn + re * se
+    lam = (-rs + math.sqrt(rs * rs - r2 * (s2 - v_max * v_max))) / r2
+    return lam * rn + sn, lam * re + se
 
 
 def _safe_div(num: np.ndarray, den: np.ndarray) -> np.ndarray:
@@ -448,11 +515,56 @@ def boids_step(
             count_view = (np.bincount(i, minlength=n) + np.bincount(j, minlength=n)).astype(float)
     den = count_view + w
     v_m = _safe_div(sum_v + w * v_goal, den)
-    goal_seen = _goal_seen(P, p_goal, params) if w > 0.0 else np.zeros((n, 2))
-    v_a = _safe_div(sum_p + w * goal_seen, den)
-    v_a[den > 0.0] -= P[den > 0.0]
+    # Attraction on the positions t_lead ahead: each p + t_lead v (the sums of p + t_lead v are the
+    # sums of p plus t_lead times the sums of v), the goal's at its own velocity.
+    T = params.t_lead_s
+    P_ahead = P + T * V
+    goal_seen = _goal_seen(P_ahead, p_goal + T * v_goal, params) if w > 0.0 else np.zeros((n, 2))
+    v_a = _safe_div(sum_p + T * sum_v + w * goal_seen, den)
+    v_a[den > 0.0] -= P_ahead[den > 0.0]
 
     return limit_velocity(_combine(V, v_r, v_m, v_a, v_s, params, dt_s), ref, params, dt_s)
+
+
+def _limit_one(
+    vn: float, ve: float, ref: float, params: BoidsParams, dt_s: float
+) -> tuple[float, float]:
+    """`limit_velocity` for one member, on floats (the agent's path: no arrays for one row)."""
+    speed = math.hypot(vn, ve)
+    has_ref = math.isfinite(ref)
+    want = math.atan2(ve, vn) if (speed > _STILL_MPS or not has_ref) else ref
+    if has_ref:
+        max_turn = params.turn_rate_max_radps * dt_s
+        bias = _ASTERN_BIAS_RAD
+        turn = (want - ref + math.pi - bias) % (2.0 * math.pi) - math.pi + bias
+        course = ref + min(max(turn, -max_turn), max_turn)
+    else:
+        course = want
+    along = min(speed, params.v_max_mps) * max(math.cos(want - course), params.turn_speed_floor)
+    s = min(max(along, params.v_min_mps), params.v_max_mps)
+    return s * math.cos(course), s * math.sin(course)
+
+
+def _separation_one(
+    dn: float, de: float, dvn: float, dve: float, params: BoidsParams
+) -> tuple[float, float]:
+    """`_separation` for one pair, on floats."""
+    t_star = 0.0
+    if params.t_sep_s > 0.0:
+        dv2 = dvn * dvn + dve * dve
+        if dv2 > 0.0:
+            t_star = min(max(-(dn * dvn + de * dve) / dv2, 0.0), params.t_sep_s)
+    an, ae = dn + t_star * dvn, de + t_star * dve
+    gap = math.hypot(an, ae)
+    push = params.d_sep_m - gap
+    if push <= 0.0:
+        return 0.0, 0.0
+    if gap > _COINCIDENT_M:
+        return push * an / gap, push * ae / gap
+    now = math.hypot(dn, de)
+    if now > _COINCIDENT_M:
+        return push * dn / now, push * de / now
+    return 0.0, 0.0
 
 
 def boids_agent_velocity(
@@ -470,41 +582,73 @@ def boids_agent_velocity(
     reference is ``own.yaw_rad``) and the others' published positions and velocities. It equals row
     0 of ``boids_step([own, *others], [v_prev, *others' v], goal, params, dt_s)`` whenever v_prev
     is not zero. Others with ``own.sysid`` or a non-finite position or velocity are skipped; a host
-    may predict stale states forward (p + v * age) before the call.
+    may predict stale states forward (p + v * age) before the call. O(N) on plain floats: a swarm
+    of a few airships costs microseconds, not the arrays' set-up.
     """
     _check_dt(dt_s)
-    p = np.array(own.ne_m, dtype=float)
-    v_prev = np.array(v_prev_ne_mps, dtype=float)
-    if not (np.all(np.isfinite(p)) and np.all(np.isfinite(v_prev))):
-        raise ValueError(f"own position and previous command must be finite: {own}, {v_prev}")
-    rows = [
-        (*o.ne_m, *o.v_ne_mps)
-        for o in others
-        if o.sysid != own.sysid and all(math.isfinite(x) for x in (*o.ne_m, *o.v_ne_mps))
-    ]
-    others_pv = np.array(rows, dtype=float).reshape(-1, 4)
-    Po, Vo = others_pv[:, :2], others_pv[:, 2:]
+    pn, pe = float(own.ne_m[0]), float(own.ne_m[1])
+    vpn, vpe = float(v_prev_ne_mps[0]), float(v_prev_ne_mps[1])
+    if not all(math.isfinite(x) for x in (pn, pe, vpn, vpe)):
+        raise ValueError(
+            f"own position and previous command must be finite: {own}, {v_prev_ne_mps}"
+        )
     w, p_goal, v_goal = _goal_arrays(goal, params)
-
-    offset = p - Po
-    dist = np.hypot(offset[:, 0], offset[:, 1])
-    near = dist <= params.d_lim_m
-    v_r = offset[near].sum(axis=0) / near.sum() if near.any() else np.zeros(2)
-    v_s = np.zeros(2)
-    if params.k_s > 0.0 and params.d_sep_m > 0.0:
-        v_s = _separation(offset, v_prev - Vo, params).sum(axis=0)
-
-    seen = dist <= params.d_view_m
-    den = float(seen.sum()) + w
+    own_vn, own_ve = float(own.v_ne_mps[0]), float(own.v_ne_mps[1])
+    if not (math.isfinite(own_vn) and math.isfinite(own_ve)):
+        own_vn, own_ve = vpn, vpe  # no measured velocity: the command stands for it
+    separating = params.k_s > 0.0 and params.d_sep_m > 0.0
+    rn = re = sn = se = sum_pn = sum_pe = sum_vn = sum_ve = 0.0
+    n_near = n_seen = 0
+    for o in others:
+        if o.sysid == own.sysid:
+            continue
+        on, oe = o.ne_m
+        ovn, ove = o.v_ne_mps
+        if not all(math.isfinite(x) for x in (on, oe, ovn, ove)):
+            continue
+        dn, de = pn - on, pe - oe
+        dist = math.hypot(dn, de)
+        if dist <= params.d_lim_m:
+            rn += dn
+            re += de
+            n_near += 1
+        if separating:
+            fn, fe = _separation_one(dn, de, own_vn - ovn, own_ve - ove, params)
+            sn += fn
+            se += fe
+        if dist <= params.d_view_m:
+            sum_pn += on
+            sum_pe += oe
+            sum_vn += ovn
+            sum_ve += ove
+            n_seen += 1
+    v_r = (rn / n_near, re / n_near) if n_near else (0.0, 0.0)
+    den = n_seen + w
     if den > 0.0:
-        goal_seen = _goal_seen(p[None, :], p_goal, params)[0] if w > 0.0 else np.zeros(2)
-        v_m = (Vo[seen].sum(axis=0) + w * v_goal) / den
-        v_a = (Po[seen].sum(axis=0) + w * goal_seen) / den - p
+        T = params.t_lead_s
+        an, ae = pn + T * own_vn, pe + T * own_ve  # own position t_lead ahead
+        gn, ge = 0.0, 0.0
+        if w > 0.0:
+            gn = float(p_goal[0]) + T * float(v_goal[0]) - an
+            ge = float(p_goal[1]) + T * float(v_goal[1]) - ae
+            dist = math.hypot(gn, ge)
+            if dist > params.goal_range_m:
+                gn, ge = gn * params.goal_range_m / dist, ge * params.goal_range_m / dist
+            gn, ge = an + gn, ae + ge
+        v_m = ((sum_vn + w * float(v_goal[0])) / den, (sum_ve + w * float(v_goal[1])) / den)
+        v_a = (
+            (sum_pn + T * sum_vn + w * gn) / den - an,
+            (sum_pe + T * sum_ve + w * ge) / den - ae,
+        )
     else:
-        v_m = v_a = np.zeros(2)
-
-    moving = math.hypot(v_prev[0], v_prev[1]) > _STILL_MPS
-    ref = math.atan2(v_prev[1], v_prev[0]) if moving else own.yaw_rad
-    v_des = _combine(v_prev, v_r, v_m, v_a, v_s, params, dt_s)
-    out = limit_velocity(v_des[None, :], np.array([ref]), params, dt_s)[0]
-    return (float(out[0]), float(out[1]))
+        v_m = v_a = (0.0, 0.0)
+    d = params.delta_at(dt_s)
+    rules = [
+        params.k_r * r + params.k_m * m + params.k_a * a
+        for r, m, a in zip(v_r, v_m, v_a, strict=True)
+    ]
+    tn, te = _prioritised_one(*rules, params.k_s * sn, params.k_s * se, params.v_max_mps)
+    des = (d * vpn + (1.0 - d) * tn, d * vpe + (1.0 - d) * te)
+    moving = math.hypot(vpn, vpe) > _STILL_MPS
+    ref = math.atan2(vpe, vpn) if moving else own.yaw_rad
+    return _limit_one(des[0], des[1], ref, params, dt_s)

@@ -20,6 +20,7 @@ from swarm.boids import (
     BoidsParams,
     boids_agent_velocity,
     boids_step,
+    leg_goal,
     limit_velocity,
 )
 from swarm.types import MemberState, SwarmGoal
@@ -40,6 +41,7 @@ def _hand(**kw) -> BoidsParams:
         goal_range_m=math.inf,
         d_lim_m=0.0,
         k_s=0.0,
+        t_lead_s=0.0,
         v_max_mps=20.0,
         turn_rate_max_radps=10.0,
         turn_speed_floor=1.0,
@@ -52,6 +54,11 @@ def _hand(**kw) -> BoidsParams:
 def replace_params(**kw) -> BoidsParams:
     """The defaults with some fields changed."""
     return dataclasses.replace(DEFAULT_PARAMS, **kw)
+
+
+# The output limits' turn limit at the rate of a host that flies the commands directly (the
+# defaults leave the turn to the autopilot, so their limit never binds).
+TURNING = replace_params(turn_rate_max_radps=0.12)
 
 
 def _step(P, V, goal, params, heading=None):
@@ -169,6 +176,67 @@ def test_separation_acts_on_the_closest_approach_within_t_sep():
     assert out == pytest.approx(np.array([[0.0, -15.0], [0.0, 15.0]]))
 
 
+def test_attraction_acts_on_the_positions_t_lead_ahead():
+    # t_lead 2 s: member 0 at (0, 0) flying (1, 0) is seen at (2, 0), member 1 at (4, 0) flying
+    # (0, 1) at (4, 2), the goal at (10, 0) moving (1, 1) at (12, 2) (weight 1, any range)
+    P = [[0.0, 0.0], [4.0, 0.0]]
+    V = [[1.0, 0.0], [0.0, 1.0]]
+    goal = SwarmGoal(10.0, 0.0, v_north_mps=1.0, v_east_mps=1.0)
+    out = _step(P, V, goal, _hand(k_a=1.0, t_lead_s=2.0))
+    a0 = np.array([(4.0 + 12.0) / 2.0 - 2.0, (2.0 + 2.0) / 2.0 - 0.0])
+    a1 = np.array([(2.0 + 12.0) / 2.0 - 4.0, (0.0 + 2.0) / 2.0 - 2.0])
+    assert out == pytest.approx(np.array([a0, a1]))
+    # a member on a target, flying its velocity: ahead, both are in the same place again
+    on = _step(
+        [[3.0, 3.0]], [[1.0, 2.0]], SwarmGoal(3.0, 3.0, 1.0, 2.0), _hand(k_a=1.0, t_lead_s=5.0)
+    )
+    assert on[0] == pytest.approx([0.0, 0.0])
+
+
+def test_far_goal_ahead_is_seen_at_goal_range_from_own_position_ahead():
+    # own position 3 s ahead is (6, 0); the goal 1000 m north is seen 100 m from there
+    out = _step([[0.0, 0.0]], [[2.0, 0.0]], SwarmGoal(1000.0, 0.0),
+                _hand(k_a=0.05, goal_range_m=100.0, t_lead_s=3.0))  # fmt: skip
+    assert out[0] == pytest.approx([5.0, 0.0])
+
+
+def test_separation_is_served_first_out_of_v_max():
+    # members 5 m apart east-west, the goal (weight 1) far north: member 0's rules ask
+    # R = k_a ((p_1 + g) / 2 - p_0) = (50, 3.75), the separation S = (d_sep - 5) (0, -1) = (0, -5)
+    p = _hand(k_a=1.0, k_s=1.0, d_sep_m=10.0, v_max_mps=8.0)
+    out = _step([[0.0, 0.0], [0.0, 5.0]], np.zeros((2, 2)), SwarmGoal(100.0, 2.5), p)
+    # |lam R + S| = 8: 2514.0625 lam^2 - 37.5 lam - 39 = 0
+    lam = (37.5 + math.sqrt(37.5**2 + 4.0 * 2514.0625 * 39.0)) / (2.0 * 2514.0625)
+    assert out[0] == pytest.approx([50.0 * lam, 3.75 * lam - 5.0])
+    assert math.hypot(*out[0]) == pytest.approx(8.0)  # (the plain sum cut to 8 m/s: (8.0, -0.2))
+    # a separation alone beyond v_max is cut to v_max along itself
+    alone = _step([[0.0, 0.0], [0.0, 1.0]], np.zeros((2, 2)), None,
+                  _hand(k_s=1.0, d_sep_m=10.0, v_max_mps=8.0))  # fmt: skip
+    assert alone == pytest.approx(np.array([[0.0, -8.0], [0.0, 8.0]]))
+
+
+# --- the goal on a waypoint leg --------------------------------------------------------------------
+
+
+def test_leg_goal_is_goal_range_ahead_of_the_centre_on_the_leg():
+    p = 60.0  # m
+    wp = SwarmGoal(300.0, 0.0, down_m=-150.0, radius_m=20.0)
+    ahead = leg_goal(wp, (0.0, 0.0), (100.0, 20.0), p)  # projection 100 m along: the goal at 160
+    assert (ahead.north_m, ahead.east_m) == pytest.approx((160.0, 0.0))
+    assert (ahead.down_m, ahead.radius_m, ahead.v_north_mps) == (-150.0, 20.0, 0.0)
+    assert leg_goal(wp, (0.0, 0.0), (250.0, -5.0), p) == wp  # within 60 m of it: the waypoint
+    behind = leg_goal(wp, (0.0, 0.0), (-50.0, 0.0), p)  # behind the start: 60 m along
+    assert (behind.north_m, behind.east_m) == pytest.approx((60.0, 0.0))
+    slanted = leg_goal(SwarmGoal(300.0, 400.0), (0.0, 0.0), (0.0, 50.0), p)  # leg 3-4-5
+    assert (slanted.north_m, slanted.east_m) == pytest.approx(((40 + 60) * 0.6, (40 + 60) * 0.8))
+
+
+def test_leg_goal_degenerate_legs_give_the_goal():
+    wp = SwarmGoal(300.0, 0.0)
+    assert leg_goal(wp, (300.0, 0.0), (0.0, 0.0), 60.0) == wp  # zero-length leg
+    assert leg_goal(wp, (0.0, 0.0), (0.0, 0.0), math.inf) == wp
+
+
 # --- output limits --------------------------------------------------------------------------------
 
 
@@ -182,38 +250,38 @@ def test_speed_is_clamped_to_v_max_and_v_min():
 
 def test_course_turns_at_most_turn_rate_times_dt_and_slows_while_turning():
     dt = 0.1
-    max_turn = DEFAULT_PARAMS.turn_rate_max_radps * dt  # 0.012 rad
+    max_turn = TURNING.turn_rate_max_radps * dt  # 0.012 rad
     # demand due east, heading north: turn by the limit, keep a quarter of the speed
-    out = limit_velocity(np.array([[0.0, 6.0]]), np.array([0.0]), DEFAULT_PARAMS, dt)[0]
+    out = limit_velocity(np.array([[0.0, 6.0]]), np.array([0.0]), TURNING, dt)[0]
     assert math.atan2(out[1], out[0]) == pytest.approx(max_turn)
-    assert math.hypot(*out) == pytest.approx(6.0 * DEFAULT_PARAMS.turn_speed_floor)
+    assert math.hypot(*out) == pytest.approx(6.0 * TURNING.turn_speed_floor)
     # 30 deg off: the projection of the demand on the new course
     want = math.radians(30.0)
     out = limit_velocity(np.array([[6 * math.cos(want), 6 * math.sin(want)]]), np.zeros(1),
-                         DEFAULT_PARAMS, dt)[0]  # fmt: skip
+                         TURNING, dt)[0]  # fmt: skip
     assert math.hypot(*out) == pytest.approx(6.0 * math.cos(want - max_turn))
     # within the limit: the demand itself
     small = np.array([[6 * math.cos(0.01), 6 * math.sin(0.01)]])
-    assert limit_velocity(small, np.zeros(1), DEFAULT_PARAMS, dt) == pytest.approx(small)
+    assert limit_velocity(small, np.zeros(1), TURNING, dt) == pytest.approx(small)
 
 
 def test_turn_limit_wraps_and_a_reversal_turns_right():
-    dt, max_turn = 0.1, DEFAULT_PARAMS.turn_rate_max_radps * 0.1
+    dt, max_turn = 0.1, TURNING.turn_rate_max_radps * 0.1
     ref = np.array([3.0])  # near +pi: the demand at -3.1 is a short turn the positive way
-    out = limit_velocity(np.array([[math.cos(-3.1), math.sin(-3.1)]]), ref, DEFAULT_PARAMS, dt)[0]
+    out = limit_velocity(np.array([[math.cos(-3.1), math.sin(-3.1)]]), ref, TURNING, dt)[0]
     assert math.atan2(out[1], out[0]) == pytest.approx(3.0 + max_turn)
     # a demand 0.2 rad past dead astern on the left turns right (one way for the whole flock) ...
     for past, sign in ((0.2, +1.0), (math.radians(40.0), -1.0)):  # ... but 40 deg past turns left
         want = -(math.pi - past)
         out = limit_velocity(np.array([[math.cos(want), math.sin(want)]]), np.zeros(1),
-                             DEFAULT_PARAMS, dt)[0]  # fmt: skip
+                             TURNING, dt)[0]  # fmt: skip
         assert math.atan2(out[1], out[0]) == pytest.approx(sign * max_turn)
 
 
 def test_heading_is_the_turn_reference_and_nan_leaves_the_course_free():
     P, V = np.zeros((1, 2)), np.array([[8.0, 0.0]])  # flying north
     goal = SwarmGoal(0.0, 1000.0)  # due east
-    p = replace_params(delta=0.0, k_m=0.0)
+    p = dataclasses.replace(TURNING, delta=0.0, k_m=0.0, k_a=1.0, t_lead_s=0.0)
     dt = 0.1
     by_heading = boids_step(P, V, goal, p, dt, heading_rad=np.array([math.pi / 2]))
     assert math.atan2(by_heading[0, 1], by_heading[0, 0]) == pytest.approx(math.pi / 2)
@@ -277,6 +345,21 @@ def test_agent_at_rest_turns_from_its_yaw():
     assert got == pytest.approx(tuple(row), abs=1e-12)
 
 
+def test_agent_predicts_from_its_measured_velocity_not_its_command():
+    # own airship still flying (10, 0) toward one at rest 30 m ahead, though its last command
+    # was to stop: the closest approach in 3 s is contact, head-on: the full d_sep push back
+    own = MemberState(1, 0.0, (0.0, 0.0, -100.0), (10.0, 0.0, 0.0), 0.0)
+    other = MemberState(2, 0.0, (30.0, 0.0, -100.0), (0.0, 0.0, 0.0), 0.0)
+    p = _hand(k_s=1.0, d_sep_m=20.0, t_sep_s=3.0)
+    got = boids_agent_velocity(own, [other], None, (0.0, 0.0), p, DT_HAND_S)
+    assert got == pytest.approx((-20.0, 0.0))
+    # the attraction too: 2 s ahead own is at (20, 0), on the other: nothing pulls
+    p = _hand(k_a=1.0, t_lead_s=2.0)
+    at_rest_other = MemberState(2, 0.0, (20.0, 0.0, -100.0), (0.0, 0.0, 0.0), 0.0)
+    got = boids_agent_velocity(own, [at_rest_other], None, (0.0, 0.0), p, DT_HAND_S)
+    assert got == pytest.approx((0.0, 0.0), abs=1e-12)
+
+
 def test_agent_skips_itself_and_members_without_a_valid_state():
     P = np.array([[0.0, 0.0], [20.0, 0.0], [0.0, 20.0]])
     V = np.array([[2.0, 0.0], [1.0, 1.0], [0.0, 2.0]])
@@ -290,6 +373,20 @@ def test_agent_skips_itself_and_members_without_a_valid_state():
 
 
 # --- the k-d tree against all pairs ---------------------------------------------------------------
+
+
+def _served_first(r, s, v_max):
+    """lambda r + s for the largest lambda in [0, 1] keeping it within v_max (by bisection), or s
+    cut to v_max when s alone is longer."""
+    if math.hypot(*(r + s)) <= v_max:
+        return r + s
+    if math.hypot(*s) >= v_max:
+        return s * v_max / math.hypot(*s)
+    lo, hi = 0.0, 1.0
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if math.hypot(*(mid * r + s)) <= v_max else (lo, mid)
+    return lo * r + s
 
 
 def _brute_force(P, V, goal, p: BoidsParams, dt_s, heading=None):
@@ -320,17 +417,25 @@ def _brute_force(P, V, goal, p: BoidsParams, dt_s, heading=None):
     w = p.k_goal if goal is not None else 0.0
     g = np.array(goal.ne_m) if goal is not None else np.zeros(2)
     v_g = np.array([goal.v_north_mps, goal.v_east_mps]) if goal is not None else np.zeros(2)
-    off = g - P
+    # attraction on the positions t_lead ahead, the goal's at its own velocity
+    Pa = P + p.t_lead_s * V
+    off = g + p.t_lead_s * v_g - Pa
     scale = np.minimum(1.0, p.goal_range_m / np.maximum(np.hypot(off[:, 0], off[:, 1]), 1e-300))
-    seen = P + off * scale[:, None]
+    seen = Pa + off * scale[:, None]
     den = view.sum(axis=1) + w
     v_m = np.zeros((n, 2))
     v_a = np.zeros((n, 2))
     ok = den > 0
     v_m[ok] = ((V[None, :, :] * view[..., None]).sum(axis=1) + w * v_g)[ok] / den[ok, None]
-    v_a[ok] = ((P[None, :, :] * view[..., None]).sum(axis=1) + w * seen)[ok] / den[ok, None] - P[ok]
+    v_a[ok] = ((Pa[None, :, :] * view[..., None]).sum(axis=1) + w * seen)[ok] / den[ok, None] - Pa[
+        ok
+    ]
     d = p.delta_at(dt_s)
-    v_des = d * V + (1 - d) * (p.k_r * v_r + p.k_m * v_m + p.k_a * v_a + p.k_s * v_s)
+    R = p.k_r * v_r + p.k_m * v_m + p.k_a * v_a
+    S = p.k_s * v_s
+    v_des = d * V + (1 - d) * np.array(
+        [_served_first(r, s_, p.v_max_mps) for r, s_ in zip(R, S, strict=True)]
+    )
     if heading is None:
         moving = np.hypot(V[:, 0], V[:, 1]) > 1e-9
         heading = np.where(moving, np.arctan2(V[:, 1], V[:, 0]), np.nan)
