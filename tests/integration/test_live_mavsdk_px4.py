@@ -11,24 +11,9 @@ import math
 
 import pytest
 from live_px4 import START_HEIGHT_M, lat_lon_of, live_airship, ne_of
+from live_px4 import first as _first  # guards every wait with 30 s of wall time
 
 SPEEDUP = 20.0
-GUARD_S = 30.0  # wall-clock guard of one wait (each is a few seconds of wall time at the speed-up)
-
-
-async def _first(stream, predicate, what: str, timeout_s: float = GUARD_S):
-    """The first item of ``stream`` that satisfies ``predicate``."""
-
-    async def look():
-        async for item in stream:
-            if predicate(item):
-                return item
-        raise AssertionError(f"stream ended before {what}")
-
-    try:
-        return await asyncio.wait_for(look(), timeout_s)
-    except TimeoutError:
-        raise AssertionError(f"no {what} within {timeout_s} s") from None
 
 
 async def _polled(getter, every_s: float = 0.05):
