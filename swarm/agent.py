@@ -478,6 +478,11 @@ class SwarmAgent:
         task = self._task
         if seen and max(seen) > task.seq:
             task.seq, task.dwell_s = max(seen), 0.0
+            # the leg now flown starts at the last item with a position before it
+            for prev in items[min(task.seq, len(items)) - 1 :: -1]:
+                if not math.isnan(prev.north_m):
+                    task.leg_start_ne_m = (prev.north_m, prev.east_m)
+                    break
         task.seq = _next_positional(items, task.seq)
         if task.seq >= len(items):
             if not task.finished:
@@ -500,7 +505,12 @@ class SwarmAgent:
                 task.leg_start_ne_m = goal.ne_m
         if task.seq < len(items):
             self._mirror_progress(ap, task.seq)
-        v = self._velocity(own, others, goal, dt_s)
+        # the laws fly toward a point on the leg ahead of the centre (swarm/boids.py, leg_goal)
+        from swarm.boids import leg_goal
+
+        ahead_m = (BOIDS_PARAMS.goal_range_m if self.config.controller is SwarmController.BOIDS
+                   else RPSO_PARAMS.leg_lookahead_m)  # fmt: skip
+        v = self._velocity(own, others, leg_goal(goal, task.leg_start_ne_m, centre, ahead_m), dt_s)
         task.v_prev_ne_mps = v
         sp = VelocitySetpoint(v[0], v[1], goal.down_m)
         self._fly(ap, FlightMode.VELOCITY, sp)

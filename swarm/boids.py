@@ -39,24 +39,52 @@ member. The choices, and why:
   waypoint, at odds with flying over it (the paper's Table I: 2.95 m swarm-centre error on the path)
   and with a 20 m acceptance radius. A waypoint is not an obstacle.
 * **Its pull is bounded** (deviation, ``goal_range_m``; inf is the paper). The paper's attraction
-  grows with the distance to the goal: 300 m away it asks for 30 m/s at k_a = 0.1. Clamped to an
+  grows with the distance to the goal: 300 m away it asks for 75 m/s at k_a = 0.25. Clamped to an
   airship's 8 m/s, that demand scales the flock's own rules down to nothing, so members can no
-  longer slow down or turn away from each other: on the point-mass route of the tests, with the
-  goal seen at any range, two members end up flying on 1 m apart, separation or not. With the goal
-  seen at most 100 m away the pull saturates near the cruise speed and the flock's rules keep
+  longer slow down or turn away from each other. With the goal seen at most ``goal_range_m`` away
+  (k_a * goal_range_m = v_max) the pull saturates at the cruise speed and the flock's rules keep
   their authority.
+* **On a waypoint leg it is ahead on the leg** (deviation, `leg_goal`, used by the host for the
+  waypoint task). The paper's fictional member sits on the waypoint, so a flock pushed off the
+  leg (by the wind, by its own reshuffles) flies straight to the waypoint from where it is, and
+  the centre's offset from the path only shrinks as the waypoint nears. The host puts the goal
+  ``goal_range_m`` ahead of the centre's projection on the leg instead (the waypoint itself for
+  the last goal_range_m), a carrot the centre pulls toward at k_a both along and across the leg,
+  as a waypoint follower's look-ahead does; the paper itself reads the target task as a waypoint
+  that moves, which this is. Measured on scenarios/paper/boids_waypoint.toml (seeds 5, 1, 2) with
+  the other defaults: 3.9 / 3.9 / 5.3 m mean swarm-centre error with the goal on the waypoint (a
+  closest approach of 3.0 m on seed 1), 1.75 / 1.91 / 1.96 m with it on the leg.
 
 Other deviations and definitions
 --------------------------------
 * **Separation** (added, ``k_s``; 0 is the paper). The paper's repulsion is proportional to the
   offset and averaged over the neighbours in d_lim, so two members close together in a crowd feel
-  almost the same push and do not part. A short-range term pushes each pair apart by
+  almost the same push and do not part, and it steps from ``k_r d_lim`` to nothing as a
+  neighbour crosses d_lim. A short-range term pushes each pair apart by
   ``(d_sep - gap)`` along their offset, where gap is the distance of their closest approach within
   the next ``t_sep_s`` seconds at their present velocities (``t_sep_s = 0``: the present distance),
   so it grows as two members close in, reaches d_sep at contact, is zero beyond d_sep and acts
   before an airship, which answers a new course only after seconds, can no longer turn away. It
-  enters the weighted sum beside the paper's three rules: ``... + k_s v_i,s``. Without it, members
-  of the point-mass flocks tracking a target came within centimetres of each other.
+  enters the weighted sum beside the paper's three rules: ``... + k_s v_i,s``, and it is **served
+  first** out of the speed limit: when ``R + k_s v_i,s`` (R the paper's three rules) is longer
+  than v_max, R is scaled down until the sum fits (Reynolds' prioritised allocation), instead of
+  the whole sum being cut, which let a saturated goal pull dilute the push of a close neighbour.
+* **Anticipation** (added, ``t_lead_s``; 0 is the paper). The attraction acts on the positions
+  ``t_lead_s`` ahead at the members' present velocities, the goal's at its own::
+
+      v_i,a = (sum_{j != i} (p_j + T v_j) + w (g + T v_goal)) / (N - 1 + w) - (p_i + T v_i)
+
+  which is the paper's attraction plus ``T`` times the relative velocity of the (weighted) others:
+  a damping of each member's motion relative to the flock and the goal, as the paper's
+  point-mass flock gets from its inertia. An airship flies a new velocity only 5-8 s later (the
+  autopilot's heading loop and the 4 s speed lag, sim_bridge/kinematic.py); without the lead the
+  members' position loops overshoot and ring. The repulsion stays on the present positions (the
+  paper's).
+* **The member's own velocity** (`boids_agent_velocity`): the inertia term is its previous
+  command (the paper's v_i,t-1), but the separation's closest approach and the anticipation use
+  the velocity it is flying (``own.v_ned_mps``), as the others' published velocities are: an
+  airship still closing on a neighbour at 8 m/s after it was asked to stop is on a collision
+  course, whatever its last command says.
 * **Inertia per step.** The paper's delta is per update. It is taken as given for the step
   ``delta_dt_s`` (default 0.1 s, the 10 Hz control loop); at another step dt the inertia is
   ``delta ** (dt / delta_dt_s)``, the same time constant, so hosts at other rates fly the same
@@ -74,7 +102,9 @@ Other deviations and definitions
   tighter instead of flying off on its old course at full speed, and the command always carries a
   course. A demand up to 30 deg past dead astern on the left still turns right, so a flock reversing
   its course turns one way. The limited velocity is the paper's v_i,t: the next step takes it as
-  v_i,t-1.
+  v_i,t-1. The default turn limit (10 rad/s) does not bind: the airships fly the command through
+  the autopilot's VELOCITY mode, whose heading loop already limits the turn (a host that flies
+  the velocity directly sets about 0.12 rad/s).
 * **Coincident members** have no repulsion or separation from each other (the offset has no
   direction); with equal velocities they stay together. Nothing divides by a distance unguarded,
   so nothing is NaN. Hosts start members apart.
@@ -82,11 +112,15 @@ Other deviations and definitions
 Cost
 ----
 `boids_step` is vectorised: neighbour pairs come from a k-d tree
-(`scipy.spatial.cKDTree.query_pairs`, O(N log N)), within d_lim for the repulsion and within
-``d_sep + t_sep * 2 max|v|`` (every pair that can close to d_sep in t_sep) for the separation; the
+(`scipy.spatial.cKDTree.query_pairs`, O(N log N)): one search within ``d_sep + t_sep * 2 max|v|``
+(every pair that can close to d_sep in t_sep) for the separation, whose pairs within d_lim are
+the repulsion's (a search of its own within d_lim when the separation is off or reaches less
+far); only the pairs whose closest approach is inside d_sep are carried past the first test. The
 all-member means are one sum minus each member's own row (O(N)), or tree sums within d_view when
-it is finite. 1000 members over a square kilometre take about 4 ms a step (`bench/boids.py`).
-`boids_agent_velocity` is the same law for one member from the states the mesh brings it, O(N).
+it is finite. 1000 members over a square kilometre take about 3.5 ms a step (`bench/boids.py`;
+3.9 ms before the separation's pairs were pruned and shared, with the earlier defaults).
+`boids_agent_velocity` is the same law for one member from the states the mesh brings it, O(N),
+on plain floats (tens of microseconds for a swarm of a few airships).
 """
 
 from __future__ import annotations
@@ -127,72 +161,83 @@ _ASTERN_BIAS_RAD = math.radians(30.0)
 class BoidsParams:
     """Weights, ranges and output limits of the Boids law (the module docstring has the equations).
 
-    Defaults, for 4 to 7 NOAMAY airships flying a waypoint route at 8 m/s, chosen on point-mass
-    flocks (x += v dt at 10 Hz, heading = the commanded course, this module's limits; the closed
-    loops of tests/unit/test_boids.py) by a search over the weights. With 4, 5 and 7 members
-    started 30 m apart on a route of three 300 m legs with two 90 deg turns and a 20 m acceptance
-    radius on the flock centre, the route takes 135 s; nearest neighbours settle at 24..25 m, no
-    two members come closer than 24 m, the flock's radius stays under 38 m and its centre 8 m from
-    the path on average (25 m at worst, after the turns). On an out-and-back route the members
-    stay 20 m apart through the reversal; a target walking a straight line at 1.5 m/s is followed
-    with the centre within 8 m of it. Holding over a fixed goal, the flock's centre circles
-    10..15 m from it: the members cannot turn faster than turn_rate_max, and hovering is the
-    autopilot's hover mode's job.
+    Defaults, for 4 to 7 NOAMAY airships flying the law's velocity through the autopilot's
+    VELOCITY mode, chosen on the paper's scenarios (scenarios/paper/boids_waypoint.toml, 4
+    airships, and boids_target.toml, 7; pseudo-kinematic model, 3 m/s wind, moderate turbulence)
+    over several seeds each. The airship is the constraint: it flies a new ground velocity 5-8 s
+    after it is asked (heading loop of 0.2 1/s on a 2.5 s yaw-rate lag, 4 s speed lag, 0.8 m/s^2
+    of braking), and reversing its course in the wind takes 15-20 s, drifting downwind meanwhile.
+    The earlier defaults, chosen on point-mass flocks (k_r 0.35, k_a 0.1, k_s 1, d_sep 20 m,
+    delta 0.95, k_goal 10, goal_range 100 m, turn limit 0.12 rad/s, no anticipation), asked
+    for position gains of 0.35-1 1/s through that lag: the commands went bang-bang between 0 and
+    8 m/s with a 10-15 s period, and the 7 members of the target task looped around the target.
+    Mean swarm-centre error (std) and closest approach, waypoint task seeds 5 / 1 / 2, target
+    task seeds 9 / 1 / 2, measured with `airswarm run` (the paper: 2.95 (1.03) m and 5.95 (2.55) m):
 
-    * d_lim_m = 25 m: inside it the repulsion beats the attraction (k_r > k_a), outside only the
-      attraction acts, so neighbours settle at d_lim: 2.5 hull lengths of the 10 m NOAMAY.
-    * k_r = 0.35 1/s: 3.5 times k_a, so a neighbour inside d_lim is pushed off firmly; more makes
-      the command chatter as neighbours cross d_lim (the paper's repulsion steps there).
-    * k_a = 0.1 1/s: the flock centre closes on a goal at ``k_a`` times the distance, so it cruises
-      at 8 m/s until 80 m out and enters the 20 m acceptance radius at about 2 m/s, slow enough to
-      turn onto the next leg within 17 m (v / turn rate). It is also the cohesion: a member 10 m
-      out of place is pulled back at 1 m/s.
-    * goal_range_m = 100 m: k_a times it, 10 m/s, just exceeds v_max, so the flock cruises at
-      full speed toward a far goal while its own rules keep their authority.
-    * k_goal = 10: the goal counts as ten members. The centre's velocity then follows the goal law
-      at 0.5 * 10 / (N + 9) per second (0.4 to 0.3 /s for N = 4..7), well damped; the paper's
-      w = 1 gives 0.07..0.13 /s, and the flock swings past each waypoint and around it (on the
-      route above, 4 of 6 flocks had not finished after 300 s).
+    * earlier defaults: route 8.6 (7.1) / 13.3 (8.9) / 12.1 (10.4) m, closest 4.5 m; target
+      44.1 (22.8) / 37.6 (18.6) / 37.0 (18.5) m, closest 2.2 m.
+    * these: route 1.75 (1.75) / 1.91 (2.34) / 1.96 (3.10) m, closest 12.6 m; target 9.7 (11.1) /
+      10.5 (10.6) / 8.2 (11.1) m, closest 9.5 m. The std is mostly the start: the airships start
+      at rest in the 3 m/s wind, 60 m behind the walking target (from t = 30 s on the target
+      error is 7.3 (4.6) / 8.3 (5.0) / 5.7 (3.7) m), and drift some 20 m downwind on the route
+      before they have airspeed (from t = 20 s: 1.5 (1.4) / 1.5 (1.2) / 1.4 (1.3) m).
+
+    The bullets below give the figures of single changes from these (mean error, same seeds).
+
+    * k_a = 0.25 1/s with t_lead_s = 6 s: the attraction's gain, on positions 6 s ahead. Without
+      the lead (t_lead 0, k_a 0.2; seeds as above plus 3) the centre's error was 3.8-5.2 m on the
+      route and 11.8-15.2 m on the target, closest approaches 6.2-11.3 m; with it 1.9-2.8 m and
+      9.0-10.9 m, 9.0-15.9 m. 6 s is about the airship's velocity response; 4 s did worse, 8 s no
+      better.
+    * goal_range_m = 32 m: k_a times it is v_max, so the pull toward a far goal asks for the
+      cruise speed and no more, and the goal of a waypoint leg (`leg_goal`) is 32 m ahead of
+      the centre: the centre comes back onto the leg at about k_a = 0.25 1/s.
+    * k_goal = 20: the goal counts as twenty members, so the centre's velocity follows the goal
+      law at (1 - delta) / dt * 20 / (N + 19) = 0.87..0.77 1/s for N = 4..7, and the goal's velocity
+      dominates the mimicking (a moving target is matched rather than the members' lagging
+      velocities). k_goal = 10: 2.0-2.1 m on the route, 9.5-12.8 m on the target.
     * k_m = 1: full velocity matching; with the goal in the mimicking this makes the centre law
       ``v_c = v_goal + k_a (g - c)`` independent of N (module docstring), and lets a moving target
       be followed without lag.
-    * delta = 0.95 at delta_dt_s = 0.1 s: a 2 s time constant for the command, between the
-      airship's 2.5 s yaw-rate and 4 s speed lags (sim_bridge/kinematic.py), so the law asks
-      nothing the hull cannot follow and smooths the repulsion's step at d_lim.
-    * k_s = 1 1/s, d_sep_m = 20 m, t_sep_s = 3 s: two members heading for a closest approach of
-      10 m within 3 s are each asked for 10 m/s away from the other; idle in a settled flock
-      (neighbours at 25 m, flying alike), it catches close encounters. The 3 s horizon is about
-      the airship's response to a new course (2.5 s yaw-rate lag, 5 s heading loop): flying the
-      6-DOF airships through their autopilots, 7 in light turbulence, it raised the closest
-      approach from 2.5 m (present distance, k_s = 0.5, d_sep = 15 m) to 7.5 m.
+    * delta = 0.9 at delta_dt_s = 0.1 s: a 1 s time constant for the command, short beside the
+      airship's own lags. 0.95 (2 s): 2.0-2.1 m on the route, 9.4-11.5 m on the target and a
+      closest approach of 3.8 m.
+    * k_s = 0.15 1/s, d_sep_m = 35 m, t_sep_s = 3 s: two members heading for a closest approach of
+      10 m within 3 s are each asked for 3.75 m/s away from the other, served first out of v_max.
+      The stiffness is low on purpose: the gain on the gap between two members is 2 k_s, and at
+      0.3 1/s and more (k_s 1, and the paper's repulsion) the members' spacing rang through the
+      airships' lag.
+    * k_r = 0.04 1/s, d_lim_m = 25 m: the paper's repulsion, kept at a weight whose step at d_lim
+      (k_r d_lim = 1 m/s) the command's inertia smooths; at 0.35 it stepped by 8.75 m/s and made
+      the commands chatter. Its share is small beside the separation: k_r = 0 measured the same
+      (1.7-1.9 m on the route, 8.0-9.7 m on the target).
     * d_view_m = inf: the paper's all-member sums (a swarm of a few airships all hear each other).
     * v_max_mps = 8: the cruise speed asked for, within the SMC's tested 3..13 m/s (paper V-B).
     * v_min_mps = 0: the NOAMAY hovers and turns on the spot on its thrusters.
-    * turn_rate_max_radps = 0.12: the NOAMAY turns at about 0.1-0.15 rad/s in practice; 0.12 is
-      well inside the guidance's 0.25 rad/s yaw-rate limit and the hull's 0.3 rad/s
-      (sim_bridge/kinematic.py). At 8 m/s it is a 67 m turning radius. A host that flies the
-      velocity through the autopilot's VELOCITY mode, whose heading loop already limits the turn,
-      does better without this second limit (10 rad/s): on the 6-DOF route above, 4 and 7
-      airships then kept 13 m apart or more (7.5 m with 0.12), the flock's radius under 60 m
-      (150 m: with the command's course rate-limited, a slow airship falls behind its own
-      command), the centre 17 m off the path (27 m).
-    * turn_speed_floor = 0.25: a demand more than 75 degrees off the course still keeps a quarter
-      of its speed (2 m/s at cruise, a 17 m turning radius), so the airship keeps steerage and the
-      command keeps a course.
+    * turn_rate_max_radps = 10 (does not bind): the autopilot's heading loop limits the turn
+      already (0.25 rad/s), and a second limit on the command's course makes a slow airship fall
+      behind its own command. With 0.12 rad/s: 2.9-3.6 m on the route, 17-19 m on the target,
+      closest approaches 6.6-7.1 m there (on the 6-DOF model an earlier measurement found the
+      flock's radius 150 m against under 60 m without it). A host that flies the command
+      directly, with no heading loop of its own, sets about 0.12 rad/s (the NOAMAY's practical
+      turn rate).
+    * turn_speed_floor = 0.25: while the turn limit binds, a demand more than 75 degrees off the
+      course still keeps a quarter of its speed, so the airship keeps steerage and the command
+      keeps a course.
     """
 
     delta: float = field(
-        default=0.95, metadata=spec(0.0, 0.999, "1", "inertia of the velocity update (per step)")
+        default=0.9, metadata=spec(0.0, 0.999, "1", "inertia of the velocity update (per step)")
     )
-    k_r: float = field(default=0.35, metadata=spec(0.0, 10.0, "1/s", "weight of the repulsion"))
+    k_r: float = field(default=0.04, metadata=spec(0.0, 10.0, "1/s", "weight of the repulsion"))
     k_m: float = field(default=1.0, metadata=spec(0.0, 1.0, "1", "weight of the mimicking"))
-    k_a: float = field(default=0.1, metadata=spec(0.0, 10.0, "1/s", "weight of the attraction"))
+    k_a: float = field(default=0.25, metadata=spec(0.0, 10.0, "1/s", "weight of the attraction"))
     k_goal: float = field(
-        default=10.0,
+        default=20.0,
         metadata=spec(0.0, 1000.0, "members", "weight of the goal as a fictional member"),
     )
     goal_range_m: float = field(
-        default=100.0,
+        default=32.0,
         metadata=spec(1e-3, math.inf, "m", "farthest the goal is seen (inf: the paper's)"),
     )
     d_lim_m: float = field(
@@ -207,10 +252,10 @@ class BoidsParams:
         metadata=spec(0.0, math.inf, "m", "range of mimicking and attraction (inf: all members)"),
     )
     k_s: float = field(
-        default=1.0, metadata=spec(0.0, 10.0, "1/s", "weight of the separation (0: the paper's)")
+        default=0.15, metadata=spec(0.0, 10.0, "1/s", "weight of the separation (0: the paper's)")
     )
     d_sep_m: float = field(
-        default=20.0, metadata=spec(0.0, 10_000.0, "m", "range of the separation")
+        default=35.0, metadata=spec(0.0, 10_000.0, "m", "range of the separation")
     )
     t_sep_s: float = field(
         default=3.0,
@@ -223,7 +268,7 @@ class BoidsParams:
         default=0.0, metadata=spec(0.0, 20.0, "m/s", "floor of the commanded ground speed")
     )
     turn_rate_max_radps: float = field(
-        default=0.12,
+        default=10.0,
         metadata=spec(1e-6, 10.0, "rad/s", "largest turn rate of the commanded course"),
     )
     turn_speed_floor: float = field(
@@ -298,6 +343,18 @@ def _goal_arrays(
     if not (np.all(np.isfinite(p)) and np.all(np.isfinite(v))):
         raise ValueError(f"the goal must have a finite position and velocity, got {goal}")
     return params.k_goal, p, v
+
+
+def _goal_floats(
+    goal: SwarmGoal | None, params: BoidsParams
+) -> tuple[float, float, float, float, float]:
+    """`_goal_arrays` on floats: (weight, north, east, v_north, v_east)."""
+    if goal is None:
+        return 0.0, 0.0, 0.0, 0.0, 0.0
+    g = (float(goal.north_m), float(goal.east_m), float(goal.v_north_mps), float(goal.v_east_mps))
+    if not all(math.isfinite(x) for x in g):
+        raise ValueError(f"the goal must have a finite position and velocity, got {goal}")
+    return (params.k_goal, *g)
 
 
 def _goal_seen(P: np.ndarray, p_goal: np.ndarray, params: BoidsParams) -> np.ndarray:
@@ -395,27 +452,33 @@ def _safe_div(num: np.ndarray, den: np.ndarray) -> np.ndarray:
     return out
 
 
-def _separation(d: np.ndarray, dv: np.ndarray, params: BoidsParams) -> np.ndarray:
-    """Separation push (K, 2) on member i of each pair from its offset ``d = p_i - p_j`` and
-    relative velocity ``dv = v_i - v_j``: ``(d_sep - gap) u`` when the pair's closest approach
+def _separation(
+    d: np.ndarray, dv: np.ndarray, params: BoidsParams
+) -> tuple[np.ndarray, np.ndarray]:
+    """Separation of each pair from its offset ``d = p_i - p_j`` and relative velocity
+    ``dv = v_i - v_j``: the push ``(d_sep - gap) u`` on member i when the pair's closest approach
     within ``t_sep_s`` (the offset ``d + t* dv``, of length gap) is inside d_sep, u the unit vector
-    of that offset (of the present one on a collision course, where it vanishes), else zero."""
-    t_star = np.zeros(len(d))
+    of that offset (of the present one on a collision course, where it vanishes). Returns the
+    indices of the pairs that push and their pushes (K, 2); the others push nothing."""
+    dn, de = d[:, 0], d[:, 1]
+    an, ae = dn, de
     if params.t_sep_s > 0.0:
-        dv2 = np.einsum("ij,ij->i", dv, dv)
-        moving = dv2 > 0.0
-        t_star[moving] = -np.einsum("ij,ij->i", d[moving], dv[moving]) / dv2[moving]
-        t_star = np.clip(t_star, 0.0, params.t_sep_s)
-    ahead = d + t_star[:, None] * dv
-    gap = np.hypot(ahead[:, 0], ahead[:, 1])
-    now = np.hypot(d[:, 0], d[:, 1])
-    unit = np.zeros_like(d)
+        vn, ve = dv[:, 0], dv[:, 1]
+        dv2 = vn * vn + ve * ve
+        t_star = -(dn * vn + de * ve) / np.where(dv2 > 0.0, dv2, 1.0)
+        np.clip(t_star, 0.0, params.t_sep_s, out=t_star)
+        an, ae = dn + t_star * vn, de + t_star * ve
+    gap = np.sqrt(an * an + ae * ae)
+    k = np.flatnonzero(gap < params.d_sep_m)  # usually few: the rest push nothing
+    an, ae, gap = an[k], ae[k], gap[k]
+    unit = np.zeros((len(k), 2))
     ok = gap > _COINCIDENT_M
-    unit[ok] = ahead[ok] / gap[ok, None]
+    unit[ok, 0] = an[ok] / gap[ok]
+    unit[ok, 1] = ae[ok] / gap[ok]
+    now = np.hypot(dn[k], de[k])
     head_on = ~ok & (now > _COINCIDENT_M)
-    unit[head_on] = d[head_on] / now[head_on, None]
-    push = np.maximum(params.d_sep_m - gap, 0.0)
-    return push[:, None] * unit
+    unit[head_on] = d[k[head_on]] / now[head_on, None]
+    return k, (params.d_sep_m - gap)[:, None] * unit
 
 
 def _pair_sums(n: int, i: np.ndarray, j: np.ndarray, f: np.ndarray) -> np.ndarray:
@@ -474,27 +537,37 @@ def boids_step(
 
     tree = cKDTree(P) if n > 1 else None
 
-    # Repulsion: each pair within d_lim adds p_i - p_j to i and its opposite to j, and counts once
-    # for each (N_i' - 1 is the number of others in E_i).
-    v_r = np.zeros((n, 2))
-    if tree is not None and params.d_lim_m > 0.0:
-        pairs = tree.query_pairs(params.d_lim_m, output_type="ndarray")
-        if len(pairs):
-            i, j = pairs[:, 0], pairs[:, 1]
-            count = np.bincount(i, minlength=n) + np.bincount(j, minlength=n)
-            v_r = _safe_div(_pair_sums(n, i, j, P[i] - P[j]), count.astype(float))
-
     # Separation, at each pair's closest approach within t_sep_s; the pairs that can come within
     # d_sep in that time are within d_sep + t_sep * (the largest closing speed) now.
     v_s = np.zeros((n, 2))
+    near = None  # (i, j, p_i - p_j) of the pairs within the separation's reach, if searched
+    reach_m = 0.0
     if tree is not None and params.k_s > 0.0 and params.d_sep_m > 0.0:
         closing_mps = 2.0 * float(np.hypot(V[:, 0], V[:, 1]).max())
-        pairs = tree.query_pairs(
-            params.d_sep_m + params.t_sep_s * closing_mps, output_type="ndarray"
-        )
+        reach_m = params.d_sep_m + params.t_sep_s * closing_mps
+        pairs = tree.query_pairs(reach_m, output_type="ndarray")
+        i, j = pairs[:, 0], pairs[:, 1]
+        near = (i, j, P[i] - P[j])
         if len(pairs):
+            k, push = _separation(near[2], V[i] - V[j], params)
+            v_s = _pair_sums(n, i[k], j[k], push)
+
+    # Repulsion: each pair within d_lim adds p_i - p_j to i and its opposite to j, and counts once
+    # for each (N_i' - 1 is the number of others in E_i). Its pairs are those of the separation's
+    # search within d_lim when that reached as far, else a search of their own.
+    v_r = np.zeros((n, 2))
+    if tree is not None and params.d_lim_m > 0.0:
+        if near is not None and reach_m >= params.d_lim_m:
+            i, j, d = near
+            inside = np.hypot(d[:, 0], d[:, 1]) <= params.d_lim_m
+            i, j, d = i[inside], j[inside], d[inside]
+        else:
+            pairs = tree.query_pairs(params.d_lim_m, output_type="ndarray")
             i, j = pairs[:, 0], pairs[:, 1]
-            v_s = _pair_sums(n, i, j, _separation(P[i] - P[j], V[i] - V[j], params))
+            d = P[i] - P[j]
+        if len(i):
+            count = np.bincount(i, minlength=n) + np.bincount(j, minlength=n)
+            v_r = _safe_div(_pair_sums(n, i, j, d), count.astype(float))
 
     # Mimicking and attraction: sums over the others in view, plus the goal of weight w.
     if math.isinf(params.d_view_m):
@@ -582,8 +655,8 @@ def boids_agent_velocity(
     reference is ``own.yaw_rad``) and the others' published positions and velocities. It equals row
     0 of ``boids_step([own, *others], [v_prev, *others' v], goal, params, dt_s)`` whenever v_prev
     is not zero. Others with ``own.sysid`` or a non-finite position or velocity are skipped; a host
-    may predict stale states forward (p + v * age) before the call. O(N) on plain floats: a swarm
-    of a few airships costs microseconds, not the arrays' set-up.
+    may predict stale states forward (p + v * age) before the call. O(N) on plain floats, without the
+    arrays' set-up: 40-60 us for 4-7 airships on the 2-core development machine.
     """
     _check_dt(dt_s)
     pn, pe = float(own.ne_m[0]), float(own.ne_m[1])
@@ -592,7 +665,7 @@ def boids_agent_velocity(
         raise ValueError(
             f"own position and previous command must be finite: {own}, {v_prev_ne_mps}"
         )
-    w, p_goal, v_goal = _goal_arrays(goal, params)
+    w, g_n, g_e, vg_n, vg_e = _goal_floats(goal, params)
     own_vn, own_ve = float(own.v_ne_mps[0]), float(own.v_ne_mps[1])
     if not (math.isfinite(own_vn) and math.isfinite(own_ve)):
         own_vn, own_ve = vpn, vpe  # no measured velocity: the command stands for it
@@ -629,13 +702,13 @@ def boids_agent_velocity(
         an, ae = pn + T * own_vn, pe + T * own_ve  # own position t_lead ahead
         gn, ge = 0.0, 0.0
         if w > 0.0:
-            gn = float(p_goal[0]) + T * float(v_goal[0]) - an
-            ge = float(p_goal[1]) + T * float(v_goal[1]) - ae
+            gn = g_n + T * vg_n - an
+            ge = g_e + T * vg_e - ae
             dist = math.hypot(gn, ge)
             if dist > params.goal_range_m:
                 gn, ge = gn * params.goal_range_m / dist, ge * params.goal_range_m / dist
             gn, ge = an + gn, ae + ge
-        v_m = ((sum_vn + w * float(v_goal[0])) / den, (sum_ve + w * float(v_goal[1])) / den)
+        v_m = ((sum_vn + w * vg_n) / den, (sum_ve + w * vg_e) / den)
         v_a = (
             (sum_pn + T * sum_vn + w * gn) / den - an,
             (sum_pe + T * sum_ve + w * ge) / den - ae,

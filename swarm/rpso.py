@@ -31,6 +31,26 @@ The step (paper, Algorithm "RPSO algorithm for a swarm of N robots in a dynamic 
    swarm to the origin. Ties keep the earlier candidate (own first, then the others in order).
 3. p_obs is the repulsion point (``repulsion_point``) and v_ref follows the equation above.
 
+Departures from the paper, for airships that fly v_ref only seconds later (each measured on
+scenarios/paper/rpso_*.toml; the figures are in `RpsoParams`):
+
+* **The personal bests move with a moving goal** (``pb_follow_goal``; 0 is the paper). The
+  paper re-evaluates a stored best in the present environment, but the best stays where it was
+  stored. After a walking target every stored best falls behind, and the best member itself is
+  pulled by nothing (its p_pb and p_nb are where it is): it stops, and the swarm only creeps after
+  the target by crowding it on. Here each best is carried along with the goal's velocity for the
+  time since it was stored (or published) before it is re-evaluated: kept in the goal's frame,
+  which is the paper's "dynamic environment" moving as the swarm knows it moves. A waypoint does
+  not move, so the waypoint task is the paper's.
+* **The repulsion acts at the closest approach** (``t_obs_s``; 0 is the paper): each neighbour's
+  offset in p_obs is taken where the pair will be closest within t_obs at the members' present
+  velocities (as published; the own one measured), as Boids' separation does, so two airships
+  closing in are pushed apart while they still can turn away.
+* **On a waypoint leg the goal is ahead on the leg** (``leg_lookahead_m``; inf is the paper): the
+  host gives the fitness the point ``leg_lookahead_m`` ahead of the swarm centre's projection on
+  the leg (`swarm.boids.leg_goal`), the waypoint itself for the last stretch, so a swarm that
+  strays from the leg scores better back on it.
+
 Decentralised: each member uses only what the others last published. The whole-swarm step
 ``rpso_swarm_step`` is the same computation for every member at once, each seeing the others'
 personal bests as they were before the step (one step stale, as over the mesh); the paper's
@@ -67,28 +87,47 @@ _jit = numba.njit(cache=True)
 class RpsoParams:
     """RPSO weights, fitness shape and limits (paper section "Robotic Particle Swarm Optimization").
 
-    The paper gives no values. These defaults are tuned (point-mass swarms of 4-7 members with a
-    1-4 s velocity lag, goals 300-800 m away) for airships of about 8 m/s that should fly 15-40 m
-    apart, with the step run at 10 Hz (0.1 s), the batch loop's control rate. ``a`` is per step, so
-    another rate needs another ``a`` (a^(dt / 0.1 s) keeps the same memory time).
+    The paper gives no values. The weights were first tuned on point-mass swarms of 4-7 members
+    with a 1-4 s velocity lag; the fitness widths, the repulsion horizon, the leg look-ahead and
+    the goal-following of the bests on the paper's scenarios (scenarios/paper/rpso_waypoint.toml,
+    4 airships, and rpso_target.toml, 7; pseudo-kinematic model flown through the autopilot's
+    VELOCITY mode, 3 m/s wind, moderate turbulence), over seeds 5, 1, 2 (waypoint) and 9, 1, 2
+    (target); the figures below are the mean swarm-centre error. With the step run at 10 Hz
+    (0.1 s), the batch loop's control rate; ``a`` is per step, so another rate needs another ``a``
+    (a^(dt / 0.1 s) keeps the same memory time). Mean swarm-centre error (std) and closest
+    approach, measured with `airswarm run` (the paper: 22.05 (12.31) m and 18.72 (7.34) m):
 
-    * a = 0.9: v_ref forgets with a time constant of 0.1 s / (1 - a) = 1 s. PSO's momentum is what
-      carries the best member on (its own p_pb and p_nb terms are zero), and 1 s is still shorter
-      than the airship's speed response (seconds), so the reference stays smooth.
-    * b1 = 0.05, b2 = 0.2 1/s: with the mean r = 1/2 and the steady-state gain 1 / (1 - a) = 10, an
-      offset e to the neighbourhood best asks for about 1.0 e m/s (the 8 m/s limit beyond 8 m), so
-      the swarm closes on its best member within seconds and flies as a group; the cognitive pull
-      is a quarter of that, so stale personal bests behind the swarm hold it back little.
-    * b3 = 0.5 1/s, d_obs = 30 m: a neighbour at r < d_obs asks for about 2.5 (d_obs - r) m/s away
-      from it, two and a half times the social pull at equal offsets, so the repulsion wins at
-      close range; members settle at 15-30 m from their nearest neighbour (measured minimum over
-      the runs: 6 m).
-    * R_S = 500 m, R_d = 400 m, k_S = k_d = 1: the goal's pull must beat the entropy's on the way
-      in. Per metre, gamma_d^2 gains (2 d / R_d^2) exp(-d^2 / R_d^2) and gamma_S^2 loses about
-      2 S / R_S^2 (S << R_S); Balch's S of 4-7 members 20-30 m apart is 40-100 m (5 members: about
-      55 m), so the goal wins out to about 2 R_d: goals 800 m away are reached, 1000 m away the
-      swarm stalls (it keeps compact, but does not close in). Within about 35 m of the goal
-      (where 2 d / R_d^2 = 2 S / R_S^2) the entropy term takes over and holds the swarm together.
+    * the paper's law (R_S 500 m, t_obs 0, the waypoint as the goal, fixed bests): route
+      23.3 (23.6) / 24.5 (21.1) / 12.7 (9.4) m, closest 2.0 m; target 35.9 (13.6) / 37.5 (17.5) /
+      38.0 (15.6) m, closest 2.6 m.
+    * these defaults: route 7.0 (5.1) / 7.0 (5.8) / 7.5 (5.9) m, closest 10.7 m; target
+      20.7 (12.9) / 20.3 (10.4) / 18.8 (13.8) m, closest 10.6 m (from t = 30 s, after the 60 m
+      start: 18.1 (8.9) / 18.2 (7.1) / 15.9 (9.2) m).
+
+    * a = 0.9, b1 = 0.05, b2 = 0.2 1/s, b3 = 0.5 1/s: v_ref forgets in 0.1 s / (1 - a) = 1 s; with
+      the mean r = 1/2 and the steady-state gain 1 / (1 - a) = 10, an offset e to the
+      neighbourhood best asks for about 1.0 e m/s (the 8 m/s limit beyond 8 m), the cognitive pull
+      a quarter of that, and a neighbour closer than d_obs about 2.5 (d_obs - r) m/s away from it.
+      Far above what an airship follows, so v_ref is a jittering pursuit at the speed limit, which
+      the airship smooths; lower gains with the bests moving (b2 = 0.1: 20-24 m on the target;
+      a = 0.95, b1 = 0.025, b2 = 0.1, b3 = 0.25: 18-21 m) or without the cognitive term (b1 = 0:
+      20-21 m) did no better than these (18-20 m).
+    * d_obs = 30 m, t_obs_s = 6 s: a neighbour that will be closer than 30 m within 6 s pushes.
+      The paper's present-distance repulsion let airships of both tasks come within 1-5 m of each
+      other; with t_obs = 3-6 s the closest approach was 7.6-17 m over the runs (6 s: 10.3 m and
+      more), at no cost in error. d_obs = 35 m did worse on the target (21-23 m).
+    * R_S = 2000 m, R_d = 400 m, k_S = k_d = 1: R_d keeps the goal's gradient up to the waypoints
+      300-500 m away (R_d = 100 m halved the target error but lost the waypoint swarm, 63 m).
+      With R_S = 500 m the entropy outweighed the distance near the goal (a metre of S was worth
+      two of d at d = 20 m, S = 60 m), so the best member was the one in the middle of the swarm,
+      not the one nearest the target: target 22-24 m with R_S = 500, 19-21 m with 1000,
+      18.6-19.0 m with 2000 (t_obs = 4 s). The entropy still ranks positions that are as near.
+    * leg_lookahead_m = 20 m: on the route (t_obs 4 s, R_S 2000) the waypoint itself gave
+      18-26 m, the goal 100 m ahead on the leg 17-19 m, 40 m ahead 11-12 m, 30 m ahead 8-9.5 m,
+      20 m ahead 7.2-8.5 m, 15 m ahead 6.2-7.7 m with a closest approach of 5.8 m.
+    * pb_follow_goal = 1: on the target (R_S 500, t_obs 0) 28.5 m against the paper's 37.0 m
+      (seed 9).
+    * v_max_mps = 8: the cruise speed asked for, within the SMC's tested 3..13 m/s (paper V-B).
     """
 
     a: float = field(
@@ -114,7 +153,7 @@ class RpsoParams:
         default=1.0, metadata=spec(0.0, 100.0, "-", "weight of the distance objective gamma_d")
     )
     R_S_m: float = field(
-        default=500.0,
+        default=2000.0,
         metadata=spec(1e-3, 1e6, "m", "width R_S of the entropy Gaussian gamma_S"),
     )
     R_d_m: float = field(
@@ -128,9 +167,27 @@ class RpsoParams:
     v_max_mps: float = field(
         default=8.0, metadata=spec(1e-3, 100.0, "m/s", "largest horizontal speed asked for")
     )
+    t_obs_s: float = field(
+        default=6.0,
+        metadata=spec(0.0, 60.0, "s", "the repulsion acts at closest approaches this far ahead"),
+    )
+    leg_lookahead_m: float = field(
+        default=20.0,
+        metadata=spec(
+            1.0, math.inf, "m", "on a waypoint leg the goal is this far ahead (inf: the waypoint)"
+        ),
+    )
+    pb_follow_goal: float = field(
+        default=1.0,
+        metadata=spec(
+            0.0, 1.0, "1", "share of the goal's motion the personal bests follow (0: the paper's)"
+        ),
+    )
 
     def __post_init__(self) -> None:
-        check_bounds(self)
+        check_bounds(
+            self, finite=False
+        )  # leg_lookahead_m may be inf (the others' bounds are finite)
 
 
 DEFAULT_PARAMS = RpsoParams()
@@ -143,6 +200,7 @@ class RpsoMemory:
     best_north_m: float = math.nan  # personal best position, north of home (m)
     best_east_m: float = math.nan  # personal best position, east of home (m)
     best_fitness: float = math.nan  # fitness at the personal best when last evaluated (-)
+    t_s: float = math.nan  # sim time of the member state it was last updated with (s)
 
     @property
     def best_ne_m(self) -> tuple[float, float]:
@@ -161,8 +219,10 @@ def _fitness(S, d, k_S, k_d, R_S, R_d):
 
 
 @_jit
-def _repulsion_point(P, i, d_obs):
-    """Own position plus, per member j within d_obs, (d_obs - r_ij) along the unit vector j -> i."""
+def _repulsion_point(P, V, i, d_obs, t_obs):
+    """Own position plus, per member j that comes within d_obs in the next t_obs seconds,
+    (d_obs - r_ij) along the unit vector j -> i, both at the pair's closest approach in that time
+    at their present velocities V (t_obs = 0: the present positions)."""
     n0 = P[i, 0]
     e0 = P[i, 1]
     pn = n0
@@ -172,6 +232,14 @@ def _repulsion_point(P, i, d_obs):
             continue
         dn = n0 - P[j, 0]
         de = e0 - P[j, 1]
+        if t_obs > 0.0:
+            dvn = V[i, 0] - V[j, 0]
+            dve = V[i, 1] - V[j, 1]
+            dv2 = dvn * dvn + dve * dve
+            if dv2 > 0.0:
+                t = min(max(-(dn * dvn + de * dve) / dv2, 0.0), t_obs)
+                dn += t * dvn
+                de += t * dve
         r = math.sqrt(dn * dn + de * de)
         if 0.0 < r < d_obs:  # coincident members give no direction: the random terms part them
             w = (d_obs - r) / r
@@ -181,12 +249,16 @@ def _repulsion_point(P, i, d_obs):
 
 
 @_jit
-def _member_step(P, V_prev, P_best, F_best, i, goal_n, goal_e, S_now, prm, R, out_v, out_pb, out_f):
+def _member_step(
+    P, V, V_prev, P_best, F_best, i, goal_n, goal_e, S_now, prm, R, out_v, out_pb, out_f
+):
     """One member's RPSO step (Algorithm rpso2d for member i); writes row i of the outputs.
 
-    prm = (a, b1, b2, b3, k_S, k_d, R_S, R_d, d_obs, v_max); R (3, 2) = r1, r2, r3 per axis.
+    V (N, 2): the members' velocities (the repulsion's closest approaches); V_prev: the previous
+    references. prm = (a, b1, b2, b3, k_S, k_d, R_S, R_d, d_obs, v_max, t_obs); R (3, 2) = r1,
+    r2, r3 per axis.
     """
-    a, b1, b2, b3, k_S, k_d, R_S, R_d, d_obs, v_max = prm
+    a, b1, b2, b3, k_S, k_d, R_S, R_d, d_obs, v_max, t_obs = prm
     xn = P[i, 0]
     xe = P[i, 1]
     # 1. personal best, re-evaluated in the present environment, against the present position
@@ -220,7 +292,7 @@ def _member_step(P, V_prev, P_best, F_best, i, goal_n, goal_e, S_now, prm, R, ou
             nbn = P_best[j, 0]
             nbe = P_best[j, 1]
     # 3. repulsion point and the velocity reference
-    obn, obe = _repulsion_point(P, i, d_obs)
+    obn, obe = _repulsion_point(P, V, i, d_obs, t_obs)
     vn = a * V_prev[i, 0]
     ve = a * V_prev[i, 1]
     vn += b1 * R[0, 0] * (pbn - xn) + b2 * R[1, 0] * (nbn - xn) + b3 * R[2, 0] * (obn - xn)
@@ -237,7 +309,7 @@ def _member_step(P, V_prev, P_best, F_best, i, goal_n, goal_e, S_now, prm, R, ou
 
 
 @_jit
-def _agent_kernel(P, V_prev, P_best, F_best, goal_n, goal_e, prm, R):
+def _agent_kernel(P, V, V_prev, P_best, F_best, goal_n, goal_e, prm, R):
     """Member 0's step; the outputs' other rows are unused."""
     n = P.shape[0]
     out_v = np.zeros((n, 2))
@@ -245,38 +317,43 @@ def _agent_kernel(P, V_prev, P_best, F_best, goal_n, goal_e, prm, R):
     out_f = np.zeros(n)
     S_now = hse_kernel(P)
     _member_step(
-        P, V_prev, P_best, F_best, 0, goal_n, goal_e, S_now, prm, R[0], out_v, out_pb, out_f
+        P, V, V_prev, P_best, F_best, 0, goal_n, goal_e, S_now, prm, R[0], out_v, out_pb, out_f
     )
     return out_v[0].copy(), out_pb[0].copy(), out_f[0]
 
 
 @_jit
-def _swarm_kernel_serial(P, V_prev, P_best, F_best, goal_n, goal_e, prm, R):
+def _swarm_kernel_serial(P, V, V_prev, P_best, F_best, goal_n, goal_e, prm, R):
     n = P.shape[0]
     out_v = np.empty((n, 2))
     out_pb = np.empty((n, 2))
     out_f = np.empty(n)
     S_now = hse_kernel(P)
     for i in range(n):
-        _member_step(P, V_prev, P_best, F_best, i, goal_n, goal_e, S_now, prm, R[i], out_v, out_pb, out_f)  # fmt: skip
+        _member_step(
+            P, V, V_prev, P_best, F_best, i, goal_n, goal_e, S_now, prm, R[i], out_v, out_pb, out_f
+        )
     return out_v, out_pb, out_f
 
 
 @numba.njit(cache=True, parallel=True)
-def _swarm_kernel_parallel(P, V_prev, P_best, F_best, goal_n, goal_e, prm, R):
+def _swarm_kernel_parallel(P, V, V_prev, P_best, F_best, goal_n, goal_e, prm, R):
     n = P.shape[0]
     out_v = np.empty((n, 2))
     out_pb = np.empty((n, 2))
     out_f = np.empty(n)
     S_now = hse_kernel(P)
     for i in numba.prange(n):
-        _member_step(P, V_prev, P_best, F_best, i, goal_n, goal_e, S_now, prm, R[i], out_v, out_pb, out_f)  # fmt: skip
+        _member_step(
+            P, V, V_prev, P_best, F_best, i, goal_n, goal_e, S_now, prm, R[i], out_v, out_pb, out_f
+        )
     return out_v, out_pb, out_f
 
 
 def _prm(params: RpsoParams) -> tuple[float, ...]:
     p = params
-    return (p.a, p.b1, p.b2, p.b3, p.k_S, p.k_d, p.R_S_m, p.R_d_m, p.d_obs_m, p.v_max_mps)
+    return (p.a, p.b1, p.b2, p.b3, p.k_S, p.k_d, p.R_S_m, p.R_d_m, p.d_obs_m, p.v_max_mps,
+            p.t_obs_s)  # fmt: skip
 
 
 # --------------------------------------------------------------------------------------------------
@@ -296,6 +373,9 @@ def repulsion_point(
     own_ne_m: tuple[float, float],
     others_ne_m: ArrayLike,
     d_obs_m: float,
+    own_v_ne_mps: tuple[float, float] = (0.0, 0.0),
+    others_v_ne_mps: ArrayLike | None = None,
+    t_obs_s: float = 0.0,
 ) -> tuple[float, float]:
     """The p_obs of the RPSO velocity: a point to move toward, away from neighbours within d_obs.
 
@@ -303,11 +383,18 @@ def repulsion_point(
     = ||x - p_j||. For one neighbour it is the nearest point at d_obs from it, on the line through
     both; several add up, so a member squeezed between two is pushed by both. The push grows as the
     gap closes (the paper's Boids repulsion, the mean of x - p_j, fades to 0 at contact).
-    Neighbours at d_obs or beyond, and coincident ones (no direction), add nothing.
+    Neighbours at d_obs or beyond, and coincident ones (no direction), add nothing. With
+    ``t_obs_s > 0`` each offset x - p_j is taken at the pair's closest approach within t_obs at
+    the given velocities (zero if not given), so a neighbour closing in is pushed off before it
+    is within d_obs (``t_obs_s = 0``: the present positions, the paper's).
     """
     others = np.asarray(others_ne_m, dtype=np.float64).reshape(-1, 2)
     P = np.vstack([np.asarray(own_ne_m, dtype=np.float64).reshape(1, 2), others])
-    pn, pe = _repulsion_point(P, 0, float(d_obs_m))
+    V = np.zeros_like(P)
+    V[0] = own_v_ne_mps
+    if others_v_ne_mps is not None:
+        V[1:] = np.asarray(others_v_ne_mps, dtype=np.float64).reshape(-1, 2)
+    pn, pe = _repulsion_point(P, V, 0, float(d_obs_m), float(t_obs_s))
     return (float(pn), float(pe))
 
 
@@ -328,26 +415,38 @@ def rpso_agent_step(
     """
     n = 1 + len(others)
     P = np.empty((n, 2))
+    V = np.empty((n, 2))
     P_best = np.empty((n, 2))
     F_best = np.empty(n)
     P[0] = own.ne_m
+    V[0] = own.v_ne_mps
     P_best[0] = memory.best_ne_m
     F_best[0] = memory.best_fitness
     for k, m in enumerate(others, start=1):
         P[k] = m.ne_m
+        V[k] = m.v_ne_mps
         P_best[k] = (m.best_north_m, m.best_east_m)
         F_best[k] = m.best_fitness
+    V[~np.isfinite(V)] = 0.0  # no velocity heard: the present positions
     if not np.isfinite(P).all():
         raise ValueError("member positions must be finite")
     V_prev = np.zeros((n, 2))
     V_prev[0] = v_ref_prev_ne_mps
     if not np.isfinite(V_prev[0]).all():
         raise ValueError(f"v_ref_prev_ne_mps must be finite, got {v_ref_prev_ne_mps}")
+    follow_n = params.pb_follow_goal * float(goal.v_north_mps)
+    follow_e = params.pb_follow_goal * float(goal.v_east_mps)
+    if follow_n or follow_e:  # the bests move with the goal since they were stored (published)
+        for k, t_k in enumerate([memory.t_s, *(m.t_s for m in others)]):
+            if math.isfinite(t_k):
+                P_best[k, 0] += follow_n * (own.t_s - t_k)
+                P_best[k, 1] += follow_e * (own.t_s - t_k)
     R = rng.random((1, N_TERMS, 2))
     v, pb, f = _agent_kernel(
-        P, V_prev, P_best, F_best, float(goal.north_m), float(goal.east_m), _prm(params), R
+        P, V, V_prev, P_best, F_best, float(goal.north_m), float(goal.east_m), _prm(params), R
     )
-    return (float(v[0]), float(v[1])), RpsoMemory(float(pb[0]), float(pb[1]), float(f))
+    memory = RpsoMemory(float(pb[0]), float(pb[1]), float(f), float(own.t_s))
+    return (float(v[0]), float(v[1])), memory
 
 
 def rpso_swarm_step(
@@ -358,28 +457,37 @@ def rpso_swarm_step(
     goal_ne: tuple[float, float],
     params: RpsoParams,
     rng: np.random.Generator,
+    V: ArrayLike | None = None,
+    goal_v_ne_mps: tuple[float, float] = (0.0, 0.0),
+    dt_s: float = 0.0,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
     """Every member's RPSO step at once: (V_ref_new (N, 2), P_best_new (N, 2), F_best_new (N,)).
 
     P (N, 2) positions north, east (m); V_ref (N, 2) the previous references (m/s); P_best (N, 2)
     and F_best (N,) the personal bests as published before the step (NaN rows: none yet). Each
     member sees the others' bests from before the step, as ``rpso_agent_step`` does over the mesh.
-    Draws ``rng.random((N, 3, 2))``: member, r1/r2/r3, north/east.
+    V (N, 2) the members' velocities for the repulsion's closest approaches (default: V_ref);
+    the bests first move by ``pb_follow_goal * goal_v_ne_mps * dt_s``, the goal's motion since
+    the last step. Draws ``rng.random((N, 3, 2))``: member, r1/r2/r3, north/east.
     """
     P_a = np.ascontiguousarray(P, dtype=np.float64)
     n = P_a.shape[0] if P_a.ndim == 2 else -1
     V_a = np.ascontiguousarray(V_ref, dtype=np.float64)
-    Pb_a = np.ascontiguousarray(P_best, dtype=np.float64)
+    Vm_a = V_a if V is None else np.ascontiguousarray(V, dtype=np.float64)
+    Pb_a = np.array(P_best, dtype=np.float64)
     Fb_a = np.ascontiguousarray(F_best, dtype=np.float64)
-    if P_a.shape != (n, 2) or V_a.shape != (n, 2) or Pb_a.shape != (n, 2) or Fb_a.shape != (n,):
+    shapes_ok = P_a.shape == V_a.shape == Vm_a.shape == Pb_a.shape == (n, 2)
+    if not shapes_ok or Fb_a.shape != (n,):
         raise ValueError(
-            f"expected P, V_ref, P_best of shape (N, 2) and F_best of shape (N,), got "
-            f"{P_a.shape}, {V_a.shape}, {Pb_a.shape}, {Fb_a.shape}"
+            f"expected P, V_ref, V, P_best of shape (N, 2) and F_best of shape (N,), got "
+            f"{P_a.shape}, {V_a.shape}, {Vm_a.shape}, {Pb_a.shape}, {Fb_a.shape}"
         )
-    if not (np.isfinite(P_a).all() and np.isfinite(V_a).all()):
-        raise ValueError("P and V_ref must be finite")
+    if not (np.isfinite(P_a).all() and np.isfinite(V_a).all() and np.isfinite(Vm_a).all()):
+        raise ValueError("P, V_ref and V must be finite")
+    Pb_a += params.pb_follow_goal * np.asarray(goal_v_ne_mps, dtype=np.float64) * dt_s
     R = rng.random((n, N_TERMS, 2))
     if n == 0:
         return np.empty((0, 2)), np.empty((0, 2)), np.empty(0)
     kernel = _swarm_kernel_parallel if n >= PARALLEL_MIN_MEMBERS else _swarm_kernel_serial
-    return kernel(P_a, V_a, Pb_a, Fb_a, float(goal_ne[0]), float(goal_ne[1]), _prm(params), R)
+    goal_n, goal_e = float(goal_ne[0]), float(goal_ne[1])
+    return kernel(P_a, Vm_a, V_a, Pb_a, Fb_a, goal_n, goal_e, _prm(params), R)

@@ -26,12 +26,12 @@ NAN = math.nan
 UNCLAMPED = replace(DEFAULT_PARAMS, v_max_mps=100.0)  # hand cases below stay under 100 m/s
 
 
-def _member(sysid, north, east, best=(NAN, NAN), best_fitness=NAN):
+def _member(sysid, north, east, best=(NAN, NAN), best_fitness=NAN, v=(0.0, 0.0), t_s=0.0):
     return MemberState(
         sysid=sysid,
-        t_s=0.0,
+        t_s=t_s,
         p_ned_m=(north, east, -100.0),
-        v_ned_mps=(0.0, 0.0, 0.0),
+        v_ned_mps=(v[0], v[1], 0.0),
         yaw_rad=0.0,
         best_north_m=best[0],
         best_east_m=best[1],
@@ -98,6 +98,21 @@ def test_a_coincident_neighbour_gives_no_direction():
     assert repulsion_point((1.0, 1.0), [[1.0, 1.0]], 30.0) == (1.0, 1.0)
 
 
+def test_repulsion_acts_at_the_closest_approach_within_t_obs():
+    # head-on, 50 m apart, closing at 10 m/s: in 3 s they are 20 m apart, so the push is
+    # (30 - 20) m away from the neighbour; now (t_obs = 0) it is beyond d_obs and adds nothing
+    args = ((0.0, 0.0), [[50.0, 0.0]], 30.0, (5.0, 0.0), [[-5.0, 0.0]])
+    assert repulsion_point(*args, t_obs_s=3.0) == pytest.approx((-10.0, 0.0))
+    assert repulsion_point(*args, t_obs_s=0.0) == (0.0, 0.0)
+    # crossing: the neighbour 40 m ahead and 10 m east, both at 8 m/s opposite; closest approach
+    # in 2.5 s, 10 m apart across the line: (30 - 10) m west
+    p = repulsion_point((0.0, 0.0), [[40.0, 10.0]], 30.0, (8.0, 0.0), [[-8.0, 0.0]], 5.0)
+    assert p == pytest.approx((0.0, -20.0))
+    # opening: the present offset counts (the closest approach is now)
+    p = repulsion_point((0.0, 0.0), [[20.0, 0.0]], 30.0, (-5.0, 0.0), [[5.0, 0.0]], 3.0)
+    assert p == pytest.approx((-10.0, 0.0))
+
+
 # --------------------------------------------------------------------------------------------------
 # One member's step by hand
 
@@ -109,7 +124,7 @@ def test_agent_step_by_hand():
     #   at p_pb:  S = 80, d = 100 -> f_pb = exp(-(80/500)^2) + exp(-(100/400)^2) > f_x: p_pb kept
     #   p_nb: the other's published best (10, 150) with fitness 1.95 > f_pb
     #   p_obs = x + (30 - 20) (x - p_other) / 20 = (-10, 0)
-    p = UNCLAMPED
+    p = replace(UNCLAMPED, R_S_m=500.0, R_d_m=400.0)  # the widths the hand values use
     own = _member(1, 0.0, 0.0)
     other = _member(2, 20.0, 0.0, best=(10.0, 150.0), best_fitness=1.95)
     goal = SwarmGoal(north_m=200.0, east_m=0.0)
@@ -166,6 +181,39 @@ def test_the_personal_best_is_re_evaluated_in_the_moving_environment():
     f_pb = fitness(5.0, 100.0, UNCLAMPED)
     assert f_pb > f_x and mem.best_ne_m == (100.0, 0.0)
     assert mem.best_fitness == pytest.approx(f_pb)
+
+
+def test_the_personal_bests_move_with_a_moving_goal():
+    # the goal walks (5, 0) m/s; the own best was stored 2 s ago at (100, 0): it is re-evaluated
+    # at (110, 0), 90 m from the goal at (200, 0), and kept there (the present place is 200 m off)
+    own = _member(1, 0.0, 0.0, t_s=12.0)
+    goal = SwarmGoal(200.0, 0.0, v_north_mps=5.0)
+    memory = RpsoMemory(100.0, 0.0, 1.0, t_s=10.0)
+    rng = np.random.default_rng(0)
+    _, mem = rpso_agent_step(own, [], goal, memory, (0.0, 0.0), UNCLAMPED, rng)
+    assert mem.best_ne_m == pytest.approx((110.0, 0.0)) and mem.t_s == 12.0
+    assert mem.best_fitness == pytest.approx(fitness(0.0, 90.0, UNCLAMPED))
+    paper = replace(UNCLAMPED, pb_follow_goal=0.0)
+    _, mem = rpso_agent_step(own, [], goal, memory, (0.0, 0.0), paper, rng)
+    assert mem.best_ne_m == (100.0, 0.0)
+    # a neighbour's best published 1 s ago is 5 m farther on now: the social pull aims there
+    other = _member(2, 300.0, 300.0, best=(150.0, 0.0), best_fitness=1.99, t_s=11.0)
+    social = replace(_social_only(), pb_follow_goal=1.0)
+    v, _ = rpso_agent_step(own, [other], goal, RpsoMemory(), (0.0, 0.0), social,
+                           np.random.default_rng(3))  # fmt: skip
+    r2 = np.random.default_rng(3).random((3, 2))[1]
+    assert v == pytest.approx((social.b2 * r2[0] * 155.0, 0.0), rel=1e-12)
+
+
+def test_swarm_step_moves_the_bests_with_the_goal():
+    P = np.array([[0.0, 0.0], [0.0, 50.0]])
+    P_best = np.array([[100.0, 0.0], [NAN, NAN]])
+    F_best = np.array([1.0, NAN])
+    zeros = np.zeros((2, 2))
+    _, Pb, _ = rpso_swarm_step(P, zeros, P_best, F_best, (200.0, 0.0), DEFAULT_PARAMS,
+                               np.random.default_rng(0), goal_v_ne_mps=(5.0, 0.0), dt_s=2.0)  # fmt: skip
+    assert Pb[0] == pytest.approx((110.0, 0.0))  # moved 10 m, still better than (0, 0)
+    assert Pb[1] == pytest.approx((0.0, 50.0))  # none yet: the present position
 
 
 def test_no_personal_best_yet_takes_the_present_position():
@@ -242,7 +290,9 @@ def _swarm_state(rng, n):
 
 def _per_member(P, V, P_best, F_best, goal_ne, params, rng):
     n = len(P)
-    states = [_member(i + 1, *P[i], best=tuple(P_best[i]), best_fitness=F_best[i]) for i in range(n)]  # fmt: skip
+    # each member's velocity is its previous reference, as the swarm step takes it by default
+    states = [_member(i + 1, *P[i], best=tuple(P_best[i]), best_fitness=F_best[i], v=tuple(V[i]))
+              for i in range(n)]  # fmt: skip
     V_new, Pb_new, Fb_new = np.empty((n, 2)), np.empty((n, 2)), np.empty(n)
     for i in range(n):
         memory = RpsoMemory(P_best[i, 0], P_best[i, 1], F_best[i])
