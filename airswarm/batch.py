@@ -14,6 +14,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from airswarm.batch_swarm import SwarmFleet
 from airswarm.scenario import Controller, Scenario, Task
 from autopilot.core import (
     Autopilot,
@@ -123,8 +124,6 @@ def run_scenario(scenario: Scenario, seed: int | None = None, progress: bool = T
     if scenario.controller is Controller.AUTOPILOT or scenario.controller.is_swarm:
         pilot = _AutopilotFleet(scenario, world)
         if scenario.controller.is_swarm:
-            from airswarm.batch_swarm import SwarmFleet
-
             pilot = SwarmFleet(scenario, world, pilot)
         control_every = max(1, round(1.0 / (scenario.control_rate_hz * dt)))
         control_frames = set(range(0, end_frame + 1, control_every))

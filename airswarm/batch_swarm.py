@@ -28,7 +28,7 @@ from sim_bridge.frames import quat_to_euler
 from sim_bridge.world import World
 from swarm.agent import AgentConfig, AgentOutput, SwarmAgent, SwarmController
 from swarm.entropy import hierarchic_social_entropy
-from swarm.formation import Shape, formation_slots
+from swarm.formation import formation_slots
 from swarm.types import SwarmGoal
 
 GROUND_START_FRAME = 1  # control frame at which the ground station uploads and starts the task
@@ -45,7 +45,6 @@ class SwarmFleet:
         controller = SwarmController(scenario.controller.value)
         params = fleet.autopilots[0].params
         self.config = AgentConfig.from_params(controller, params)
-        self.shape = list(Shape)[min(self.config.shape_index, len(Shape) - 1)]
         self.sysids = [a.sysid for a in scenario.airships]
         self.agents = {
             k: SwarmAgent(k, self.config, np.random.default_rng([scenario.seed, k]))
@@ -163,7 +162,7 @@ class SwarmFleet:
         # the slots are laid out over every member in the task, finished or not (swarm/agent.py)
         members = [s for s in self.sysids if s not in self.killed and s in self.last
                    and self.last[s].state.mission_seq >= 0]  # fmt: skip
-        slots = formation_slots(self.shape, members, self.config.spacing_m)
+        slots = formation_slots(self.config.shape, members, self.config.spacing_m)
         index = {s: i for i, s in enumerate(self.sysids)}
         for i in flying:
             sysid = self.sysids[i]

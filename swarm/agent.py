@@ -57,7 +57,7 @@ from autopilot.guidance import (
 )
 from autopilot.mission import HOVER_COMMANDS, MissionCommand, MissionItem
 from swarm.boids import DEFAULT_PARAMS as BOIDS_PARAMS
-from swarm.boids import boids_agent_velocity
+from swarm.boids import boids_agent_velocity, leg_goal
 from swarm.formation import CourseFilter, Shape, formation_slots
 from swarm.rpso import DEFAULT_PARAMS as RPSO_PARAMS
 from swarm.rpso import RpsoMemory, rpso_agent_step
@@ -116,6 +116,11 @@ class AgentConfig:
     altitude_step_m: float = 0.0  # SWM_ALT_STEP: formation member k (0 = leader) flies k steps up
     stale_after_s: float = STALE_DEFAULT_S  # SWM_STALE (also: a target report this old is lost)
     republish_s: float = 1.0  # the mission is published again this often (late joiners get it)
+
+    @property
+    def shape(self) -> Shape:
+        """The formation's shape (an index past the last shape takes the last)."""
+        return list(Shape)[min(self.shape_index, len(Shape) - 1)]
 
     @classmethod
     def from_params(cls, controller: SwarmController, params) -> AgentConfig:
@@ -409,8 +414,7 @@ class SwarmAgent:
             self._follow_progress(ap, leader_state.mission_seq, items)
         elif seen:
             self._task.seq = max(self._task.seq, max(seen))
-        shape = list(Shape)[min(self.config.shape_index, len(Shape) - 1)]
-        slot = formation_slots(shape, members, self.config.spacing_m)[self.sysid]
+        slot = formation_slots(self.config.shape, members, self.config.spacing_m)[self.sysid]
         frame = self._formation_frame(leader_state, dt_s)
         ahead = states.get(slot.leader_sysid)
         if ahead is None:
@@ -506,7 +510,6 @@ class SwarmAgent:
         if task.seq < len(items):
             self._mirror_progress(ap, task.seq)
         # the laws fly toward a point on the leg ahead of the centre (swarm/boids.py, leg_goal)
-        from swarm.boids import leg_goal
 
         ahead_m = (BOIDS_PARAMS.goal_range_m if self.config.controller is SwarmController.BOIDS
                    else RPSO_PARAMS.leg_lookahead_m)  # fmt: skip
