@@ -7,7 +7,10 @@ with the command stamped with the frame it answers. A duplicate frame is answere
 stepping the controller; a frame older than the last one is dropped; a payload that is not a sensor
 message is counted and dropped.
 
-The MAVLink endpoint (autopilot/mavlink/endpoint.py), when given, is polled from this thread.
+The MAVLink endpoint (autopilot/mavlink/endpoint.py), when given, is polled from this thread. The
+failures injected through it (autopilot/failures.py) are applied here, after the controller: a
+failed thruster or surface changes what the world gets, not what the controller asked for, and a
+failed swarm radio is switched off in the swarm node before its step.
 """
 
 from __future__ import annotations
@@ -17,6 +20,7 @@ import traceback
 from dataclasses import dataclass
 
 from autopilot.core import Autopilot, AutopilotOutput, FlightMode, Measurement
+from autopilot.failures import HEALTHY
 from sim_bridge import lockstep
 
 DT_DEFAULT_S = 0.1  # the first frame, or a reset, has no previous frame to take dt from
@@ -64,6 +68,7 @@ class AutopilotNode:
         self._last_frame = -1
         self._last_t = None
         self._last_answer: bytes | None = None
+        self._held: dict[int, float] = {}  # stuck surfaces' deflections (Failures.apply_actuators)
         self._pub = session.declare_publisher(lockstep.actuators_key(world_id, sysid))
         self._sub = session.declare_subscriber(
             lockstep.sensors_key(world_id, sysid), self._on_sensors
@@ -113,7 +118,9 @@ class AutopilotNode:
             return None
         dt = DT_DEFAULT_S if self._last_t is None else sensors.t_s - self._last_t
         m = Measurement.from_sensors(sensors)
+        failures = self.mavlink.failures if self.mavlink is not None else HEALTHY
         if self.swarm is not None:
+            self.swarm.set_radio(not failures.radio_off)
             self._step_swarm(m, dt)
         out = self.autopilot.update(m, dt)
         self.last_output = out
@@ -125,11 +132,11 @@ class AutopilotNode:
                     EVENT_SEVERITY.get(event.kind, 6), event.text, event.kind, event.seq
                 )
         if out.command is not None:
-            answer = lockstep.encode_actuators(self.sysid, sensors.frame, out.command.to_array())
+            u = failures.apply_actuators(out.command.to_array(), self._held)
+            answer = lockstep.encode_actuators(self.sysid, sensors.frame, u)
         else:  # the pseudo-kinematic airship: the references are its commands
-            answer = lockstep.encode_kinematic_command(
-                self.sysid, sensors.frame, out.kinematic_command
-            )
+            command = failures.apply_kinematic(out.kinematic_command)
+            answer = lockstep.encode_kinematic_command(self.sysid, sensors.frame, command)
         self._pub.put(answer)
         self._last_frame, self._last_t, self._last_answer = sensors.frame, sensors.t_s, answer
         self.stats.frames += 1

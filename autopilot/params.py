@@ -216,6 +216,9 @@ SAFETY_DEFS = [
     # HOLD). Wall-clock seconds, as the stream comes from a ground station (autopilot/mavlink/
     # offboard_protocol.py); PX4 allows 0, which would lose every stream at once.
     ParamDef("COM_OF_LOSS_T", 1.0, 0.1, 60.0, "s", "offboard: setpoint stream lost after (HOLD)"),
+    # PX4's name and meaning: MAV_CMD_INJECT_FAILURE is refused until this is 1 (MAVSDK's failure
+    # plugin reads it first); autopilot/failures.py lists what can fail.
+    ParamDef("SYS_FAILURE_EN", 0, 0, 1, "", "failure injection: 1 allows INJECT_FAILURE", True),
 ]
 
 PARAM_DEFS: dict[str, ParamDef] = {

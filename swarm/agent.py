@@ -213,6 +213,11 @@ class SwarmAgent:
             self.stats.losses += 1
             self._texts.append(f"swarm: lost airship {sysid}")
 
+    @property
+    def members(self) -> frozenset[int]:
+        """The other members whose liveliness this agent holds."""
+        return frozenset(self._alive)
+
     def receive_state(self, state: MemberState, now_s: float) -> bool:
         """Take a member's state; False (and counted) when it is dropped."""
         if state.sysid == self.sysid:

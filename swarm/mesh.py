@@ -7,6 +7,13 @@ agent with the monotonic wall clock for staleness (a frozen peer is silent in wa
 the sim does), and publishes this airship's state and, when due, the swarm mission. A payload that
 does not decode is counted in `MeshStats` and dropped; nothing a peer sends can raise in the control
 thread. A log of the agent's view (role, leader, item, error) is kept as CSV when asked for.
+
+The radio can be failed on purpose (`set_radio`, from MAV_CMD_INJECT_FAILURE): the airship then
+publishes nothing and hears nothing, and after the swarm lease (`RADIO_LEASE_S`) it gives up its
+liveliness token and takes every member as lost, as Zenoh does on both ends of a link that went
+silent; so the others notice it when they would notice a cut link, and it flies on alone. When the
+radio comes back the token is declared again (the others see it join) and the members the mesh
+still knows alive join this agent again.
 """
 
 from __future__ import annotations
@@ -18,6 +25,7 @@ from pathlib import Path
 
 from autopilot.core import Autopilot, Measurement, TargetSetpoint
 from sim_bridge import lockstep
+from sim_bridge.zenoh_config import DEFAULT_LEASE_S
 from swarm import wire
 from swarm.agent import AgentOutput, SwarmAgent
 from swarm.types import SwarmGoal
@@ -25,6 +33,7 @@ from swarm.types import SwarmGoal
 LOG_FLUSH_S = 1.0
 TRACKED_TARGET = 0  # the world's target the TARGET task tracks (the first one)
 LOG_COLUMNS = "t_s,sysid,role,leader,mission_seq,north_m,east_m,down_m,error_m\n"
+RADIO_LEASE_S = DEFAULT_LEASE_S  # a silent radio's link is given up after the swarm's lease
 
 
 @dataclass
@@ -33,6 +42,7 @@ class MeshStats:
     missions: int = 0
     targets: int = 0
     malformed: int = 0  # did not decode: wrong size, magic, NaN or absurd value, id off its key
+    unheard: int = 0  # arrived while the radio was failed: dropped
     last_error: str = ""
 
 
@@ -50,7 +60,11 @@ class SwarmNode:
         self._state_pub = session.declare_publisher(wire.state_key(world_id, sysid))
         self._mission_pub = session.declare_publisher(wire.mission_key(world_id))
         liveliness = session.liveliness()
+        self._liveliness = liveliness
         self._token = liveliness.declare_token(wire.alive_key(world_id, sysid))  # keep a reference
+        self._mesh_alive: set[int] = set()  # the tokens the mesh shows, heard or not
+        self._radio_on = True
+        self._radio_off_s: float | None = None  # when the radio failed, until its lease ran out
         self._alive_sub = liveliness.declare_subscriber(
             wire.alive_key(world_id), self._on_alive, history=True
         )
@@ -112,6 +126,13 @@ class SwarmNode:
             except queue.Empty:
                 return
             if kind == "alive":
+                self._mesh_alive.add(value)
+            elif kind == "lost":
+                self._mesh_alive.discard(value)
+            if not self._radio_on:
+                self.stats.unheard += 1
+                continue
+            if kind == "alive":
                 agent.member_alive(value)
             elif kind == "lost":
                 agent.member_lost(value)
@@ -128,13 +149,43 @@ class SwarmNode:
                 self.stats.malformed += 1
                 self.stats.last_error = value
 
+    def set_radio(self, on: bool) -> None:
+        """Switch the radio on or off (a failure injected on purpose); see the module docstring."""
+        if on == self._radio_on:
+            return
+        self._radio_on = on
+        if not on:
+            self._radio_off_s = self._clock()
+            return
+        self._radio_off_s = None
+        if self._token is None:
+            self._token = self._liveliness.declare_token(
+                wire.alive_key(self.world_id, self.agent.sysid)
+            )
+        for sysid in sorted(self._mesh_alive):
+            self.agent.member_alive(sysid)
+
+    def _radio_lease(self, now: float) -> None:
+        """The failed radio's lease ran out: the token goes, and every member with it."""
+        if self._radio_off_s is None or now - self._radio_off_s < RADIO_LEASE_S:
+            return
+        self._radio_off_s = None
+        if self._token is not None:
+            self._token.undeclare()
+            self._token = None
+        for sysid in sorted(self.agent.members):
+            self.agent.member_lost(sysid)
+
     def step(self, autopilot: Autopilot, m: Measurement, dt_s: float) -> AgentOutput:
         now = self._clock()
         self.deliver(now)
+        if not self._radio_on:
+            self._radio_lease(now)
         out = self.agent.step(autopilot, m, now, dt_s)
-        self._state_pub.put(wire.encode_state(out.state))
-        if out.mission is not None:
-            self._mission_pub.put(wire.encode_mission(out.mission))
+        if self._radio_on:
+            self._state_pub.put(wire.encode_state(out.state))
+            if out.mission is not None:
+                self._mission_pub.put(wire.encode_mission(out.mission))
         if self._log is not None:
             p = m.p_ned_m
             row = (f"{m.t_s:.2f},{self.agent.sysid},{out.role.value},{out.leader_sysid},"

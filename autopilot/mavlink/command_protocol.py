@@ -18,7 +18,9 @@ Commands
     ignored), DO_SET_MODE, DO_REPOSITION (-> GUIDED to a PositionSetpoint; param1 ground speed,
     < 0 or NaN default; param3 > 0 the hover radius; without the CHANGE_MODE flag only from HOLD or
     GUIDED), DO_CHANGE_SPEED (param2 m/s, -1 no change, -2 GDN_CRUISE_SPD), REQUEST_MESSAGE,
-    SET_MESSAGE_INTERVAL and the deprecated REQUEST_AUTOPILOT_CAPABILITIES (shell effects).
+    SET_MESSAGE_INTERVAL and the deprecated REQUEST_AUTOPILOT_CAPABILITIES (shell effects),
+    INJECT_FAILURE (PX4's failure injection behind SYS_FAILURE_EN: thrusters, tail surfaces, the
+    ground links and the swarm radio; autopilot/failures.py says what each does).
 Positions
     COMMAND_INT: x, y degE7 (INT32_MAX: not given), z in its frame, MAV_FRAME_GLOBAL(_INT) AMSL or
     MAV_FRAME_GLOBAL_RELATIVE_ALT(_INT) above home. COMMAND_LONG: param5/6 degrees (NaN: not
@@ -69,12 +71,14 @@ import math
 from dataclasses import dataclass, field, replace
 from typing import ClassVar
 
+from autopilot import failures as fi
 from autopilot.core import (
     LANDED_HEIGHT_M,
     Autopilot,
     CruiseSetpoint,
     FlightMode,
     FollowSetpoint,
+    InnerLoop,
     PositionSetpoint,
     TargetSetpoint,
     VelocitySetpoint,
@@ -89,6 +93,7 @@ from autopilot.mavlink.effects import (
     RequestMessage,
     SetCruiseSpeed,
     SetCurrentItem,
+    SetFailures,
     SetMessageInterval,
     SetMode,
     apply_effect,
@@ -233,6 +238,8 @@ class VehicleState:
     offboard_setpoint: object | None = None  # the latest setpoint of a live offboard stream, if any
     follow_target: TargetSetpoint | None = None  # a FOLLOW_TARGET stream's, or the process's target
     yaw_rad: float = math.nan  # NaN: no attitude yet
+    failures: fi.Failures = fi.HEALTHY  # injected on purpose (MAV_CMD_INJECT_FAILURE)
+    kinematic: bool = False  # the pseudo-kinematic airship: no actuators of its own to fail
 
     @classmethod
     def of(
@@ -242,6 +249,7 @@ class VehicleState:
         offboard_setpoint: object | None = None,
         follow_target: TargetSetpoint | None = None,
         yaw_rad: float = math.nan,
+        failures: fi.Failures = fi.HEALTHY,
     ) -> VehicleState:
         return cls(
             tuple(p_ned_m),
@@ -253,6 +261,8 @@ class VehicleState:
             offboard_setpoint,
             follow_target,
             yaw_rad,
+            failures,
+            autopilot.inner_loop is InnerLoop.KINEMATIC,
         )
 
     @property
@@ -559,6 +569,15 @@ class CommandProtocol:
         msg_id = self._message_id(mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
         return msg_id if isinstance(msg_id, _Reply) else _accept(RequestMessage(msg_id))
 
+    def _inject_failure(self, request: CommandRequest, vehicle: VehicleState) -> _Reply:
+        enabled = vehicle.params["SYS_FAILURE_EN"] == 1.0
+        unit, kind, instance = request.param(1), request.param(2), request.param(3)
+        after = fi.inject(vehicle.failures, unit, kind, instance, enabled=enabled,
+                          kinematic=vehicle.kinematic)  # fmt: skip
+        if isinstance(after, fi.Refusal):
+            return _Reply(int(after.result), (), after.reason)
+        return _accept(SetFailures(after))
+
     def _set_message_interval(self, request: CommandRequest, vehicle: VehicleState) -> _Reply:
         msg_id = self._message_id(request.param(1))
         if isinstance(msg_id, _Reply):
@@ -580,6 +599,7 @@ class CommandProtocol:
         mavlink.MAV_CMD_REQUEST_MESSAGE: _request_message,
         mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: _request_capabilities,
         mavlink.MAV_CMD_SET_MESSAGE_INTERVAL: _set_message_interval,
+        mavlink.MAV_CMD_INJECT_FAILURE: _inject_failure,
     }
 
 

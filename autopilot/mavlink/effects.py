@@ -13,6 +13,7 @@ import math
 from dataclasses import dataclass, replace
 
 from autopilot.core import Autopilot, FlightMode
+from autopilot.failures import Failures
 from autopilot.geofence import FenceZone, RallyPoint
 from autopilot.mavlink.messages import MAVLinkMessage
 from autopilot.mission import MissionItem
@@ -101,6 +102,14 @@ class EngageFollowTarget:
 
 
 @dataclass(frozen=True, slots=True)
+class SetFailures:
+    """MAV_CMD_INJECT_FAILURE: these failures are in force from now on (autopilot/failures.py);
+    the shell cuts what they say and tells every link what changed."""
+
+    failures: Failures
+
+
+@dataclass(frozen=True, slots=True)
 class SetMessageInterval:
     """MAV_CMD_SET_MESSAGE_INTERVAL: stream ``msg_id`` every ``interval_us`` (-1 stop, 0 default)."""
 
@@ -127,7 +136,9 @@ AutopilotEffect = (
     | SetGeofence
     | SetRallyPoints
 )
-ShellEffect = SetMessageInterval | RequestMessage | EngageOffboard | EngageFollowTarget
+ShellEffect = (
+    SetMessageInterval | RequestMessage | EngageOffboard | EngageFollowTarget | SetFailures
+)
 Effect = AutopilotEffect | ShellEffect
 
 
@@ -196,6 +207,7 @@ __all__ = [
     "RequestMessage",
     "SetCruiseSpeed",
     "SetCurrentItem",
+    "SetFailures",
     "SetGeofence",
     "SetMessageInterval",
     "SetMission",

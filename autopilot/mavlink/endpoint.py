@@ -5,6 +5,11 @@ As PX4's SITL does, the airship sends to fixed ground ports on loopback, the API
 a socket of its own, and answers on the link each request came from. Bytes that are not MAVLink, or
 fail their checksum, are dropped and counted; nothing a ground station sends can stop the loop.
 
+Injected failures (MAV_CMD_INJECT_FAILURE, autopilot/failures.py) are kept here as ``failures``,
+the way in for every ground tool: the shell mutes its links while the ground links are failed
+(it still listens, and the ACKs of INJECT_FAILURE always go out, so an OK brings them back), and
+the autopilot node reads the rest (thrusters, surfaces, the swarm radio) every frame.
+
 The shell is polled from the autopilot's own thread between control steps, so protocol effects are
 applied to the ``Autopilot`` without locks.
 
@@ -29,12 +34,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from autopilot.core import Autopilot, FlightMode, Measurement, TargetSetpoint
+from autopilot.failures import Failures
 from autopilot.mavlink import command_protocol as cp
 from autopilot.mavlink.effects import (
     EngageFollowTarget,
     EngageOffboard,
     Outcome,
     RequestMessage,
+    SetFailures,
     SetMessageInterval,
     SetMode,
     SetParams,
@@ -108,8 +115,15 @@ def enable_signing(mav, key: bytes, link_id: int) -> None:
     mav.signing.allow_unsigned_callback = lambda _mav, msg_id: msg_id in UNSIGNED_ALLOWED
 
 
+def _gets_through(msg) -> bool:
+    """What a muted link still sends: the answers to failure injection, so it can be undone."""
+    return msg.get_type() == "COMMAND_ACK" and msg.command == mavlink.MAV_CMD_INJECT_FAILURE
+
+
 class UdpLink:
     """One UDP conversation with a ground port: a socket of ours, sending to ``remote``."""
+
+    muted = False  # the ground links are failed on purpose: nothing goes out but _gets_through
 
     def __init__(self, remote: tuple[str, int], sysid: int, tlog: Tlog | None = None) -> None:
         self.remote = remote
@@ -122,6 +136,8 @@ class UdpLink:
         self.peer: tuple[str, int] | None = None  # where replies go: the last sender, else remote
 
     def send(self, msg) -> None:
+        if self.muted and not _gets_through(msg):
+            return
         raw = msg.pack(self.mav)
         if self.tlog is not None:
             self.tlog.write(raw)
@@ -169,7 +185,7 @@ class TcpClientLink(UdpLink):
         self.closed = False
 
     def send(self, msg) -> None:
-        if self.closed:
+        if self.closed or (self.muted and not _gets_through(msg)):
             return
         raw = msg.pack(self.mav)
         if self.tlog is not None:
@@ -272,6 +288,7 @@ class MavlinkEndpoint:
         self.telemetry = TelemetryBuilder(self.home, self.autopilot_type, self._heartbeat_modes)
         self.telemetry.uid = self.sysid
         self._requested: list[int] = []  # REQUEST_MESSAGE ids to send once
+        self.failures = Failures()  # injected on purpose; the node applies all but the links'
 
     def close(self) -> None:
         if self.tcp is not None:
@@ -291,7 +308,7 @@ class MavlinkEndpoint:
         target = self.offboard.follow_target(wall_s) or self._source_target()
         yaw = self._last_m.yaw_rad if self._last_m is not None else float("nan")
         return cp.VehicleState.of(autopilot, p_ned_m, self.offboard.offboard_setpoint(wall_s, loss_s),
-                                  target, yaw)  # fmt: skip
+                                  target, yaw, self.failures)  # fmt: skip
 
     def _source_target(self) -> TargetSetpoint | None:
         if self.target_source is None:
@@ -309,6 +326,7 @@ class MavlinkEndpoint:
         if self.tcp is not None:
             for conn in self.tcp.accept():
                 link = TcpClientLink(conn, self.sysid)
+                link.muted = self.failures.mavlink_off
                 if self.signing is not None:
                     enable_signing(link.mav, self.signing, len(self.links))
                 self.links.append(link)
@@ -368,6 +386,8 @@ class MavlinkEndpoint:
             elif isinstance(effect, EngageFollowTarget):
                 if autopilot.mode is FlightMode.TARGET:
                     self.offboard.engage_follow_target()
+            elif isinstance(effect, SetFailures):
+                self._set_failures(effect.failures)
             elif not (
                 self._set_mode(autopilot, effect)
                 if isinstance(effect, SetMode)
@@ -376,6 +396,20 @@ class MavlinkEndpoint:
                 self._refused(effect, link)
             elif isinstance(effect, SetParams) and self.params_path:
                 self.param_store.save(self.params_path)  # a restart keeps them
+
+    def _set_failures(self, failures: Failures) -> None:
+        """Put ``failures`` in force and say so on every link (before a mute, after an unmute)."""
+        if failures == self.failures:
+            return
+        self.failures = failures
+        self.telemetry.failures = failures
+        text = statustext(mavlink.MAV_SEVERITY_WARNING, f"failure injection: {failures.describe()}")
+        if not failures.mavlink_off:
+            for link in self.links:
+                link.muted = False
+        for link in self.links:
+            link.send(text)
+            link.muted = failures.mavlink_off
 
     def _set_mode(self, autopilot: Autopilot, effect: SetMode) -> bool:
         """A mode change ends OFFBOARD and FOLLOW_TARGET (an Engage effect after it renews them);

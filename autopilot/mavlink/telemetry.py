@@ -12,6 +12,7 @@ import math
 from dataclasses import dataclass, field
 
 from autopilot.core import Autopilot, FlightMode, Measurement
+from autopilot.failures import Failures
 from autopilot.geofence import BreachKind
 from autopilot.mavlink.geo import Home, deg_to_e7, ned_to_global_int
 from autopilot.mavlink.messages import mavlink
@@ -115,6 +116,7 @@ class TelemetryBuilder:
         self.heartbeat_modes = heartbeat_modes  # (FlightMode, armed) -> (base_mode, custom_mode)
         self.battery = Battery()
         self.uid = 0  # the endpoint sets its system id
+        self.failures = Failures()  # the endpoint's, kept current: SYS_STATUS health tells of them
 
     def build(self, msg_id: int, m: Measurement, ap: Autopilot):
         """The message with this id, or None if this builder does not make it."""
@@ -133,6 +135,11 @@ class TelemetryBuilder:
         volts_mv, amps_ca, remaining = self._battery()
         present = SENSORS | (M.MAV_SYS_STATUS_GEOFENCE if ap.fence_enabled else 0)
         healthy = present & ~M.MAV_SYS_STATUS_GEOFENCE if ap.fence_status.breach else present
+        f = self.failures
+        if (
+            f.thrusters_off or f.surfaces_off or f.surfaces_stuck
+        ):  # injected: the outputs are not ok
+            healthy &= ~M.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
         return M.MAVLink_sys_status_message(present, present, healthy, 100, volts_mv, amps_ca, remaining,
                                             0, 0, 0, 0, 0, 0)  # fmt: skip
 

@@ -7,6 +7,7 @@ from __future__ import annotations
 import math
 import socket
 import time
+from dataclasses import replace
 
 import pytest
 
@@ -222,3 +223,65 @@ def test_offboard_position_setpoints_fly_guided_and_the_heartbeat_says_offboard(
                                             -22.81, -47.06, NAN))  # fmt: skip
     settle(endpoint, ap)
     assert ap.mode is FlightMode.GUIDED and _heartbeat_main_mode(endpoint, ap) == 4  # a goto now
+
+
+def _inject(gcs, unit, kind, instance) -> None:
+    gcs.send(M.MAVLink_command_long_message(1, 1, M.MAV_CMD_INJECT_FAILURE, 0, unit, kind,
+                                            instance, NAN, NAN, NAN, NAN))  # fmt: skip
+
+
+def _param_set(gcs, name: str, value: float) -> None:
+    gcs.send(M.MAVLink_param_set_message(1, 1, name.encode(), value, M.MAV_PARAM_TYPE_REAL32))
+
+
+def test_failed_ground_links_send_nothing_but_still_listen_and_come_back_on_ok(rig):
+    _, gcs, endpoint, ap, _ = rig
+    link_failure = (M.FAILURE_UNIT_SYSTEM_MAVLINK_SIGNAL, M.FAILURE_TYPE_OFF, 1)
+    _inject(gcs, *link_failure)
+    settle(endpoint, ap)
+    replies = gcs.received()
+    (ack,) = of_type(replies, "COMMAND_ACK")
+    assert ack.result == M.MAV_RESULT_DENIED  # SYS_FAILURE_EN is 0
+    assert "SYS_FAILURE_EN" in of_type(replies, "STATUSTEXT")[0].text
+
+    _param_set(gcs, "SYS_FAILURE_EN", 1.0)
+    settle(endpoint, ap)
+    gcs.received()
+    _inject(gcs, *link_failure)
+    settle(endpoint, ap)
+    replies = gcs.received()
+    assert [a.result for a in of_type(replies, "COMMAND_ACK")] == [M.MAV_RESULT_ACCEPTED]
+    assert [t.text for t in of_type(replies, "STATUSTEXT")] == ["failure injection: MAVLink off"]
+    assert endpoint.failures.mavlink_off and not endpoint.failures.radio_off
+
+    m = Measurement(0.0, HERE, (0.0, 0.0, 0.0), 0.0, 0.0, 0.0, (0.0, 0.0, 0.0), (3.0, 0.0, 0.0),
+                    (0.0, 0.0, 0.0), (0.0,) * 4)  # fmt: skip
+    endpoint.send_telemetry(m, ap)  # the first frame: every stream is due
+    endpoint.send_event(5, "an event")
+    _param_set(gcs, "TKO_ALT", 80.0)  # heard and applied, but not echoed
+    settle(endpoint, ap)
+    assert gcs.received() == []
+    assert ap.params["TKO_ALT"] == 80.0
+
+    _inject(gcs, M.FAILURE_UNIT_SYSTEM_MAVLINK_SIGNAL, M.FAILURE_TYPE_OK, 1)
+    settle(endpoint, ap)
+    replies = gcs.received()
+    assert [a.result for a in of_type(replies, "COMMAND_ACK")] == [M.MAV_RESULT_ACCEPTED]
+    assert [t.text for t in of_type(replies, "STATUSTEXT")] == ["failure injection: nothing failed"]
+    endpoint.send_telemetry(replace(m, t_s=5.0), ap)
+    assert of_type(gcs.received(), "HEARTBEAT")
+
+
+def test_a_failed_thruster_shows_in_sys_status_health(rig):
+    _, gcs, endpoint, ap, _ = rig
+    _param_set(gcs, "SYS_FAILURE_EN", 1.0)
+    _inject(gcs, M.FAILURE_UNIT_SYSTEM_MOTOR, M.FAILURE_TYPE_OFF, 2)
+    settle(endpoint, ap)
+    texts = [t.text for t in of_type(gcs.received(), "STATUSTEXT")]
+    assert texts == ["failure injection: thruster 2 off"]
+    m = Measurement(0.0, HERE, (0.0, 0.0, 0.0), 0.0, 0.0, 0.0, (0.0, 0.0, 0.0), (3.0, 0.0, 0.0),
+                    (0.0, 0.0, 0.0), (0.0,) * 4)  # fmt: skip
+    status = endpoint.telemetry.build(M.MAVLINK_MSG_ID_SYS_STATUS, m, ap)
+    motors = M.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
+    assert status.onboard_control_sensors_present & motors
+    assert not status.onboard_control_sensors_health & motors

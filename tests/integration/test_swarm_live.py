@@ -17,6 +17,7 @@ import random
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -391,5 +392,108 @@ def test_follow_target_set_on_one_airship_tracks_the_mesh_target_with_the_format
         print(f"leader to target, 150 s on: mean {sum(distances) / len(distances):.1f} m")
         assert sum(distances) / len(distances) < 30.0
     finally:
+        for c in conns.values():
+            c.close()
+
+
+def _timed_lines(stream, into: list[tuple[float, str]]) -> threading.Thread:
+    """Read ``stream`` line by line in a thread, each line with its monotonic arrival time."""
+
+    def read() -> None:
+        for line in stream:
+            into.append((time.monotonic(), line.rstrip("\n")))
+
+    reader = threading.Thread(target=read, daemon=True)
+    reader.start()
+    return reader
+
+
+class _Texts:
+    """Every STATUSTEXT of a pymavlink link with its monotonic arrival time, read in a thread that
+    keeps the socket drained (telemetry at a 10x speed-up fills a UDP buffer left unread)."""
+
+    def __init__(self, conn) -> None:
+        self.conn, self.texts = conn, []
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._read, daemon=True)
+        self._thread.start()
+
+    def _read(self) -> None:
+        while not self._stop.is_set():
+            msg = self.conn.recv_match(type="STATUSTEXT", blocking=True, timeout=0.2)
+            if msg is not None:
+                self.texts.append((time.monotonic(), msg.text))
+
+    def wait_for(self, part: str, timeout_s: float, after: float = 0.0) -> float:
+        """When the first text holding ``part`` arrived at or after ``after``."""
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            hit = next((t for t, text in self.texts if t >= after and part in text), None)
+            if hit is not None:
+                return hit
+            time.sleep(0.05)
+        raise AssertionError(f"no {part!r} within {timeout_s} s: {[x for _, x in self.texts]}")
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=2)
+
+
+RADIO_HOLD_S = 6.0  # wall seconds the radio stays failed (60 s of sim time)
+LOSS_LIMIT_S = 1.5 + 1.5  # SWM_STALE / the swarm lease, plus 2 loaded cores' scheduling
+
+
+@pytest.mark.slow
+def test_a_radio_failed_by_the_ground_script_is_lost_by_the_swarm_and_rejoins_it(swarm_up):
+    """gcs_scripts/inject_fault.py (MAVSDK's failure plugin) cuts airship 2's swarm radio mid-mission:
+    airships 1 and 3 report it lost as they would a cut link, it reports them lost and flies on,
+    and when the script clears the failure it joins again."""
+    swarm = swarm_up(3, "formation", speedup=10.0)
+    conns, texts, script = {}, {}, None
+    try:
+        for k in (1, 3):  # airship 2's API port is the script's
+            conns[k] = mavutil.mavlink_connection(
+                f"udpin:127.0.0.1:{swarm.port(k)}", source_system=255
+            )
+            assert conns[k].wait_heartbeat(timeout=60) is not None
+        _upload(conns[3], [(1500.0, 0.0), (1500.0, 1500.0)], target=3)
+        assert _mission_count(conns[1], 1, want=2, timeout_s=10) == 2, "airship 1 never got it"
+        conns[1].mav.command_long_send(
+            1, 1, mavutil.mavlink.MAV_CMD_MISSION_START, 0, 0, 0, 0, 0, 0, 0, 0
+        )
+        text, seen = _statustexts_until(conns[3], lambda t: "task started" in t, 20)
+        assert text is not None, seen
+
+        texts = {k: _Texts(conns[k]) for k in (1, 3)}  # from here on only these read the links
+        lines: list[tuple[float, str]] = []
+        script = subprocess.Popen(
+            [sys.executable, "-m", "gcs_scripts.inject_fault", "--airship", "2", "--base-port",
+             str(swarm.base_port), "--enable", "radio", "off", "--for", str(RADIO_HOLD_S)],
+            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
+        )  # fmt: skip
+        reader = _timed_lines(script.stdout, lines)
+        lost = {k: texts[k].wait_for("lost airship 2", 40) for k in (1, 3)}
+        accepted = next(t for t, line in lines if "radio off (instance 2): accepted" in line)
+        loss_s = {k: t - accepted for k, t in lost.items()}
+        # the other side's view: the loss is seen when the lease runs out, as for a cut link
+        assert max(loss_s.values()) < LOSS_LIMIT_S, loss_s
+        joined = texts[1].wait_for("airship 2 joined", RADIO_HOLD_S + 15, after=max(lost.values()))
+        assert script.wait(timeout=30) == 0, lines
+        reader.join(timeout=5)
+        out = [line for _, line in lines]
+        cleared = next(t for t, line in lines if "radio ok (instance 2): accepted" in line)
+        assert any("airship 2: swarm: lost airship 1" in line for line in out), out
+        assert any("failure injection: swarm radio off" in line for line in out), out
+        print(
+            "\n[live radio failure] airship 2 lost by "
+            + ", ".join(f"{k} after {dt:.2f} s" for k, dt in sorted(loss_s.items()))
+            + f"; rejoined airship 1 {joined - cleared:.2f} s after the script cleared it"
+        )
+    finally:
+        if script is not None and script.poll() is None:
+            script.kill()
+            script.wait()
+        for t in texts.values():
+            t.close()
         for c in conns.values():
             c.close()
