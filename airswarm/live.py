@@ -1,11 +1,15 @@
-"""Process entry points of the live deployment: the world server and one autopilot.
+"""Process entry points of the live deployment: the world server, one autopilot, a swarm router.
 
     python -m airswarm.live world --airships 3 --listen tcp/127.0.0.1:7447 [--speedup 10] [--scenario F]
     python -m airswarm.live autopilot --sysid 1 --connect tcp/127.0.0.1:7447 [--scenario F]
+    python -m airswarm.live router --listen tcp/0.0.0.0:7460 [--connect tcp/OTHER_ROUTER:7460]
 
-Both stop cleanly on SIGINT or SIGTERM, closing their Zenoh session. The world prints one JSON status
+All stop cleanly on SIGINT or SIGTERM, closing their Zenoh session. The world prints one JSON status
 line a second (of wall time) on stdout. Without a scenario the world is the embedded default: N
-airships 60 m apart at 150 m, a 3 m/s wind from the west, moderate turbulence.
+airships 60 m apart at 150 m, a 3 m/s wind from the west, moderate turbulence. The router (a Python
+session in Zenoh's router mode, with the swarm's lease) joins the swarm radios of many machines:
+each airship's radio is a client of its own machine's router (``--swarm-mode client
+--swarm-connect``), and the routers dial each other (docs/swarm.md).
 """
 
 from __future__ import annotations
@@ -20,6 +24,7 @@ from airswarm.scenario import Scenario, ScenarioError, load_scenario
 from autopilot.params import PARAM_DEFS
 
 DEFAULT_WORLD_ID = "default"
+ROUTER_LISTEN = "tcp/0.0.0.0:7460"  # a router's default: every interface (7447 is the world's)
 MESH_CONFIG_HELP = "JSON file of Zenoh user/password and TLS settings (docs/mesh-security.md)"
 
 
@@ -127,7 +132,12 @@ def autopilot_main(args: argparse.Namespace) -> int:
         session = sessions.enter_context(zenoh.open(build_config(world_link)))
         swarm_session = session  # shared, unless the swarm has its radio apart from the world link
         if radio is not None:
-            swarm_session = sessions.enter_context(zenoh.open(build_config(radio)))
+            try:
+                swarm_session = sessions.enter_context(zenoh.open(build_config(radio)))
+            except zenoh.ZError as e:  # a client whose router is not up yet fails to open
+                print(f"airswarm: the swarm radio cannot open: {e}", file=sys.stderr)
+                endpoint.close()
+                return 1
         swarm = _swarm_node(args, swarm_session, autopilot) if args.controller != "none" else None
         if swarm is not None:  # FOLLOW_TARGET from the ground tracks the target the mesh reports
             endpoint.target_source = swarm.target_setpoint
@@ -142,6 +152,34 @@ def autopilot_main(args: argparse.Namespace) -> int:
         if swarm is not None:
             swarm.close()
     endpoint.close()
+    return 0
+
+
+def router_main(args: argparse.Namespace) -> int:
+    import zenoh
+
+    from sim_bridge.zenoh_config import build_config, router_options, use_runtime_threads
+
+    use_runtime_threads()  # a router loses many links at once when a radio is cut
+    security = _mesh_security(args.mesh_config, args.name)
+    listen = args.listen or [ROUTER_LISTEN]
+    connect = args.connect or ()
+    options = _checked(lambda: router_options(listen, connect=connect, security=security))
+    config = _checked(lambda: build_config(options))
+    stop = threading.Event()
+    _stop_on_signals(stop.set)
+    try:
+        session = zenoh.open(config)
+    except zenoh.ZError as e:  # an endpoint this host cannot listen on, or one Zenoh cannot parse
+        print(f"airswarm: the router cannot open: {e}", file=sys.stderr)
+        return 2
+    with session:
+        dials = ", connecting to " + " ".join(options.connect) if options.connect else ""
+        print(f"airswarm router {session.info.zid()} up: listening on {' '.join(listen)}{dials} "
+              f"(lease {options.lease_s:g} s)", flush=True)  # fmt: skip
+        while not stop.wait(0.5):
+            pass
+    print("airswarm router stopped", flush=True)
     return 0
 
 
@@ -160,13 +198,20 @@ def autopilot_mesh_options(args: argparse.Namespace, security=None):
     so a cut link cuts the airship from the world as well. With ``--swarm-listen`` or
     ``--swarm-connect`` the swarm mesh has a session of its own (the airship's radio, the swarm's
     1 s lease) and the world link keeps Zenoh's lease: cutting the radio leaves the airship's
-    sensors and actuators, as on a real airship.
+    sensors and actuators, as on a real airship. With ``--swarm-mode client`` the radio is a Zenoh
+    client of the router(s) given by ``--swarm-connect`` (many machines, docs/swarm.md).
     """
-    from sim_bridge.zenoh_config import MeshConfigError, peer_options
+    from sim_bridge.zenoh_config import MeshConfigError, MeshMode, MeshOptions, peer_options
 
     separate = bool(args.swarm_listen or args.swarm_connect)
     if separate and args.controller == "none":
         raise MeshConfigError("--swarm-listen/--swarm-connect need a swarm --controller")
+    client = getattr(args, "swarm_mode", "peer") == "client"
+    if client and (not args.swarm_connect or args.swarm_listen):
+        raise MeshConfigError(
+            "--swarm-mode client dials its router(s) and listens nowhere: give at least one "
+            "--swarm-connect ROUTER_ENDPOINT and no --swarm-listen"
+        )
     proto = args.connect.split("/", 1)[0]
     listen = [args.listen or f"{proto}/127.0.0.1:0"]
     if args.controller == "none" or separate:
@@ -176,6 +221,8 @@ def autopilot_mesh_options(args: argparse.Namespace, security=None):
     if not separate:
         return world, None
     connect = list(args.swarm_connect or ())
+    if client:  # every swarm message goes through the router (the first of these it reaches)
+        return world, MeshOptions(MeshMode.CLIENT, (), tuple(connect), security=security)
     radio_proto = (connect[0] if connect else args.swarm_listen[0]).split("/", 1)[0]
     listen = list(args.swarm_listen or (f"{radio_proto}/127.0.0.1:0",))
     return world, peer_options(listen, connect, security=security)
@@ -261,6 +308,11 @@ def build_parser() -> argparse.ArgumentParser:
         "--swarm-connect", action="append", default=None, metavar="ENDPOINT",
         help="an endpoint of the swarm's own session to dial (other airships' radios); repeatable",
     )  # fmt: skip
+    a.add_argument(
+        "--swarm-mode", choices=("peer", "client"), default="peer",
+        help="the radio session's Zenoh mode: peer (meshes with the other radios) or client (of "
+        "the router(s) given by --swarm-connect, none of --swarm-listen)",
+    )  # fmt: skip
     a.add_argument("--mesh-config", default=None, help=MESH_CONFIG_HELP)
     a.add_argument("--world-id", default=DEFAULT_WORLD_ID)
     a.add_argument(
@@ -285,6 +337,18 @@ def build_parser() -> argparse.ArgumentParser:
     )
     a.add_argument("--swarm-log", default=None, help="CSV log of the swarm agent's view")
     a.set_defaults(func=autopilot_main)
+    r = sub.add_parser("router", help="a Zenoh router joining the swarm radios of many machines")
+    r.add_argument(
+        "--listen", action="append", default=None, metavar="ENDPOINT",
+        help=f"an endpoint to accept radios and routers on (default {ROUTER_LISTEN}); repeatable",
+    )  # fmt: skip
+    r.add_argument(
+        "--connect", action="append", default=None, metavar="ENDPOINT",
+        help="another router to dial (redialled when lost); repeatable",
+    )  # fmt: skip
+    r.add_argument("--mesh-config", default=None, help=MESH_CONFIG_HELP)
+    r.add_argument("--name", default="router", help="this node's {name} in the --mesh-config file")
+    r.set_defaults(func=router_main)
     return parser
 
 

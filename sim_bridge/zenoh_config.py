@@ -47,7 +47,10 @@ namespace test runs this layout). With mutual TLS: members may run as ``peer`` w
 seed and a ``tls/`` listen endpoint on an address the other machines can reach (their certificates
 need that address as subjectAltName); gossip meshes them directly, since Zenoh 1.10 routers do not
 relay between peers that cannot reach each other. Open the router before its clients: a client whose
-router cannot be reached fails to open. See docs/mesh-security.md.
+router cannot be reached fails to open. See docs/mesh-security.md. Or one router per machine
+(``python -m airswarm.live router``), the routers dialling each other, and each airship's radio a
+client of its own machine's router (``--swarm-mode client``; docs/swarm.md, and
+tests/integration/test_swarm_routers.py flies three namespaces so).
 
 A node's ``MeshSecurity`` can also come from a JSON file, one for a whole swarm (``{name}`` is each
 node's name): ``load_mesh_security``, behind the ``--mesh-config`` option of ``airswarm up`` and of

@@ -245,6 +245,8 @@ def netns_unusable_reason() -> str | None:
 class NetnsLab:
     """A hub namespace and spokes, spoke X at 10.77.X.2/24, the hub at 10.77.X.1 on its veth.
 
+    ``route_between_spokes`` turns the hub into an IP router, as between machines on a network.
+
     Names carry the pid, so parallel runs do not meet; ``close`` deletes every namespace made,
     which also removes their veth pairs.
     """
@@ -289,6 +291,23 @@ class NetnsLab:
     @staticmethod
     def hub_addr(i: int) -> str:
         return f"10.77.{i}.1"
+
+    @staticmethod
+    def spoke_addr(i: int) -> str:
+        return f"10.77.{i}.2"
+
+    def route_between_spokes(self) -> None:
+        """Make the hub an IP router, so each spoke reaches every other spoke's address.
+
+        Only the namespaces of this lab change (the hub's own ``ip_forward``, a route in each
+        spoke); the host's interfaces and sysctls are never touched.
+        """
+        r = subprocess.run(["ip", "netns", "exec", self.hub, "sysctl", "-qw",
+                            "net.ipv4.ip_forward=1"], capture_output=True, text=True)  # fmt: skip
+        if r.returncode != 0:
+            raise RuntimeError(f"ip_forward in {self.hub}: {r.stderr.strip()}")
+        for i, ns in enumerate(self.spokes, start=1):
+            self._ip("-n", ns, "route", "add", "10.77.0.0/16", "via", self.hub_addr(i))
 
     def set_link(self, i: int, up: bool) -> None:
         self._ip("-n", self.spokes[i - 1], "link", "set", self.spoke_if(i), "up" if up else "down")
