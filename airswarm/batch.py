@@ -16,6 +16,7 @@ import numpy as np
 
 from airswarm.batch_swarm import SwarmFleet
 from airswarm.scenario import Controller, Scenario, Task
+from autopilot import failures as fi
 from autopilot.core import (
     Autopilot,
     AutopilotOutput,
@@ -203,6 +204,11 @@ class _AutopilotFleet:
         self.autopilots = [Autopilot(world.params, table, params, inner) for _ in scenario.airships]
         self.outputs: list[AutopilotOutput | None] = [None] * len(scenario.airships)
         self.event_log: list[str] = []
+        # [[fault]] failures (autopilot/failures.py), each airship's own, applied to its commands
+        self.failures = [fi.HEALTHY] * len(scenario.airships)
+        self._schedules = [scenario.failure_schedule(a.sysid) for a in scenario.airships]
+        self._held: list[dict[int, float]] = [{} for _ in scenario.airships]
+        self._kinematic = inner is InnerLoop.KINEMATIC
         for ap, spec in zip(self.autopilots, scenario.airships, strict=True):
             self._start(ap, spec)
 
@@ -234,8 +240,23 @@ class _AutopilotFleet:
             float(t.p_ned_m[0]), float(t.p_ned_m[1]), float(t.v_ned_mps[0]), float(t.v_ned_mps[1])
         )
 
+    def update_failures(self, t_s: float) -> None:
+        """The [[fault]] failures due by ``t_s``, each change in the event log."""
+        for i, (schedule, spec) in enumerate(
+            zip(self._schedules, self.scenario.airships, strict=True)
+        ):
+            if not schedule:
+                continue
+            now = schedule.due(t_s, self.failures[i], kinematic=self._kinematic)
+            if now != self.failures[i]:
+                self.failures[i] = now
+                self.event_log.append(
+                    f"t = {t_s:7.1f} s  airship {spec.sysid}: failure injection: {now.describe()}"
+                )
+
     def control(self, frame: int) -> None:
         t_s = frame * self.world.dt_s
+        self.update_failures(t_s)
         for i, (ap, spec) in enumerate(zip(self.autopilots, self.scenario.airships, strict=True)):
             if ap.mode is FlightMode.TARGET:
                 ap.update_setpoint(self._target_setpoint())
@@ -252,10 +273,11 @@ class _AutopilotFleet:
         self.outputs[i] = out
         for ev in out.events:
             self.event_log.append(f"t = {t_s:7.1f} s  airship {sysid}: {ev.text}")
+        failures = self.failures[i]
         if out.command is not None:
-            self.world.command(i, out.command.to_array())
+            self.world.command(i, failures.apply_actuators(out.command.to_array(), self._held[i]))
         else:
-            self.world.command(i, np.asarray(out.kinematic_command))
+            self.world.command(i, np.asarray(failures.apply_kinematic(out.kinematic_command)))
 
     def record(self, data, modes, k) -> None:
         for i, (ap, out) in enumerate(zip(self.autopilots, self.outputs, strict=True)):

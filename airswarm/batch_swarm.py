@@ -6,7 +6,10 @@ next, as Zenoh delivers it within a frame live (about 0.1 ms against a 100 ms fr
 station is the scenario: at the second control frame it uploads the mission to airship 1 and
 starts it there (MISSION for the waypoint task, FOLLOW_TARGET for the target task), exactly as a
 MAVSDK script does live, and the agents replicate it. A ``kill`` fault stops an airship's autopilot
-(its airship drifts, uncontrolled) and the others see its liveliness token go.
+(its airship drifts, uncontrolled) and the others see its liveliness token go. The other faults
+are the autopilot's injected failures (the batch host applies them to the commands); a
+``radio_off`` airship sends and hears nothing, and after the swarm lease (``RADIO_LEASE_S``) it and
+the others take each other as lost, as a live radio does (swarm/mesh.py); cleared, they join again.
 
 The errors are the DESIGN.md ones, measured on the world's truth, not on the agents' views:
 a follower's distance to its formation slot (kept on the truth of the member ahead of it), the
@@ -29,6 +32,7 @@ from sim_bridge.world import World
 from swarm.agent import AgentConfig, AgentOutput, SwarmAgent, SwarmController
 from swarm.entropy import hierarchic_social_entropy
 from swarm.formation import formation_slots
+from swarm.mesh import RADIO_LEASE_S
 from swarm.types import SwarmGoal
 
 GROUND_START_FRAME = 1  # control frame at which the ground station uploads and starts the task
@@ -54,6 +58,8 @@ class SwarmFleet:
             for j in self.sysids:
                 agent.member_alive(j)
         self.killed: set[int] = set()
+        self._radio_off_s: dict[int, float] = {}  # radios failed, until their lease runs out
+        self._silent: set[int] = set()  # radios failed for longer than the lease
         self._faults: list[Fault] = list(scenario.faults)
         self._inbox: dict[int, list] = {k: [] for k in self.sysids}
         self.last: dict[int, AgentOutput] = {}
@@ -65,6 +71,9 @@ class SwarmFleet:
     def control(self, frame: int) -> None:
         t_s = frame * self.world.dt_s
         self._apply_faults(t_s)
+        self.fleet.update_failures(t_s)
+        self._radios(t_s)
+        deaf = {k for i, k in enumerate(self.sysids) if self.fleet.failures[i].radio_off}
         target = self._target()
         outs: dict[int, AgentOutput] = {}
         for i, k in enumerate(self.sysids):
@@ -78,7 +87,7 @@ class SwarmFleet:
                 else:
                     agent.receive_mission(value)
             self._inbox[k].clear()
-            if target is not None:
+            if target is not None and k not in deaf:  # the target's reports come by radio too
                 agent.receive_target(target, t_s)
             m = Measurement.from_sensors(self.world.sensors(i))
             out = agent.step(ap, m, t_s, self.dt_control)
@@ -87,8 +96,10 @@ class SwarmFleet:
                 self.fleet.event_log.append(f"t = {t_s:7.1f} s  airship {k}: {text}")
             self.fleet.apply(i, ap.update(m, self.dt_control), t_s, k)
         for k, out in outs.items():
+            if k in deaf:
+                continue
             for j in self.sysids:
-                if j != k and j not in self.killed:
+                if j != k and j not in self.killed and j not in deaf:
                     self._inbox[j].append(("state", out.state))
                     if out.mission is not None:
                         self._inbox[j].append(("mission", out.mission))
@@ -120,6 +131,31 @@ class SwarmFleet:
                 for k, agent in self.agents.items():
                     if k not in self.killed:
                         agent.member_lost(fault.sysid)
+
+    def _radios(self, t_s: float) -> None:
+        """Failed radios: given up by both ends after the lease; joined again when cleared."""
+        for i, k in enumerate(self.sysids):
+            if k in self.killed:
+                continue
+            if self.fleet.failures[i].radio_off:
+                since = self._radio_off_s.setdefault(k, t_s) if k not in self._silent else None
+                if since is not None and t_s - since >= RADIO_LEASE_S - 1e-9:
+                    del self._radio_off_s[k]
+                    self._silent.add(k)
+                    for j in self._reachable(k):
+                        self.agents[j].member_lost(k)
+                        self.agents[k].member_lost(j)
+                continue
+            self._radio_off_s.pop(k, None)
+            if k in self._silent:
+                self._silent.discard(k)
+                for j in self._reachable(k):
+                    self.agents[j].member_alive(k)
+                    self.agents[k].member_alive(j)
+
+    def _reachable(self, k: int) -> list[int]:
+        """The members other than k whose radios are up (or not yet given up)."""
+        return [j for j in self.sysids if j != k and j not in self.killed and j not in self._silent]
 
     def _target(self) -> SwarmGoal | None:
         if not self.world.targets:

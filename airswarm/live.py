@@ -142,8 +142,10 @@ def autopilot_main(args: argparse.Namespace) -> int:
         if swarm is not None:  # FOLLOW_TARGET from the ground tracks the target the mesh reports
             endpoint.target_source = swarm.target_setpoint
         node = AutopilotNode(
-            autopilot, session, args.sysid, args.world_id, mavlink=endpoint, swarm=swarm
-        )
+            autopilot, session, args.sysid, args.world_id, mavlink=endpoint, swarm=swarm,
+            schedule=scenario.failure_schedule(args.sysid) if scenario else None,
+            kill_at_s=scenario.kill_time_s(args.sysid) if scenario else None,
+        )  # fmt: skip
         _stop_on_signals(node.stop)
         worker = threading.Thread(target=node.run, name=f"autopilot-{args.sysid}", daemon=True)
         worker.start()

@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from airswarm.schema import REQUIRED, Field, SchemaError, parse_table
+from autopilot import failures as fi
 from autopilot.mission import MissionCommand, MissionItem
 from autopilot.params import PARAM_DEFS
 from sim_bridge import targets as tg
@@ -143,10 +144,32 @@ MISSION_ITEM_FIELDS = (
     Field("repeat", int, 0, 0, 10000),
     Field("turns", float, 0.0, 0.0, 1000.0),
 )
+# a [[fault]] kind other than kill -> (FAILURE_UNIT, FAILURE_TYPE, instance; None: the fault's own)
+FAULT_FAILURES = {
+    "thruster_off": (fi.FailureUnit.SYSTEM_MOTOR, fi.FailureType.OFF, None),
+    "surface_off": (fi.FailureUnit.SYSTEM_SERVO, fi.FailureType.OFF, None),
+    "surface_stuck": (fi.FailureUnit.SYSTEM_SERVO, fi.FailureType.STUCK, None),
+    "link_off": (fi.FailureUnit.SYSTEM_MAVLINK_SIGNAL, fi.FailureType.OFF, fi.DataLink.GROUND),
+    "radio_off": (
+        fi.FailureUnit.SYSTEM_MAVLINK_SIGNAL,
+        fi.FailureType.OFF,
+        fi.DataLink.SWARM_RADIO,
+    ),
+}
 FAULT_FIELDS = (
-    Field("kind", str, REQUIRED, choices=("kill",), description="kill: the autopilot stops"),
+    Field(
+        "kind",
+        str,
+        REQUIRED,
+        choices=("kill", *FAULT_FAILURES),
+        description="kill: the autopilot stops; the others: autopilot/failures.py",
+    ),
     Field("t_s", float, REQUIRED, 0.0, 86400.0, "s", "when"),
     Field("sysid", int, REQUIRED, 1, 255, description="which airship"),
+    Field(
+        "instance", int, 0, 0, 4, description="thruster 1..4, surface 1 elevator 2 rudder, 0 all"
+    ),
+    Field("duration_s", float, 0.0, 0.0, 86400.0, "s", "cleared after this long (0: for good)"),
 )
 TARGET_FIELDS = (
     Field("north_m", float, 0.0, -1e6, 1e6, "m"),
@@ -214,11 +237,27 @@ class CruiseSchedule:
 
 @dataclass(frozen=True, slots=True)
 class Fault:
-    """kill: airship sysid's autopilot stops at t_s; its airship drifts, uncontrolled."""
+    """kill: airship sysid's autopilot stops at t_s for good; its airship drifts, uncontrolled.
+    The other kinds (``FAULT_FAILURES``) are the MAV_CMD_INJECT_FAILURE failures, given by the
+    airship to itself at t_s and cleared ``duration_s`` later (0: never)."""
 
     kind: str
     t_s: float
     sysid: int
+    instance: int = 0
+    duration_s: float = 0.0
+
+    def timed_failures(self) -> tuple[fi.TimedFailure, ...]:
+        if self.kind == "kill":
+            return ()
+        unit, kind, instance = FAULT_FAILURES[self.kind]
+        instance = self.instance if instance is None else instance
+        events = [fi.TimedFailure(self.t_s, unit, kind, instance)]
+        if self.duration_s > 0.0:
+            events.append(
+                fi.TimedFailure(self.t_s + self.duration_s, unit, fi.FailureType.OK, instance)
+            )
+        return tuple(events)
 
 
 @dataclass(frozen=True, slots=True)
@@ -254,6 +293,18 @@ class Scenario:
     mission: tuple[MissionItem, ...] = ()
     autopilot_params: tuple[tuple[str, float], ...] = ()  # overrides of the parameter schema
     faults: tuple[Fault, ...] = ()
+
+    def failure_schedule(self, sysid: int) -> fi.FailureSchedule:
+        """Airship sysid's injected failures (every [[fault]] of it but kill), at sim times."""
+        return fi.FailureSchedule(
+            e for f in self.faults if f.sysid == sysid for e in f.timed_failures()
+        )
+
+    def kill_time_s(self, sysid: int) -> float | None:
+        """When airship sysid's autopilot is killed, if it is."""
+        return min(
+            (f.t_s for f in self.faults if f.sysid == sysid and f.kind == "kill"), default=None
+        )
 
     def world_config(self, seed: int | None = None) -> WorldConfig:
         return WorldConfig(
@@ -352,7 +403,7 @@ def _parse(raw: dict[str, Any], path: str) -> Scenario:
     autopilot_params = _parse_autopilot_params(raw.get("autopilot", {}))
     controller = Controller(sc["controller"])
     task = Task(sc["task"])
-    faults = _parse_faults(raw.get("fault", []), len(airships))
+    faults = _parse_faults(raw.get("fault", []), len(airships), model is AirshipModel.KINEMATIC)
     if controller.is_swarm:
         _check_swarm(controller, task, mission, targets)
         airships = [replace(a, role=_swarm_role(controller, a.sysid)) for a in airships]
@@ -411,7 +462,7 @@ def _check_swarm(controller: Controller, task: Task, mission, targets) -> None:
         )
 
 
-def _parse_faults(raw: Any, n_airships: int) -> tuple[Fault, ...]:
+def _parse_faults(raw: Any, n_airships: int, kinematic: bool) -> tuple[Fault, ...]:
     if not isinstance(raw, list):
         raise SchemaError("fault", "expected a list of [[fault]] tables")
     faults = []
@@ -419,7 +470,15 @@ def _parse_faults(raw: Any, n_airships: int) -> tuple[Fault, ...]:
         f = parse_table(table, FAULT_FIELDS, f"fault[{j}]")
         if f["sysid"] > n_airships:
             raise SchemaError(f"fault[{j}].sysid", f"there are {n_airships} airships")
-        faults.append(Fault(f["kind"], f["t_s"], f["sysid"]))
+        fault = Fault(f["kind"], f["t_s"], f["sysid"], f["instance"], f["duration_s"])
+        if fault.kind == "kill" and (fault.instance or fault.duration_s):
+            raise SchemaError(f"fault[{j}]", "a kill takes no instance and lasts for good")
+        for event in fault.timed_failures()[:1]:
+            judged = fi.inject(fi.HEALTHY, event.unit, event.kind, event.instance, enabled=True,
+                               kinematic=kinematic)  # fmt: skip
+            if isinstance(judged, fi.Refusal):
+                raise SchemaError(f"fault[{j}]", judged.reason)
+        faults.append(fault)
     return tuple(sorted(faults, key=lambda f: f.t_s))
 
 

@@ -36,6 +36,8 @@ accepted with ``SYS_FAILURE_EN`` = 0 too: it only takes a failure away.
 :func:`inject` is the judge: it returns the new :class:`Failures`, or a :class:`Refusal` with the
 MAV_RESULT and the reason. The shell keeps the state and applies it: the actuator command through
 :meth:`Failures.apply_actuators` or :meth:`Failures.apply_kinematic`, the links and the radio itself.
+A :class:`FailureSchedule` is a scenario's ``[[fault]]`` list for one airship: the same commands,
+given at sim times by the airship to itself (the batch host and the live autopilot both run it).
 """
 
 from __future__ import annotations
@@ -243,15 +245,47 @@ def _link(now: Failures, kind: FailureType, instance: float):
     return replace(now, mavlink_off=mavlink_off, radio_off=radio_off)
 
 
+@dataclass(frozen=True, slots=True)
+class TimedFailure:
+    """One MAV_CMD_INJECT_FAILURE (unit, type, instance) due at sim time ``t_s``."""
+
+    t_s: float
+    unit: int
+    kind: int
+    instance: int
+
+
+class FailureSchedule:
+    """Failures due at sim times, applied in time order with :func:`inject` (injection enabled)."""
+
+    def __init__(self, events=()) -> None:
+        self._events = sorted(events, key=lambda e: e.t_s)
+
+    def __bool__(self) -> bool:
+        return bool(self._events)
+
+    def due(self, t_s: float, now: Failures, *, kinematic: bool = False) -> Failures:
+        """``now`` after every event due by ``t_s``; one the airship cannot take is skipped (a
+        scenario is checked against :func:`inject` when it is loaded, so none should be)."""
+        while self._events and self._events[0].t_s <= t_s + 1e-9:
+            e = self._events.pop(0)
+            after = inject(now, e.unit, e.kind, e.instance, enabled=True, kinematic=kinematic)
+            if not isinstance(after, Refusal):
+                now = after
+        return now
+
+
 __all__ = [
     "HEALTHY",
     "N_THRUSTERS",
     "SURFACES",
     "DataLink",
+    "FailureSchedule",
     "FailureType",
     "FailureUnit",
     "Failures",
     "MavResult",
     "Refusal",
+    "TimedFailure",
     "inject",
 ]

@@ -10,17 +10,21 @@ message is counted and dropped.
 The MAVLink endpoint (autopilot/mavlink/endpoint.py), when given, is polled from this thread. The
 failures injected through it (autopilot/failures.py) are applied here, after the controller: a
 failed thruster or surface changes what the world gets, not what the controller asked for, and a
-failed swarm radio is switched off in the swarm node before its step.
+failed swarm radio is switched off in the swarm node before its step. A scenario's ``[[fault]]``
+entries for this airship (``schedule``, ``kill_at_s``) are given here on the sim time of the frames:
+a failure as the endpoint's own INJECT_FAILURE would set it, a kill as a SIGKILL of this process.
 """
 
 from __future__ import annotations
 
+import os
+import signal
 import threading
 import traceback
 from dataclasses import dataclass
 
-from autopilot.core import Autopilot, AutopilotOutput, FlightMode, Measurement
-from autopilot.failures import HEALTHY
+from autopilot.core import Autopilot, AutopilotOutput, FlightMode, InnerLoop, Measurement
+from autopilot.failures import HEALTHY, FailureSchedule
 from sim_bridge import lockstep
 
 DT_DEFAULT_S = 0.1  # the first frame, or a reset, has no previous frame to take dt from
@@ -53,8 +57,11 @@ class AutopilotNode:
     """Connects an ``Autopilot`` to the world server; ``run()`` blocks until ``stop()``."""
 
     def __init__(self, autopilot: Autopilot, session, sysid: int, world_id: str = "default", mavlink=None,
-                 swarm=None) -> None:  # fmt: skip
+                 swarm=None, schedule: FailureSchedule | None = None,
+                 kill_at_s: float | None = None) -> None:  # fmt: skip
         self.autopilot = autopilot
+        self.schedule = schedule  # scenario failures, on the frames' sim time (needs ``mavlink``)
+        self.kill_at_s = kill_at_s  # the scenario's kill of this autopilot (sim time)
         self.mavlink = mavlink  # a MavlinkEndpoint, polled from this thread between control steps
         self.swarm = swarm  # a swarm.mesh.SwarmNode, stepped before the autopilot every frame
         self._last_p_ned = (float("nan"),) * 3
@@ -118,6 +125,12 @@ class AutopilotNode:
             return None
         dt = DT_DEFAULT_S if self._last_t is None else sensors.t_s - self._last_t
         m = Measurement.from_sensors(sensors)
+        if self.kill_at_s is not None and m.t_s >= self.kill_at_s:
+            os.kill(os.getpid(), signal.SIGKILL)  # nothing closed: the peers see the sockets go
+        if self.schedule and self.mavlink is not None:
+            kinematic = self.autopilot.inner_loop is InnerLoop.KINEMATIC
+            self.mavlink.set_failures(self.schedule.due(m.t_s, self.mavlink.failures,
+                                                        kinematic=kinematic))  # fmt: skip
         failures = self.mavlink.failures if self.mavlink is not None else HEALTHY
         if self.swarm is not None:
             self.swarm.set_radio(not failures.radio_off)

@@ -6,7 +6,9 @@ What a ground operator does with a swarm: connect to every airship (airship k on
 ``udpin://0.0.0.0:14540+k-1``, PX4's SITL habit), wait until each reports a global position and a
 home, upload the plan to one airship only (the swarm replicates it), check that every airship now
 holds it, start it on one airship, and watch every airship's mission progress until the mission is
-finished everywhere. Exit code 0 when it is, 1 otherwise (timeout, refused upload, lost airship).
+finished everywhere. An airship whose heartbeat stops (MAVSDK's connection state: killed, or its
+link cut) is reported lost and not waited for: the swarm flies on without it. Exit code 0 when
+every airship still connected has finished, 1 otherwise (timeout, refused upload, all lost).
 
 This is a ground tool: it talks MAVLink through MAVSDK and imports nothing of the emulator.
 """
@@ -28,6 +30,7 @@ from mavsdk.component_type import ComponentType
 
 API_BASE_PORT = 14540
 MISSION_STATE_COMPLETE = 5  # MAVLink MISSION_STATE
+CONNECTION_POLL_S = 0.5  # how often each airship's connection state is looked at
 
 
 def say(text: str) -> None:
@@ -59,7 +62,21 @@ async def holds_plan(mission_raw: MissionRawAsync, count: int, timeout_s: float)
     return False
 
 
-async def watch(k: int, system, done: dict[int, bool]) -> None:
+async def watch(k: int, system, done: dict[int, bool], lost: set[int]) -> None:
+    """One airship's progress until it has finished, or until its heartbeat is lost."""
+    progress = asyncio.create_task(watch_progress(k, system, done))
+    try:
+        while not progress.done():
+            if not await system.is_connected():
+                lost.add(k)
+                say(f"airship {k}: lost (no heartbeat), not waited for")
+                return
+            await asyncio.wait({progress}, timeout=CONNECTION_POLL_S)
+    finally:
+        progress.cancel()
+
+
+async def watch_progress(k: int, system, done: dict[int, bool]) -> None:
     """Every MISSION_CURRENT of one airship until it says the mission is complete.
 
     Read raw (MAVSDK's MavlinkDirect): the mission plugins report progress only for a mission they
@@ -107,19 +124,25 @@ async def run(args: argparse.Namespace) -> int:
         say(f"mission started on airship {args.start_on}")
         started = time.monotonic()
         done: dict[int, bool] = {}
-        watchers = [asyncio.create_task(watch(k, systems[k], done)) for k in ids]
+        lost: set[int] = set()
+        watchers = [asyncio.create_task(watch(k, systems[k], done, lost)) for k in ids]
         try:
             await asyncio.wait_for(asyncio.gather(*watchers), args.timeout_s)
         except TimeoutError:
-            late = [k for k in ids if not done.get(k)]
+            late = [k for k in ids if not done.get(k) and k not in lost]
             say(f"timed out after {args.timeout_s:.0f} s: not finished on airship(s) {late}")
             return 1
         finally:
             for w in watchers:
                 w.cancel()
-        say(
-            f"mission finished on every airship, {time.monotonic() - started:.0f} s after the start"
-        )
+        took = f"{time.monotonic() - started:.0f} s after the start"
+        if not done:
+            say(f"every airship was lost ({sorted(lost)}); the mission did not finish")
+            return 1
+        if lost:
+            say(f"mission finished on airship(s) {sorted(done)}, {took}; lost: {sorted(lost)}")
+        else:
+            say(f"mission finished on every airship, {took}")
         return 0
     except Exception as e:  # MAVSDK's errors carry the result; say it and fail
         say(f"failed: {type(e).__name__}: {e}")

@@ -387,7 +387,7 @@ class MavlinkEndpoint:
                 if autopilot.mode is FlightMode.TARGET:
                     self.offboard.engage_follow_target()
             elif isinstance(effect, SetFailures):
-                self._set_failures(effect.failures)
+                self.set_failures(effect.failures)
             elif not (
                 self._set_mode(autopilot, effect)
                 if isinstance(effect, SetMode)
@@ -397,7 +397,7 @@ class MavlinkEndpoint:
             elif isinstance(effect, SetParams) and self.params_path:
                 self.param_store.save(self.params_path)  # a restart keeps them
 
-    def _set_failures(self, failures: Failures) -> None:
+    def set_failures(self, failures: Failures) -> None:
         """Put ``failures`` in force and say so on every link (before a mute, after an unmute)."""
         if failures == self.failures:
             return

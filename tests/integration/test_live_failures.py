@@ -10,6 +10,7 @@ the test ends, also when it fails. The airspeeds measured are printed (run with 
 from __future__ import annotations
 
 import asyncio
+import time
 
 import pytest
 from live_px4 import first, lat_lon_of, live_airship, mavsdk_system
@@ -83,3 +84,66 @@ def test_mavsdk_failure_plugin_stops_and_restarts_the_thrusters(tmp_path):
             print(airship.logs())
             raise
     print("\n[live failures] airspeed (m/s): " + ", ".join(f"{k} {v:.1f}" for k, v in seen.items()))
+
+
+SCENARIO_FAULTS = """\
+[scenario]
+name = "faults"
+duration_s = 3600.0
+
+[[airship]]
+alt_m = 150.0
+
+[[fault]]
+kind = "thruster_off"
+t_s = 120.0
+sysid = 1
+instance = 2
+duration_s = 40.0
+
+[[fault]]
+kind = "kill"
+t_s = 240.0
+sysid = 1
+"""
+
+
+@pytest.mark.slow
+def test_a_scenarios_faults_are_given_by_the_live_autopilot_on_sim_time(tmp_path):
+    """The same [[fault]] table the batch host runs: the autopilot process fails its own thruster,
+    clears it, and dies at the kill's sim time as if SIGKILLed."""
+    from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
+
+    scenario = tmp_path / "faults.toml"
+    scenario.write_text(SCENARIO_FAULTS, encoding="utf-8")
+
+    async def run(api_port: int) -> list[tuple[float, str]]:
+        async with mavsdk_system(api_port) as system:
+            telemetry, texts = TelemetryAsync(system), []
+
+            async def failures():
+                async for status in telemetry.subscribe_status_text():
+                    if "failure injection" in status.text:
+                        texts.append((time.monotonic(), status.text))
+                        if "nothing failed" in status.text:
+                            return
+
+            await asyncio.wait_for(failures(), 60.0)
+            return texts
+
+    with live_airship(tmp_path, SPEEDUP, "--scenario", str(scenario)) as airship:
+        try:
+            texts = asyncio.run(run(airship.api_port))
+            autopilot = airship.procs[1]
+            assert autopilot.wait(timeout=60) == -9  # the kill at 240 s of sim time
+        except BaseException:
+            print(airship.logs())
+            raise
+    assert [t for _, t in texts] == [
+        "failure injection: thruster 2 off",
+        "failure injection: nothing failed",
+    ]
+    held_s = (texts[1][0] - texts[0][0]) * SPEEDUP
+    print(f"\n[live scenario faults] thruster 2 off for {held_s:.0f} s of sim time (40 asked); "
+          "the autopilot died of its kill")  # fmt: skip
+    assert held_s == pytest.approx(40.0, abs=10.0)  # wall-clock arrival of two STATUSTEXTs

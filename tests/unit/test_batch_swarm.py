@@ -148,3 +148,51 @@ def test_the_roles_of_a_swarm_are_its_controllers(tmp_path):
         "leader", "follower", "follower"]  # fmt: skip
     assert {a.role for a in _scenario(tmp_path, "boids", 3).airships} == {"member"}
     assert math.isfinite(_scenario(tmp_path, "boids", 3).duration_s)
+
+
+def test_a_radio_failed_for_a_while_is_lost_after_the_lease_both_ways_and_joins_again(tmp_path):
+    radio = '\n[[fault]]\nkind = "radio_off"\nt_s = 40.0\nsysid = 2\nduration_s = 30.0\n'
+    result = run_scenario(_scenario(tmp_path, "formation", 3, extra=radio, duration_s=200.0),
+                          progress=False)  # fmt: skip
+    assert _events(result, "t =    40.0 s  airship 2: failure injection: swarm radio off")
+    for who, whom in ((1, 2), (3, 2), (2, 1), (2, 3)):  # the swarm lease, 1 s, both ends
+        assert _events(result, f"t =    41.0 s  airship {who}: swarm: lost airship {whom}"), who
+    assert _events(result, "airship 2: swarm: this airship leads")  # alone, it flies on
+    for who, whom in ((1, 2), (2, 1)):
+        assert _events(result, f"t =    70.0 s  airship {who}: swarm: airship {whom} joined")
+    assert len(_events(result, "swarm: mission finished")) == 3, result.notes
+
+
+def test_thrusters_failed_by_a_fault_stop_pushing_and_start_again_when_cleared(tmp_path):
+    off = '\n[[fault]]\nkind = "thruster_off"\nt_s = 30.0\nsysid = 3\nduration_s = 40.0\n'
+    result = run_scenario(
+        _scenario(tmp_path, "formation", 3, model="6dof", extra=off, duration_s=120.0),
+        progress=False,
+    )
+    assert _events(result, "airship 3: failure injection: thrusters 1, 2, 3, 4 off")
+    assert _events(result, "t =    70.0 s  airship 3: failure injection: nothing failed")
+    airspeed = result.data["airspeed_mps"][:, 2]
+    t = result.t_s
+    before = airspeed[(t > 25.0) & (t < 30.0)].mean()
+    # from about 6 m/s, the hull's drag slows it to the wind's pace over tens of seconds
+    assert airspeed[(t > 60.0) & (t < 70.0)].max() < 0.35 * before
+    assert airspeed[(t > 70.0) & (t < 100.0)].max() > 0.8 * before  # catching up with its slot
+
+
+@pytest.mark.parametrize(
+    ("fault", "message"),
+    [
+        ('kind = "kill"\nt_s = 1.0\nsysid = 1\nduration_s = 5.0', "a kill takes no instance"),
+        (
+            'kind = "thruster_off"\nt_s = 1.0\nsysid = 1\ninstance = 2',
+            "the kinematic model has no single thruster",
+        ),
+        ('kind = "surface_stuck"\nt_s = 1.0\nsysid = 1', "no control surfaces"),
+        ('kind = "surface_off"\nt_s = 1.0\nsysid = 1\ninstance = 3', "servo instance 3"),
+        ('kind = "melt"\nt_s = 1.0\nsysid = 1', "kind"),
+    ],
+)
+def test_a_fault_the_airship_cannot_have_is_refused_when_the_file_loads(tmp_path, fault, message):
+    model = "6dof" if "instance = 3" in fault else "kinematic"
+    with pytest.raises(ScenarioError, match=message):
+        _scenario(tmp_path, "formation", 3, model=model, extra=f"\n[[fault]]\n{fault}\n")

@@ -204,3 +204,24 @@ def test_the_kinematic_airship_says_it_has_no_single_thruster():
     vehicle = VehicleState(params=ENABLED, kinematic=True)
     result, _, texts = _run(MOTOR, OFF, 2, vehicle)
     assert result == M.MAV_RESULT_UNSUPPORTED and "kinematic" in texts[0]
+
+
+def test_a_schedule_gives_its_failures_in_time_order_and_skips_what_cannot_be():
+    from autopilot.failures import FailureSchedule, TimedFailure
+
+    schedule = FailureSchedule(
+        [
+            TimedFailure(50.0, MOTOR, OK, 2),
+            TimedFailure(10.0, MOTOR, OFF, 2),
+            TimedFailure(20.0, SERVO, STUCK, 1),  # a kinematic airship has no surfaces: skipped
+        ]
+    )
+    assert schedule
+    now = schedule.due(5.0, HEALTHY, kinematic=False)
+    assert now == HEALTHY
+    now = schedule.due(20.0, now)
+    assert now.thrusters_off == {2} and now.surfaces_stuck == {1}
+    assert schedule.due(60.0, now).thrusters_off == frozenset()
+    assert not schedule
+    kinematic = FailureSchedule([TimedFailure(0.0, SERVO, STUCK, 1)])
+    assert kinematic.due(1.0, HEALTHY, kinematic=True) == HEALTHY
