@@ -14,9 +14,7 @@ with the reason. Detection and merge times are printed (run with ``-s``).
 
 from __future__ import annotations
 
-import csv
 import os
-import signal
 import subprocess
 import sys
 import time
@@ -24,7 +22,9 @@ from pathlib import Path
 
 import pytest
 from mavlink_tap import Tap
-from zenoh_helpers import NetnsLab, netns_unusable_reason
+from zenoh_helpers import NetnsLab, log_rows, netns_unusable_reason
+
+from airswarm.up import stop_processes
 
 ROOT = Path(__file__).resolve().parents[2]
 SPEEDUP = 10.0
@@ -101,16 +101,7 @@ class Partition:
         try:
             for tap in self.taps:
                 tap.close()
-            for p in self.procs:
-                if p.poll() is None:
-                    p.send_signal(signal.SIGTERM)
-            deadline = time.monotonic() + 10.0
-            for p in self.procs:
-                try:
-                    p.wait(timeout=max(0.1, deadline - time.monotonic()))
-                except subprocess.TimeoutExpired:
-                    p.kill()
-                    p.wait()
+            stop_processes(self.procs, 10.0)
         finally:
             self.lab.close()  # deletes the namespaces, and with them every veth
 
@@ -125,13 +116,6 @@ def partition(tmp_path):
         yield lab
     finally:
         lab.close()
-
-
-def _log_rows(path: Path, start: int = 0) -> list[dict]:
-    """The swarm log's complete rows from row ``start`` (the agent flushes once a second)."""
-    with path.open(encoding="utf-8") as f:
-        rows = list(csv.DictReader(f))
-    return rows[start:-1]  # the last line may be half written
 
 
 @pytest.mark.slow
@@ -190,9 +174,9 @@ def test_a_cut_radio_splits_the_swarm_in_two_that_fly_on_and_merge_again(partiti
     print(f"[partition] airship 3 took the lead of side B {lead['t'] - t_cut:.2f} s after the cut")
 
     time.sleep(3.0)  # the slots re-form for each side's members (30 s of sim time)
-    settled = {k: len(_log_rows(logs[k])) for k in logs}
+    settled = {k: len(log_rows(logs[k])) for k in logs}
     time.sleep(4.0)
-    split = {k: _log_rows(logs[k], settled[k]) for k in logs}
+    split = {k: log_rows(logs[k], settled[k]) for k in logs}
     for k, leader in ((1, 1), (2, 1), (3, 3), (4, 3)):
         rows = split[k]
         assert rows, f"airship {k} logged nothing while the radio was cut"
@@ -233,9 +217,9 @@ def test_a_cut_radio_splits_the_swarm_in_two_that_fly_on_and_merge_again(partiti
     assert max(joined.values()) < MERGE_LIMIT_S, joined
 
     time.sleep(1.5)  # the log is flushed once a second
-    merged_at = {k: len(_log_rows(logs[k])) for k in logs}
+    merged_at = {k: len(log_rows(logs[k])) for k in logs}
     time.sleep(2.5)
     for k in logs:
-        rows = _log_rows(logs[k], merged_at[k])
+        rows = log_rows(logs[k], merged_at[k])
         assert rows and {r["leader"] for r in rows} == {"1"}, (k, {r["leader"] for r in rows})
         assert {r["role"] for r in rows} == {"leader" if k == 1 else "follower"}

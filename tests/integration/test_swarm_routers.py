@@ -20,7 +20,6 @@ The fast tests at the top check the options ``--swarm-mode`` builds and the rout
 
 from __future__ import annotations
 
-import csv
 import os
 import signal
 import subprocess
@@ -30,9 +29,10 @@ from pathlib import Path
 
 import pytest
 from mavlink_tap import Tap
-from zenoh_helpers import Agent, NetnsLab, free_port, netns_unusable_reason
+from zenoh_helpers import Agent, NetnsLab, free_port, log_rows, netns_unusable_reason
 
 from airswarm.live import autopilot_mesh_options, build_parser
+from airswarm.up import stop_processes
 from sim_bridge.zenoh_config import (
     DEFAULT_LEASE_S,
     ZENOH_DEFAULT_LEASE_S,
@@ -226,16 +226,7 @@ class RouterLab:
                 tap.close()
             for agent in self.agents:
                 agent.close()
-            for p in self.procs.values():
-                if p.poll() is None:
-                    p.send_signal(signal.SIGTERM)
-            deadline = time.monotonic() + 10.0
-            for p in self.procs.values():
-                try:
-                    p.wait(timeout=max(0.1, deadline - time.monotonic()))
-                except subprocess.TimeoutExpired:
-                    p.kill()
-                    p.wait()
+            stop_processes(list(self.procs.values()), 10.0)
         finally:
             self.lab.close()  # deletes the namespaces, and with them every veth and route
 
@@ -250,13 +241,6 @@ def routers(tmp_path):
         yield lab
     finally:
         lab.close()
-
-
-def _log_rows(path: Path, start: int = 0) -> list[dict]:
-    """The swarm log's complete rows from row ``start`` (the agent flushes once a second)."""
-    with path.open(encoding="utf-8") as f:
-        rows = list(csv.DictReader(f))
-    return rows[start:-1]  # the last line may be half written
 
 
 def _texts(tap: Tap, sysid: int, contains: str, after: float = 0.0) -> list[str]:
@@ -318,7 +302,7 @@ def test_three_machines_joined_by_routers_fly_as_one_swarm_and_survive_the_leade
     # one leader (1), the followers in their slots
     deadline = time.monotonic() + FORM_LIMIT_S
     while True:
-        rows = {k: _log_rows(logs[k]) for k in AIRSHIPS}
+        rows = {k: log_rows(logs[k]) for k in AIRSHIPS}
         last = {k: r[-1] for k, r in rows.items() if r}
         formed = len(last) == len(AIRSHIPS) and all(r["leader"] == "1" for r in last.values())
         formed = formed and all(float(last[k]["error_m"]) < SPACING_M for k in (2, 3))
@@ -327,9 +311,9 @@ def test_three_machines_joined_by_routers_fly_as_one_swarm_and_survive_the_leade
         time.sleep(0.5)
     t_formed = time.monotonic()
     assert formed, f"no formation under leader 1 within {FORM_LIMIT_S} s: {last}"
-    marks = {k: len(_log_rows(logs[k])) for k in AIRSHIPS}
+    marks = {k: len(log_rows(logs[k])) for k in AIRSHIPS}
     time.sleep(3.0)  # 30 s of sim time in formation
-    window = {k: _log_rows(logs[k], marks[k]) for k in AIRSHIPS}
+    window = {k: log_rows(logs[k], marks[k]) for k in AIRSHIPS}
     for k in AIRSHIPS:
         assert window[k], f"airship {k} logged nothing in formation"
         assert {r["leader"] for r in window[k]} == {"1"}, (k, {r["leader"] for r in window[k]})
@@ -374,9 +358,9 @@ def test_three_machines_joined_by_routers_fly_as_one_swarm_and_survive_the_leade
 
     # the survivors fly on in formation under airship 2
     time.sleep(3.0)  # the slots re-form for the survivors (30 s of sim time)
-    marks = {k: len(_log_rows(logs[k])) for k in (2, 3)}
+    marks = {k: len(log_rows(logs[k])) for k in (2, 3)}
     time.sleep(4.0)
-    after = {k: _log_rows(logs[k], marks[k]) for k in (2, 3)}
+    after = {k: log_rows(logs[k], marks[k]) for k in (2, 3)}
     for k in (2, 3):
         assert after[k], f"airship {k} logged nothing after the kill"
         assert {r["leader"] for r in after[k]} == {"2"}, (k, {r["leader"] for r in after[k]})

@@ -13,6 +13,7 @@ Imported, it gives the test side: ``Agent`` (start, read events, send commands, 
 from __future__ import annotations
 
 import contextlib
+import csv
 import dataclasses
 import json
 import os
@@ -240,6 +241,13 @@ def netns_unusable_reason() -> str | None:
         return f"`ip netns add` fails: {r.stderr.strip()}"
     subprocess.run(["ip", "netns", "del", probe], capture_output=True)
     return None
+
+
+def log_rows(path: Path, start: int = 0) -> list[dict]:
+    """A swarm log's complete rows from row ``start`` (the agent flushes once a second)."""
+    with path.open(encoding="utf-8") as f:
+        rows = list(csv.DictReader(f))
+    return rows[start:-1]  # the last line may be half written
 
 
 class NetnsLab:
