@@ -111,7 +111,7 @@ def autopilot_main(args: argparse.Namespace) -> int:
     from autopilot.mavlink.geo import Home
 
     home = Home(*(args.home if args.home else scenario_home(scenario)))
-    endpoint = MavlinkEndpoint(
+    endpoint = _checked_endpoint(lambda: MavlinkEndpoint(
         args.sysid,
         home,
         api_port=args.api_port,
@@ -119,8 +119,9 @@ def autopilot_main(args: argparse.Namespace) -> int:
         params_path=args.params_file,
         tlog_path=args.tlog,
         tcp_port=args.tcp_port,
+        host=args.mavlink_host,
         signing=signing_key(args.signing_key) if args.signing_key else None,
-    )
+    ), args.mavlink_host)  # fmt: skip
     store = endpoint.param_store  # values a previous run saved (PARAM_SET) win over the scenario's
     for name, value in scenario.autopilot_params if scenario else ():
         if store[name] == PARAM_DEFS[name].default:
@@ -239,6 +240,15 @@ def _mesh_security(path: str | None, name: str):
     return _checked(lambda: load_mesh_security(path, name))
 
 
+def _checked_endpoint(build, host: str):
+    """``build()`` of the MAVLink endpoint, or exit 2 when its host or ports cannot be had."""
+    try:
+        return build()
+    except OSError as e:  # an unknown --mavlink-host, a TCP port in use
+        print(f"airswarm: MAVLink with ground host {host}: {e.strerror or e}", file=sys.stderr)
+        raise SystemExit(2) from None
+
+
 def _checked(build):
     """``build()``, or exit 2 with its reason when the mesh options are refused."""
     from sim_bridge.zenoh_config import MeshConfigError
@@ -321,6 +331,10 @@ def build_parser() -> argparse.ArgumentParser:
         "--api-port", type=int, default=None, help="MAVLink API port (default 14540 + sysid - 1)"
     )
     a.add_argument("--gcs-port", type=int, default=14550, help="MAVLink GCS port (0: none)")
+    a.add_argument(
+        "--mavlink-host", default="127.0.0.1", metavar="ADDRESS",
+        help="the ground station's machine, whose API and GCS ports get MAVLink (PX4's -t)",
+    )  # fmt: skip
     a.add_argument("--params-file", default=None, help="JSON file the parameters persist in")
     a.add_argument("--tlog", default=None, help="telemetry log (.tlog) of the API link")
     a.add_argument("--tcp-port", type=int, default=None, help="also serve MAVLink on this TCP port")

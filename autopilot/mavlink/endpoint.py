@@ -2,7 +2,9 @@
 
 As PX4's SITL does, the airship sends to fixed ground ports on loopback, the API port 14540 + k - 1
 (MAVSDK listens there with ``udpin://0.0.0.0:14540``) and the GCS port 14550 (QGroundControl), from
-a socket of its own, and answers on the link each request came from. Bytes that are not MAVLink, or
+a socket of its own, and answers on the link each request came from. With ``host`` another machine
+(PX4's ``mavlink start -t``) the ground ports are that host's, and the sockets take every interface.
+The TCP server port listens on the same side: loopback, or every interface. Bytes that are not MAVLink, or
 fail their checksum, are dropped and counted; nothing a ground station sends can stop the loop.
 
 Injected failures (MAV_CMD_INJECT_FAILURE, autopilot/failures.py) are kept here as ``failures``,
@@ -120,6 +122,11 @@ def _gets_through(msg) -> bool:
     return msg.get_type() == "COMMAND_ACK" and msg.command == mavlink.MAV_CMD_INJECT_FAILURE
 
 
+def bind_address(host: str) -> str:
+    """Where our sockets bind to reach ``host``: loopback for loopback, else every interface."""
+    return "127.0.0.1" if host.startswith("127.") or host == "localhost" else "0.0.0.0"
+
+
 class UdpLink:
     """One UDP conversation with a ground port: a socket of ours, sending to ``remote``."""
 
@@ -129,7 +136,7 @@ class UdpLink:
         self.remote = remote
         self.tlog = tlog
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.bind(("127.0.0.1", 0))
+        self.sock.bind((bind_address(remote[0]), 0))
         self.sock.setblocking(False)
         self.mav = mavlink.MAVLink(None, srcSystem=sysid, srcComponent=AUTOPILOT_COMPONENT)
         self.mav.robust_parsing = True
@@ -220,12 +227,12 @@ class TcpClientLink(UdpLink):
 
 
 class TcpServer:
-    """A listening TCP port on loopback; every accepted connection becomes a link."""
+    """A listening TCP port (on loopback, or ``address``); every accepted connection is a link."""
 
-    def __init__(self, port: int) -> None:
+    def __init__(self, port: int, address: str = "127.0.0.1") -> None:
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
         self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-        self.sock.bind(("127.0.0.1", port))
+        self.sock.bind((address, port))
         self.sock.listen(4)
         self.sock.setblocking(False)
         self.port = self.sock.getsockname()[1]
@@ -262,16 +269,19 @@ class MavlinkEndpoint:
     # it when no FOLLOW_TARGET stream gives one (the process then moves it, not the endpoint)
     target_source: Callable[[], TargetSetpoint | None] | None = None
     clock: Callable[[], float] = time.monotonic  # the protocols' timers: wall seconds
+    host: str = "127.0.0.1"  # the ground station's machine: its API and GCS ports get the links
 
     def __post_init__(self) -> None:
         self.own = Address(self.sysid, AUTOPILOT_COMPONENT)
         api = self.api_port if self.api_port is not None else API_BASE_PORT + self.sysid - 1
         self.tlog = Tlog(self.tlog_path) if self.tlog_path else None
-        self.links = [UdpLink(("127.0.0.1", api), self.sysid, self.tlog)]
+        host = socket.gethostbyname(self.host)  # once: a name would be looked up at every send
+        self.links = [UdpLink((host, api), self.sysid, self.tlog)]
         if self.gcs_port:
-            self.links.append(UdpLink(("127.0.0.1", self.gcs_port), self.sysid))
+            self.links.append(UdpLink((host, self.gcs_port), self.sysid))
         self.stats = EndpointStats()
-        self.tcp = TcpServer(self.tcp_port) if self.tcp_port is not None else None
+        tcp_address = bind_address(self.host)
+        self.tcp = TcpServer(self.tcp_port, tcp_address) if self.tcp_port is not None else None
         if self.signing is not None:
             for link_id, link in enumerate(self.links):
                 enable_signing(link.mav, self.signing, link_id)

@@ -1,7 +1,8 @@
 """A ground station in a network namespace: pymavlink on some airships' API ports, as JSON lines.
 
 Run as a script (``python mavlink_tap.py 1:14540 2:14541``, usually under ``ip netns exec``), it
-listens where the airships of its namespace send (``udpin:127.0.0.1:PORT``, PX4's SITL habit) and
+listens where the airships send (``udpin:0.0.0.0:PORT``: loopback for PX4's SITL habit, and the
+namespace's own addresses for airships elsewhere with ``--mavlink-host``) and
 prints one JSON line per event, stamped with ``time.monotonic()`` (the same clock in every process
 of the machine): the first HEARTBEAT of each airship, every STATUSTEXT, every change of
 MISSION_CURRENT. It obeys JSON commands on stdin: ``{"cmd": "start", "sysid": K}`` sends
@@ -40,7 +41,8 @@ def _tap_main(pairs: list[str]) -> int:
     outboxes: dict[int, queue.SimpleQueue] = {}
 
     def serve(sysid: int, port: int) -> None:
-        conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255)
+        # every interface: airships of this machine send to loopback, others to its address
+        conn = mavutil.mavlink_connection(f"udpin:0.0.0.0:{port}", source_system=255)
         outbox = outboxes[sysid]
         heard = False
         current = None

@@ -5,7 +5,9 @@ hub namespace routes IP between them (its own ``ip_forward`` only) and runs the 
 runs ``python -m airswarm.live router`` on its own address, the routers dial each other (B dials A,
 C dials A and B), and the spoke's airship runs ``--swarm-mode client`` with its own router as the
 only ``--swarm-connect``: every swarm message between machines goes router to router. The world
-link of each autopilot reaches the hub over the spoke's veth, as in test_swarm_partition.py.
+link of each autopilot reaches the hub over the spoke's veth, as in test_swarm_partition.py, and so
+does its MAVLink: one ground station in the hub (a pymavlink tap) talks to all three airships, each
+sending to the hub's address with ``--mavlink-host``, as a QGroundControl on its own machine would.
 
 The task is started over MAVLink on airship 3 (in C); every member must report it started, all
 must agree on leader 1 and the followers reach their slots, and nobody may report a lost member.
@@ -273,14 +275,15 @@ def test_three_machines_joined_by_routers_fly_as_one_swarm_and_survive_the_leade
         routers.start(f"autopilot_{k}", ns[k], "autopilot", "--sysid", str(k),
                       "--connect", f"tcp/{lab.hub_addr(k)}:{WORLD_PORT}", "--controller", "formation",
                       "--scenario", str(scenario), "--api-port", str(14540 + k - 1), "--gcs-port", "0",
-                      "--swarm-log", str(logs[k]),
+                      "--mavlink-host", lab.hub_addr(k), "--swarm-log", str(logs[k]),
                       "--swarm-mode", "client", "--swarm-connect", routers.router_endpoint(k))  # fmt: skip
     # a plain Zenoh client of router B, watching the members' liveliness: the mesh's own times
     watcher = Agent("watcher", MeshOptions(MeshMode.CLIENT, (), (routers.router_endpoint(2),)),
                     watch=f"{ALIVE_KEY}/**", netns=ns[2])  # fmt: skip
     routers.agents.append(watcher)
-    tap = {k: Tap({k: 14540 + k - 1}, netns=ns[k]) for k in AIRSHIPS}
-    routers.taps.extend(tap.values())
+    ground = Tap({k: 14540 + k - 1 for k in AIRSHIPS}, netns=lab.hub)  # the ground's machine
+    routers.taps.append(ground)
+    tap = dict.fromkeys(AIRSHIPS, ground)
     for k in AIRSHIPS:
         tap[k].wait_for("heartbeat", 60, sysid=k)
     for k in AIRSHIPS:  # every member's token crossed the routers
