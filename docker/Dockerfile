@@ -1,4 +1,5 @@
-# airswarm in a container: the batch host today; the live swarm (world, autopilots, mesh) later.
+# airswarm in a container: the batch host (airswarm run/paper/bench) or, with the entry point
+# python -m airswarm.live, one live process (world, autopilot, router): docker/compose.yaml.
 # Build from the repository root:  docker build -f docker/Dockerfile -t airswarm .
 # Run a scenario:                  docker run --rm -v "$PWD/out:/out" airswarm run scenarios/open_loop_cruise.toml --out /out
 FROM python:3.11-slim
