@@ -89,6 +89,8 @@ def run_up(args) -> int:
                 cmd += ["--tcp-port", str(args.tcp_base_port + 10 * (k - 1))]
             if args.signing_key:
                 cmd += ["--signing-key", args.signing_key]
+            if args.mavlink_host:
+                cmd += ["--mavlink-host", args.mavlink_host]
             p = subprocess.Popen(cmd)
             children.append((f"autopilot {k}", p))
             line = {"sysid": k, "pid": p.pid, "mavlink": f"udpin://0.0.0.0:{api_port}"}
@@ -144,6 +146,10 @@ def add_parser(sub) -> None:
     up.add_argument("--json", action="store_true", help="one JSON line per airship once it is up")
     up.add_argument("--api-base-port", type=int, default=API_BASE_PORT)
     up.add_argument("--gcs-port", type=int, default=GCS_PORT)
+    up.add_argument(
+        "--mavlink-host", default=None, metavar="ADDRESS",
+        help="the ground station's machine, if not this one (its API and GCS ports get MAVLink)",
+    )  # fmt: skip
     up.add_argument(
         "--tcp-base-port", type=int, default=5760,
         help="airship k also serves MAVLink on TCP base + 10 (k - 1), like ArduPilot SITL; 0: none",
