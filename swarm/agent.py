@@ -158,6 +158,46 @@ class _Heard:
     received_s: float
 
 
+# Time constant (s) of the low-pass on the target's acceleration, differenced from its reported
+# velocities. Long enough that a walker's pace noise (an Ornstein-Uhlenbeck speed, whose raw
+# difference over 0.1 s is mostly noise) averages out, short beside the 6 s the airships take to
+# fly a new velocity, which is what the estimate is fed forward over (swarm/boids.py, t_ff_s).
+TARGET_ACCEL_TIME_CONSTANT_S = 2.0
+
+
+@dataclass(slots=True)
+class TargetTrack:
+    """The target's ground acceleration (m/s^2), estimated from its reported velocities: their
+    difference between reports over the time between them (the reports' own times: the world's
+    sim time), low-passed at ``time_constant_s``. The filter's step is each gap between reports, so
+    the estimate does not depend on the report rate. Reports received at the same time are
+    differenced together with the next later one; after a gap longer than the staleness
+    timeout the estimate starts again from zero."""
+
+    time_constant_s: float = TARGET_ACCEL_TIME_CONSTANT_S
+    t_s: float = math.nan  # when the velocity differenced last was received
+    v_ne_mps: tuple[float, float] = (0.0, 0.0)
+    a_ne_mps2: tuple[float, float] = (0.0, 0.0)
+
+    def update(
+        self, v_ne_mps: tuple[float, float], now_s: float, stale_after_s: float
+    ) -> tuple[float, float]:
+        """Take a report's velocity, received at ``now_s``; returns the acceleration estimate."""
+        v = (float(v_ne_mps[0]), float(v_ne_mps[1]))
+        if not all(math.isfinite(x) for x in v):
+            return self.a_ne_mps2
+        dt = now_s - self.t_s
+        if not dt <= stale_after_s:  # the first report, or after a gap (NaN compares False)
+            self.t_s, self.v_ne_mps, self.a_ne_mps2 = now_s, v, (0.0, 0.0)
+        elif dt > 0.0:
+            k = -math.expm1(-dt / self.time_constant_s)
+            a_n, a_e = self.a_ne_mps2
+            a_n += k * ((v[0] - self.v_ne_mps[0]) / dt - a_n)
+            a_e += k * ((v[1] - self.v_ne_mps[1]) / dt - a_e)
+            self.t_s, self.v_ne_mps, self.a_ne_mps2 = now_s, v, (a_n, a_e)
+        return self.a_ne_mps2
+
+
 @dataclass(slots=True)
 class _Task:
     """This agent's memory of the running task."""
@@ -189,6 +229,7 @@ class SwarmAgent:
         self._heard: dict[int, _Heard] = {}
         self._incoming: SwarmMission | None = None
         self._target: tuple[SwarmGoal, float] | None = None  # latest report, time received
+        self._target_track = TargetTrack()
         self._engaged = False
         self._left = False
         self._task = _Task()
@@ -234,9 +275,18 @@ class SwarmAgent:
         self.stats.states += 1
         return True
 
-    def receive_target(self, target: SwarmGoal, now_s: float) -> None:
-        """The ground target's latest position and velocity (for the TARGET task)."""
-        self._target = (target, now_s)
+    def receive_target(
+        self, target: SwarmGoal, now_s: float, report_t_s: float | None = None
+    ) -> None:
+        """The ground target's latest position and velocity (for the TARGET task); its
+        acceleration is estimated from the velocities reported (`TargetTrack`), over the reports'
+        own times (``report_t_s``, the world's sim time; the time received when not given: live,
+        ``now_s`` is the wall clock, which a speed-up would make too short a time between them)."""
+        t_s = now_s if report_t_s is None else report_t_s
+        a_n, a_e = self._target_track.update(
+            (target.v_north_mps, target.v_east_mps), t_s, self.config.stale_after_s
+        )
+        self._target = (replace(target, a_north_mps2=a_n, a_east_mps2=a_e), now_s)
 
     def target(self, now_s: float) -> SwarmGoal | None:
         """The target as last reported, if reported within the staleness timeout."""
@@ -609,4 +659,5 @@ __all__ = [
     "SwarmController",
     "SwarmMission",
     "SwarmTask",
+    "TargetTrack",
 ]

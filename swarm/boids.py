@@ -21,11 +21,12 @@ of weight ``w = k_goal`` (it counts as w members), moving with the goal's own ve
 all-member means::
 
     v_i,a = (sum_{j != i} p_j + w g_i) / (N - 1 + w) - p_i
-    v_i,m = (sum_{j != i} v_j + w v_goal) / (N - 1 + w)
+    v_i,m = (sum_{j != i} v_j + w (v_goal + t_ff a_goal)) / (N - 1 + w)
 
 where g_i is the goal's position, or, farther than ``goal_range_m`` from member i, the point that
-far from i on the line to the goal. With w = 1 and an infinite range this is the paper's fictional
-member. The choices, and why:
+far from i on the line to the goal, and a_goal the goal's acceleration (zero for a waypoint; for a
+target, estimated by the host from the reported velocities, swarm/agent.py `TargetTrack`). With
+w = 1, t_ff = 0 and an infinite range this is the paper's fictional member. The choices, and why:
 
 * **It mimics**, with the goal's velocity (zero for a waypoint, the target's for a target). With
   k_m = 1 the flock centre c then settles, whatever N and w, on ``v_c = v_goal + k_a (g - c)``: a
@@ -34,6 +35,19 @@ member. The choices, and why:
   ``(1 - delta) / dt * w / (N - 1 + w)``), hence the damping of the approach. Without the goal in
   the mimicking, k_m = 1 leaves the centre undamped (it coasts through the goal), and k_m < 1 slows
   a flock of many members more than a small one.
+* **It mimics the target's velocity t_ff ahead** (deviation, ``t_ff_s``; 0 is the paper). The
+  centre law's feed-forward is ``v_goal + t_ff a_goal``, the target's velocity ``t_ff_s`` from
+  now if it keeps its acceleration, because the airships fly a velocity about 6 s after it is
+  asked (the mean command leads the swarm centre's velocity by 6.5 s on boids_target.toml). Fed
+  the present velocity, the centre fell behind whenever the target turned or changed pace: on
+  seed 9 it lagged 8-9 m through the 3 deg/s turn (t = 85-110 s) and 22-24 m while the walk
+  turned through 150 degrees in 25 s (t = 250-275 s), the peaks of its error; the law's own
+  output followed the target (rms 1.3-2.3 m/s off its velocity there), the airships lagged it
+  (rms 1.9-3.3 m/s). With the lead (and the host's 2 s filter on the acceleration) these peaks
+  fell to 5 m and 19 m. The lead acts through the mimicking only: the anticipation below keeps the
+  goal at ``g + t_lead v_goal``. Its derivative is a lead compensator on the target's velocity:
+  a target that stops at once is briefly asked to be flown past the other way (the braking the
+  airships need); the abrupt stop at t = 110 s (seed 9) still overshoots, to 17 m downwind.
 * **It does not repel** (deviation). The paper's repulsion would push every member within d_lim of
   the waypoint away from it, so the flock centre could not come closer than about d_lim to the
   waypoint, at odds with flying over it (the paper's Table I: 2.95 m swarm-centre error on the path)
@@ -176,19 +190,28 @@ class BoidsParams:
 
     * earlier defaults: route 8.6 (7.1) / 13.3 (8.9) / 12.1 (10.4) m, closest 4.5 m; target
       44.1 (22.8) / 37.6 (18.6) / 37.0 (18.5) m, closest 2.2 m.
-    * these: route 1.75 (1.75) / 1.91 (2.34) / 1.96 (3.10) m, closest 12.6 m; target 9.7 (11.1) /
-      10.5 (10.6) / 8.2 (11.1) m, closest 9.5 m. The std is mostly the start: the airships start
-      at rest in the 3 m/s wind, 60 m behind the walking target (from t = 30 s on the target
-      error is 7.3 (4.6) / 8.3 (5.0) / 5.7 (3.7) m), and drift some 20 m downwind on the route
-      before they have airspeed (from t = 20 s: 1.5 (1.4) / 1.5 (1.2) / 1.4 (1.3) m).
+    * these without the target's lead (t_ff_s = 0): route 1.75 (1.75) / 1.91 (2.34) / 1.96 (3.10)
+      m, closest 12.6 m; target 9.7 (11.1) / 10.5 (10.6) / 8.2 (11.1) m, closest 9.5 m.
+    * these: the route is the same (a waypoint has no acceleration); target 7.55 (10.9) /
+      7.43 (10.0) / 6.39 (10.9) m, and 8.58 (9.9) m on seed 3 (10.65 (12.3) without the lead),
+      closest 9.4 m. The std is mostly the start: the airships start at rest in the 3 m/s wind,
+      60 m behind the walking target (from t = 40 s on the target error is 5.1 (3.5) / 5.3 (2.8)
+      / 3.9 (2.7) m; 7.5 (4.6) / 8.5 (5.0) / 5.8 (3.8) without the lead), and drift some 20 m
+      downwind on the route before they have airspeed (from t = 20 s: 1.5 (1.4) / 1.5 (1.2) /
+      1.4 (1.3) m).
 
-    The bullets below give the figures of single changes from these (mean error, same seeds).
+    The bullets below give the figures of single changes from these (mean error, same seeds;
+    those before t_ff_s's were measured without the target's lead, t_ff_s = 0).
 
     * k_a = 0.25 1/s with t_lead_s = 6 s: the attraction's gain, on positions 6 s ahead. Without
       the lead (t_lead 0, k_a 0.2; seeds as above plus 3) the centre's error was 3.8-5.2 m on the
       route and 11.8-15.2 m on the target, closest approaches 6.2-11.3 m; with it 1.9-2.8 m and
       9.0-10.9 m, 9.0-15.9 m. 6 s is about the airship's velocity response; 4 s did worse, 8 s no
       better.
+    * t_ff_s = 6 s: the target's velocity fed forward over the airships' velocity response (module
+      docstring). Mean target error over seeds 9 / 1 / 2 / 3: 9.78 m without, 7.49 m with 6 s,
+      7.31 m with 8 s but closest approaches of 3.4 m (the braking pulse of a stopping target
+      bunches the flock); with the acceleration filtered at 1 s instead of 2 s, 7.65 m.
     * goal_range_m = 32 m: k_a times it is v_max, so the pull toward a far goal asks for the
       cruise speed and no more, and the goal of a waypoint leg (`leg_goal`) is 32 m ahead of
       the centre: the centre comes back onto the leg at about k_a = 0.25 1/s.
@@ -246,6 +269,10 @@ class BoidsParams:
     t_lead_s: float = field(
         default=6.0,
         metadata=spec(0.0, 60.0, "s", "the attraction acts on positions this far ahead (0: now)"),
+    )
+    t_ff_s: float = field(
+        default=6.0,
+        metadata=spec(0.0, 60.0, "s", "the goal's velocity is mimicked this far ahead (0: now)"),
     )
     d_view_m: float = field(
         default=math.inf,
@@ -334,27 +361,33 @@ def limit_velocity(
 
 def _goal_arrays(
     goal: SwarmGoal | None, params: BoidsParams
-) -> tuple[float, np.ndarray, np.ndarray]:
-    """(weight, position, velocity) of the fictional goal member; weight 0 without a goal."""
-    if goal is None:
-        return 0.0, np.zeros(2), np.zeros(2)
-    p = np.array(goal.ne_m, dtype=float)
-    v = np.array((goal.v_north_mps, goal.v_east_mps), dtype=float)
-    if not (np.all(np.isfinite(p)) and np.all(np.isfinite(v))):
-        raise ValueError(f"the goal must have a finite position and velocity, got {goal}")
-    return params.k_goal, p, v
+) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
+    """(weight, position, velocity, velocity mimicked: t_ff_s ahead) of the fictional goal
+    member; weight 0 without a goal."""
+    w, *g = _goal_floats(goal, params)
+    p, v, v_ff = np.array(g[0:2]), np.array(g[2:4]), np.array(g[4:6])
+    return w, p, v, v_ff
 
 
 def _goal_floats(
     goal: SwarmGoal | None, params: BoidsParams
-) -> tuple[float, float, float, float, float]:
-    """`_goal_arrays` on floats: (weight, north, east, v_north, v_east)."""
+) -> tuple[float, float, float, float, float, float, float]:
+    """`_goal_arrays` on floats: (weight, north, east, v_north, v_east, and the velocity
+    mimicked, ``v + t_ff_s a``: north, east)."""
     if goal is None:
-        return 0.0, 0.0, 0.0, 0.0, 0.0
-    g = (float(goal.north_m), float(goal.east_m), float(goal.v_north_mps), float(goal.v_east_mps))
+        return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    g = (
+        float(goal.north_m),
+        float(goal.east_m),
+        float(goal.v_north_mps),
+        float(goal.v_east_mps),
+        float(goal.a_north_mps2),
+        float(goal.a_east_mps2),
+    )
     if not all(math.isfinite(x) for x in g):
-        raise ValueError(f"the goal must have a finite position and velocity, got {goal}")
-    return (params.k_goal, *g)
+        raise ValueError(f"the goal must have a finite position, velocity and acceleration: {goal}")
+    T = params.t_ff_s
+    return (params.k_goal, *g[:4], g[2] + T * g[4], g[3] + T * g[5])
 
 
 def _goal_seen(P: np.ndarray, p_goal: np.ndarray, params: BoidsParams) -> np.ndarray:
@@ -533,7 +566,7 @@ def boids_step(
     ref = _reference_courses(V, heading_rad)
     if n == 0:
         return np.zeros((0, 2))
-    w, p_goal, v_goal = _goal_arrays(goal, params)
+    w, p_goal, v_goal, v_goal_ff = _goal_arrays(goal, params)
 
     tree = cKDTree(P) if n > 1 else None
 
@@ -587,7 +620,7 @@ def boids_step(
             sum_v = _neighbour_sums(n, i, j, V)
             count_view = (np.bincount(i, minlength=n) + np.bincount(j, minlength=n)).astype(float)
     den = count_view + w
-    v_m = _safe_div(sum_v + w * v_goal, den)
+    v_m = _safe_div(sum_v + w * v_goal_ff, den)
     # Attraction on the positions t_lead ahead: each p + t_lead v (the sums of p + t_lead v are the
     # sums of p plus t_lead times the sums of v), the goal's at its own velocity.
     T = params.t_lead_s
@@ -665,7 +698,7 @@ def boids_agent_velocity(
         raise ValueError(
             f"own position and previous command must be finite: {own}, {v_prev_ne_mps}"
         )
-    w, g_n, g_e, vg_n, vg_e = _goal_floats(goal, params)
+    w, g_n, g_e, vg_n, vg_e, vf_n, vf_e = _goal_floats(goal, params)
     own_vn, own_ve = float(own.v_ne_mps[0]), float(own.v_ne_mps[1])
     if not (math.isfinite(own_vn) and math.isfinite(own_ve)):
         own_vn, own_ve = vpn, vpe  # no measured velocity: the command stands for it
@@ -708,7 +741,7 @@ def boids_agent_velocity(
             if dist > params.goal_range_m:
                 gn, ge = gn * params.goal_range_m / dist, ge * params.goal_range_m / dist
             gn, ge = an + gn, ae + ge
-        v_m = ((sum_vn + w * vg_n) / den, (sum_ve + w * vg_e) / den)
+        v_m = ((sum_vn + w * vf_n) / den, (sum_ve + w * vf_e) / den)
         v_a = (
             (sum_pn + T * sum_vn + w * gn) / den - an,
             (sum_pe + T * sum_ve + w * ge) / den - ae,

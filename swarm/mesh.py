@@ -114,7 +114,7 @@ class SwarmNode:
             self._inbox.put(("bad", str(e)))
             return
         goal = SwarmGoal(r.p_ned_m[0], r.p_ned_m[1], r.v_ned_mps[0], r.v_ned_mps[1])
-        self._inbox.put(("target", goal))
+        self._inbox.put(("target", (goal, r.t_s)))
 
     # --- the control thread -----------------------------------------------------------------------
     def deliver(self, now_s: float) -> None:
@@ -141,7 +141,8 @@ class SwarmNode:
                 agent.receive_state(value, now_s)
             elif kind == "target":
                 self.stats.targets += 1
-                agent.receive_target(value, now_s)
+                goal, report_t_s = value
+                agent.receive_target(goal, now_s, report_t_s)
             elif kind == "mission":
                 self.stats.missions += 1
                 agent.receive_mission(value)

@@ -46,6 +46,10 @@ class SwarmGoal:
     v_east_mps: float = 0.0
     down_m: float = NAN  # the height to fly at (NaN: keep the present)
     radius_m: float = 0.0  # acceptance or hover radius around the goal (m)
+    # the goal's ground acceleration (m/s^2): a target's as its host estimates it from the reports
+    # (swarm/agent.py, TargetTrack); 0 for a waypoint, and for a target reported only once
+    a_north_mps2: float = 0.0
+    a_east_mps2: float = 0.0
 
     @property
     def ne_m(self) -> tuple[float, float]:

@@ -320,7 +320,7 @@ def test_agent_velocity_equals_row_zero_of_the_vectorised_step(seed, d_view_m):
     n = 15
     P = rng.uniform(-80.0, 80.0, (n, 2))
     V = rng.uniform(-8.0, 8.0, (n, 2))
-    goal = SwarmGoal(300.0, -40.0, v_north_mps=1.0, v_east_mps=-0.5)
+    goal = SwarmGoal(300.0, -40.0, 1.0, -0.5, a_north_mps2=0.1, a_east_mps2=0.05)
     p = replace_params(d_view_m=d_view_m)
     states = _states(P, V)
     for i in range(n):  # each member in turn as "own", its velocity as the previous command
@@ -608,3 +608,20 @@ def test_flock_centre_follows_a_moving_target():
     errors = [math.dist(c, target(ts).ne_m) for ts, _, _, c in trace if ts > 120.0]
     assert max(errors) < 10.0  # measured 0.1 m
     assert min(ms for _, ms, _, _ in trace) > 10.0
+
+
+def test_the_goal_velocity_is_mimicked_t_ff_ahead():
+    # a goal with velocity v and acceleration a is mimicked as one of velocity v + t_ff a; the
+    # anticipated goal position stays g + t_lead v
+    rng = np.random.default_rng(7)
+    P = rng.uniform(-40.0, 40.0, (5, 2))
+    V = rng.uniform(-3.0, 3.0, (5, 2))
+    p = replace_params(t_ff_s=6.0, t_lead_s=0.0)
+    accelerating = SwarmGoal(10.0, 5.0, 2.0, 1.0, a_north_mps2=0.2, a_east_mps2=-0.1)
+    fed_forward = SwarmGoal(10.0, 5.0, 2.0 + 1.2, 1.0 - 0.6)
+    got = boids_step(P, V, accelerating, p, 0.1)
+    assert got == pytest.approx(boids_step(P, V, fed_forward, p, 0.1), abs=1e-12)
+    paper = replace_params(t_ff_s=0.0)
+    plain = SwarmGoal(10.0, 5.0, 2.0, 1.0)
+    got = boids_step(P, V, accelerating, paper, 0.1)
+    assert got == pytest.approx(boids_step(P, V, plain, paper, 0.1), abs=1e-12)

@@ -13,8 +13,17 @@ from autopilot.core import Autopilot, FlightMode, InnerLoop, Measurement
 from autopilot.mission import MissionCommand, MissionItem
 from autopilot.trim import load_trim_table
 from sim_bridge.noamay import noamay_params
-from swarm.agent import IDLE, LEFT, AgentConfig, Role, SwarmAgent, SwarmController, SwarmMission
-from swarm.types import MemberState
+from swarm.agent import (
+    IDLE,
+    LEFT,
+    AgentConfig,
+    Role,
+    SwarmAgent,
+    SwarmController,
+    SwarmMission,
+    TargetTrack,
+)
+from swarm.types import MemberState, SwarmGoal
 
 PARAMS = noamay_params()
 TABLE = load_trim_table(PARAMS)
@@ -194,3 +203,38 @@ def test_target_tracking_started_on_one_airship_is_the_swarms_and_lost_with_the_
         fleet.step()
     assert fleet.aps[1].mode is FlightMode.HOLD
     assert fleet.agents[1].role is Role.LEADER and fleet.agents[1].target(fleet.t) is None
+
+
+@pytest.mark.parametrize("rate_hz", [10.0, 2.0])
+def test_target_track_estimates_the_acceleration_whatever_the_report_rate(rate_hz):
+    track = TargetTrack(time_constant_s=2.0)
+    dt = 1.0 / rate_hz
+    a = (0.0, 0.0)
+    for k in range(int(30 * rate_hz)):  # 30 s at 0.2 m/s^2 north, -0.1 east
+        t = k * dt
+        a = track.update((1.0 + 0.2 * t, 2.0 - 0.1 * t), t, stale_after_s=3.0)
+    assert a == pytest.approx((0.2, -0.1), rel=1e-3)
+    # a second report at the same time is differenced with the next one
+    assert track.update((50.0, 50.0), t, 3.0) == a
+    # after a gap longer than the staleness timeout it starts again
+    assert track.update((0.0, 0.0), t + 10.0, 3.0) == (0.0, 0.0)
+
+
+def test_reported_target_carries_the_estimated_acceleration():
+    agent = SwarmAgent(2, AgentConfig())
+    for k in range(200):
+        t = 0.1 * k
+        agent.receive_target(SwarmGoal(0.0, 0.0, 0.5 * t, 0.0), t)
+    goal = agent.target(19.9)
+    assert goal.a_north_mps2 == pytest.approx(0.5, rel=1e-3)
+    assert goal.a_east_mps2 == 0.0
+
+
+def test_the_targets_acceleration_is_over_the_reports_sim_times_not_the_wall_clock():
+    """Live at a 10x speed-up, reports 0.1 s of sim time apart arrive 0.01 s of wall time apart."""
+    agent = SwarmAgent(2, AgentConfig())
+    for k in range(200):
+        sim_t, wall_t = 0.1 * k, 1000.0 + 0.01 * k
+        agent.receive_target(SwarmGoal(0.0, 0.0, 0.5 * sim_t, 0.0), wall_t, report_t_s=sim_t)
+    goal = agent.target(1000.0 + 0.01 * 199)
+    assert goal.a_north_mps2 == pytest.approx(0.5, rel=1e-3)
