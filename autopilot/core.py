@@ -52,6 +52,14 @@ KINEMATIC_PATH_K_ZETA = 0.5
 # Yaw-rate limit of the hover law over the sliding-mode loop (a light wind can swing round faster
 # than the 0.25 rad/s of the other laws, and the nose is to follow it).
 HOVER_YAW_RATE_MAX_RADPS = 0.4
+# A follower over the sliding-mode loop flying slower than FOLLOW_SLOW_AIRSPEED_MPS (m/s), as in
+# its leader's hover, may yaw at HOVER_YAW_RATE_MAX_RADPS too (the rate the 6-DOF airship holds on
+# differential thrust at rest and at 3 m/s), the limit falling linearly to the other laws' 0.25 rad/s
+# at FOLLOW_FAST_AIRSPEED_MPS: when the leader leaves a hover, a follower that held its slot nose
+# into its own wind may have to turn half round after it, 8 s at 0.4 rad/s against 13 s
+# (followers' mean slot error on the paper's formation waypoint run, seeds 1-6: 4.7 m against 5.7 m).
+FOLLOW_SLOW_AIRSPEED_MPS = 3.0
+FOLLOW_FAST_AIRSPEED_MPS = 5.0
 # A fly-by turn is planned at this share of the yaw-rate limit, leaving the rest for gusts.
 FLY_BY_TURN_RATE_SHARE = 0.6
 HOVER_CAPTURE_RADII = 2.0  # a hover point's approach switches to the hover law this many radii out
@@ -546,16 +554,30 @@ class Autopilot:
                 slot.rho_d_m,
                 slot.zeta_d_rad,
             )
+            smc = self.inner_loop is InnerLoop.SMC
+            if smc and st.slot_estimator.last_slot_ne_m is None:
+                st.slot_estimator = gd.SlotVelocityEstimator(gd.SLOT_VELOCITY_TIME_CONSTANT_SMC_S)
             st.slot_estimator, _ = st.slot_estimator.update(slot_ne, dt_s)
-            v_ff = gd.feedforward_airspeed_mps(st.slot_estimator.v_ne_mps, wind)
+            v_slot = st.slot_estimator.v_ne_mps
+            v_ff = gd.feedforward_airspeed_mps(v_slot, wind)
+            heading = gd.follower_heading_rad(v_slot, wind, leader.yaw_rad)
             look_s, look_min_m = (
                 (gd.FOLLOWER_LOOKAHEAD_SMC_S, gd.FOLLOWER_LOOKAHEAD_SMC_MIN_M)
-                if self.inner_loop is InnerLoop.SMC
+                if smc
                 else (gd.FOLLOWER_LOOKAHEAD_S, gd.FOLLOWER_LOOKAHEAD_MIN_M)
             )
+            gains = gd.FOLLOWER_GAINS_SMC if smc else gd.DEFAULT_GAINS
+            slow = (FOLLOW_FAST_AIRSPEED_MPS - m.v_air_frd_mps[0]) / (
+                FOLLOW_FAST_AIRSPEED_MPS - FOLLOW_SLOW_AIRSPEED_MPS
+            )
+            if smc and slow > 0.0:
+                r_max = limits.yaw_rate_max_radps
+                r_max += min(slow, 1.0) * max(HOVER_YAW_RATE_MAX_RADPS - r_max, 0.0)
+                limits = replace(limits, yaw_rate_max_radps=r_max)
             ref = gd.follow_slot(
-                gd.PlanarPose(own[0], own[1], m.yaw_rad), leader, slot, v_ff, limits=limits,
+                gd.PlanarPose(own[0], own[1], m.yaw_rad), leader, slot, v_ff, gains, limits,
                 lookahead_s=look_s, lookahead_min_m=look_min_m, frame_rad=frame,
+                heading_rad=heading,
             )  # fmt: skip
             down = st.hold_down_m if math.isnan(sp.down_m) else sp.down_m
             return ref, down, status(slot_ne)

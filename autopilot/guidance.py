@@ -106,6 +106,13 @@ FOLLOWER_LOOKAHEAD_SMC_S = 3.5
 FOLLOWER_LOOKAHEAD_SMC_MIN_M = 10.0
 # Time constant (s) of the slot-velocity filter (see SlotVelocityEstimator).
 SLOT_VELOCITY_TIME_CONSTANT_S = 2.0
+# Over the sliding-mode loop the airspeed follows its reference with a lag of about 1.5 s (a
+# first-order fit to the followers' airspeed against u_ref over the formation waypoint run), not
+# the kinematic model's 4 s, so the slot-velocity filter may be shorter: 0.5 s still cuts the
+# differenced jitter several times at 10 Hz, and the slot's gust-driven speed changes reach the
+# feed-forward 1.5 s sooner (followers' mean slot error on the paper's formation waypoint run over
+# seeds 1-6: 4.7 m, against 4.9 m with 1 s and 5.6 m with 2 s).
+SLOT_VELOCITY_TIME_CONSTANT_SMC_S = 0.5
 # A heading command more than this off the nose is reached by turning on the way the airship
 # already turns (see ground_velocity_reference).
 TURN_COMMIT_RAD = math.radians(150.0)
@@ -247,6 +254,15 @@ class HoverGains:
 
 
 DEFAULT_GAINS = SfkcGains()
+# The follower law's gains over the sliding-mode loop, whose airspeed lags its reference by about
+# 1.5 s and its yaw rate by 0.6 s (the defaults are sized for the kinematic model's 4 s and 2.5 s):
+# k_rho = 0.2 1/s closes a slot's along-track error with a 5 s time constant (distance loop
+# 1.5 s^2 + s + 0.2: damping 0.91); k_zeta = 1.0, k_eps = -0.3 1/s hold the follower on the line
+# of its lookahead goal about 3 times as stiffly (bearing loop 0.6 s^2 + s + 0.8: damping 0.72),
+# against gusts each airship meets on its own. Siegwart's condition
+# k_zeta + 5/3 k_eps - 2/pi k_rho > 0 holds with a margin of 0.37 1/s. Followers' mean slot error on
+# the paper's formation waypoint run over seeds 1-6: 4.7 m against 6.1 m with the defaults.
+FOLLOWER_GAINS_SMC = SfkcGains(k_rho_per_s=0.2, k_zeta_per_s=1.0, k_eps_per_s=-0.3)
 DEFAULT_LIMITS = GuidanceLimits()
 DEFAULT_HOVER_GAINS = HoverGains()
 
@@ -469,6 +485,29 @@ def follower_lookahead_m(
     return max(lookahead_min_m, lookahead_s * v_ff_mps)
 
 
+def follower_heading_rad(
+    v_slot_ne_mps: NePoint, wind_ne_mps: NePoint, leader_yaw_rad: float
+) -> float:
+    """The heading a follower keeps pace with its slot on: the direction of the air velocity
+    ``v_slot - wind`` that makes the slot's ground velocity in this follower's own wind (the
+    direction `feedforward_airspeed_mps` is the magnitude of), or the leader's yaw when that air
+    velocity is below `HoverGains`' 0.3 m/s heading threshold, where its direction is noise.
+
+    Why not the leader's yaw (the paper's psi_j): each airship meets its own gusts, and its crab
+    angle is its own. Over a 7 m/s leg a 2.5 m/s difference in crosswind turns the needed nose by
+    about 20 degrees, and a follower steered to a goal ahead along the leader's nose settles
+    beside its slot, some ``L tan(difference)`` downwind (5 m with a 17 m lookahead L). Hovering,
+    the slot is at rest and the heading is into this follower's own wind, as the hover law's.
+    (On the paper's formation waypoint run, seeds 1-6: followers' mean slot error 4.7 m, against
+    7.4 m steering by the leader's yaw.)
+    """
+    va_n = v_slot_ne_mps[0] - wind_ne_mps[0]
+    va_e = v_slot_ne_mps[1] - wind_ne_mps[1]
+    if math.hypot(va_n, va_e) < DEFAULT_HOVER_GAINS.heading_min_airspeed_mps:
+        return leader_yaw_rad
+    return math.atan2(va_e, va_n)
+
+
 def follow_slot(
     own: PlanarPose,
     leader: PlanarPose,
@@ -480,21 +519,27 @@ def follow_slot(
     lookahead_s: float = FOLLOWER_LOOKAHEAD_S,
     lookahead_min_m: float = FOLLOWER_LOOKAHEAD_MIN_M,
     frame_rad: float | None = None,
+    heading_rad: float | None = None,
 ) -> GuidanceReference:
-    """The follower law: the SFKC toward the slot, goal heading the leader's yaw.
+    """The follower law: the SFKC toward the slot, goal heading ``heading_rad``.
 
     **Slot frame.** The slot is `slot_position` about the leader turned by ``frame_rad``, the
     direction the formation faces; None takes the leader's yaw (the paper's psi_j). A swarm passes
     the leader's course over the ground, low-passed (`swarm.formation.CourseFilter`): in a
     crosswind the leader crabs, and in a hover it turns its nose into the wind, and with the yaw
     as the frame the slots would swing about it by the crab or the hover turn (30 m slots by
-    90 degrees sweep 47 m). The goal heading and the lookahead stay along the leader's yaw, so a
-    follower crabs as its leader does. (Steering the courses instead, with the lookahead along
-    the leader's course, did worse on the 6-DOF airships in a hover: 21.7 m against 13.1 m.)
+    90 degrees sweep 47 m).
+
+    **Goal heading.** The virtual goal is the lookahead ahead of the slot along ``heading_rad``,
+    which is also the SFKC's goal heading; None takes the leader's yaw (the paper's psi_j). The
+    autopilot passes `follower_heading_rad`, the nose that keeps pace with the slot in this
+    follower's own wind, so that a follower crabs by its own wind rather than by its leader's.
+    (Steering the courses instead, with the lookahead along the leader's course, did worse on the
+    6-DOF airships in a hover: 21.7 m against 13.1 m.)
     """
-    psi_j = leader.yaw_rad
+    psi_j = leader.yaw_rad if heading_rad is None else heading_rad
     c, s = math.cos(psi_j), math.sin(psi_j)
-    a = (psi_j if frame_rad is None else frame_rad) + slot.zeta_d_rad
+    a = (leader.yaw_rad if frame_rad is None else frame_rad) + slot.zeta_d_rad
     slot_n = leader.north_m - slot.rho_d_m * math.cos(a)  # slot_position, inlined
     slot_e = leader.east_m - slot.rho_d_m * math.sin(a)
     look = max(lookahead_min_m, lookahead_s * v_ff_mps)
