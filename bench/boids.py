@@ -3,7 +3,7 @@
 * ``boids_step_ms_n1000``: median wall time (ms) of `boids_step` for 1000 members spread
   uniformly over a 1 km square, flying random courses at 0 to 8 m/s toward a waypoint at its
   centre, with the default `BoidsParams`: k-d tree pairs within d_lim = 25 m for the repulsion
-  (about 960 here) and within d_sep + t_sep * 2 max|v| = 68 m for the separation (about 6800),
+  (960 here) and within d_sep + t_sep * 2 max|v| = 35 + 3 * 16 = 83 m for the separation (9852),
   the all-member means as sums. The first call is untimed (imports and caches). Goal: under
   20 ms; about 4 ms on the 2-core development machine.
 """
