@@ -111,6 +111,7 @@ class AutopilotNode:
             if self.mavlink is not None:
                 self.mavlink.poll(self._last_t or 0.0, self.autopilot, self._last_p_ned)
                 self.mavlink.tick(self._last_t or 0.0)
+                self.mavlink.heartbeat_if_quiet(self.autopilot)
             if sensors is not None:
                 self.handle(sensors)
 

@@ -6,7 +6,7 @@ What a ground operator does with a swarm: connect to every airship (airship k on
 ``udpin://0.0.0.0:14540+k-1``, PX4's SITL habit), wait until each reports a global position and a
 home, upload the plan to one airship only (the swarm replicates it), check that every airship now
 holds it, start it on one airship, and watch every airship's mission progress until the mission is
-finished everywhere. An airship whose heartbeat stops (MAVSDK's connection state: killed, or its
+finished everywhere. An airship disconnected for 10 s (MAVSDK's connection state: killed, or its
 link cut) is reported lost and not waited for: the swarm flies on without it. Exit code 0 when
 every airship still connected has finished, 1 otherwise (timeout, refused upload, all lost).
 
@@ -31,6 +31,9 @@ from mavsdk.component_type import ComponentType
 API_BASE_PORT = 14540
 MISSION_STATE_COMPLETE = 5  # MAVLink MISSION_STATE
 CONNECTION_POLL_S = 0.5  # how often each airship's connection state is looked at
+# An airship is given up after this long disconnected (wall seconds, beyond MAVSDK's own 3 s
+# heartbeat timeout): a loaded machine can hold a heartbeat back for seconds.
+LOST_AFTER_S = 10.0
 
 
 def say(text: str) -> None:
@@ -65,11 +68,16 @@ async def holds_plan(mission_raw: MissionRawAsync, count: int, timeout_s: float)
 async def watch(k: int, system, done: dict[int, bool], lost: set[int]) -> None:
     """One airship's progress until it has finished, or until its heartbeat is lost."""
     progress = asyncio.create_task(watch_progress(k, system, done))
+    silent_since = None
     try:
         while not progress.done():
-            if not await system.is_connected():
+            if await system.is_connected():
+                silent_since = None
+            elif silent_since is None:
+                silent_since = time.monotonic()
+            elif time.monotonic() - silent_since >= LOST_AFTER_S:
                 lost.add(k)
-                say(f"airship {k}: lost (no heartbeat), not waited for")
+                say(f"airship {k}: lost (no heartbeat for {LOST_AFTER_S:g} s), not waited for")
                 return
             await asyncio.wait({progress}, timeout=CONNECTION_POLL_S)
     finally:

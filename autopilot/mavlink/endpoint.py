@@ -16,11 +16,14 @@ The shell is polled from the autopilot's own thread between control steps, so pr
 applied to the ``Autopilot`` without locks.
 
 Two clocks. Telemetry is scheduled on the sim time of each measurement, so a ground station sees a
-consistent vehicle at any speed-up. The protocols' timers (a mission upload's retries and timeout,
-an idle download, the offboard stream's loss, a stale follow target) run on ``clock``, a monotonic
-wall clock (injectable for tests): they are conversations with ground stations, which keep wall
-time, and at a 20x speed-up a 1.5 s timeout in sim time would give a ground station 75 ms. The
-parameter and command protocols have no timers.
+consistent vehicle at any speed-up; but the heartbeat also goes out at least once a second of wall
+time (`heartbeat_if_quiet`), so that a world running slower than real time, or stalled, does not
+make the ground stations drop the airship (MAVSDK gives up after 3 s without one). The
+protocols' timers (a mission upload's retries and timeout, an idle download, the offboard stream's
+loss, a stale follow target) run on ``clock``, a monotonic wall clock (injectable for tests): they
+are conversations with ground stations, which keep wall time, and at a 20x speed-up a 1.5 s
+timeout in sim time would give a ground station 75 ms. The parameter and command protocols have
+no timers.
 """
 
 from __future__ import annotations
@@ -63,6 +66,7 @@ from autopilot.params import PX4_ALIASES, PX4_FIXED
 
 API_BASE_PORT = 14540
 GCS_PORT = 14550
+HEARTBEAT_WALL_S = 1.0  # the longest wall time between two heartbeats, whatever the sim does
 MAX_DATAGRAM = 65535
 
 
@@ -299,6 +303,7 @@ class MavlinkEndpoint:
         self.telemetry.uid = self.sysid
         self._requested: list[int] = []  # REQUEST_MESSAGE ids to send once
         self.failures = Failures()  # injected on purpose; the node applies all but the links'
+        self._heartbeat_wall_s = -float("inf")  # when the last heartbeat went out (``clock``)
 
     def close(self) -> None:
         if self.tcp is not None:
@@ -451,9 +456,22 @@ class MavlinkEndpoint:
                 msg = self.telemetry.build(msg_id, m, autopilot)
             if msg is None:
                 continue
+            if msg_id == mavlink.MAVLINK_MSG_ID_HEARTBEAT:
+                self._heartbeat_wall_s = self.clock()
             for link in self.links:
                 link.send(msg)
                 self.stats.sent += 1
+
+    def heartbeat_if_quiet(self, autopilot: Autopilot) -> None:
+        """A heartbeat now if none went out for `HEARTBEAT_WALL_S` of wall time (and there has
+        been a measurement to describe the airship with)."""
+        if self._last_m is None or self.clock() - self._heartbeat_wall_s < HEARTBEAT_WALL_S:
+            return
+        self._heartbeat_wall_s = self.clock()
+        msg = self.telemetry.heartbeat(self._last_m, autopilot)
+        for link in self.links:
+            link.send(msg)
+            self.stats.sent += 1
 
     def send_event(self, severity: int, text: str, kind: str = "", seq: int = -1) -> None:
         """An autopilot event as STATUSTEXT (and MISSION_ITEM_REACHED for a reached item)."""

@@ -285,3 +285,19 @@ def test_a_failed_thruster_shows_in_sys_status_health(rig):
     motors = M.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
     assert status.onboard_control_sensors_present & motors
     assert not status.onboard_control_sensors_health & motors
+
+
+def test_a_heartbeat_goes_out_every_wall_second_when_the_sim_is_slow(rig):
+    clock, gcs, endpoint, ap, _ = rig
+    m = Measurement(0.0, HERE, (0.0, 0.0, 0.0), 0.0, 0.0, 0.0, (0.0, 0.0, 0.0), (3.0, 0.0, 0.0),
+                    (0.0, 0.0, 0.0), (0.0,) * 4)  # fmt: skip
+    endpoint.send_telemetry(m, ap)  # every stream due: a heartbeat among them
+    assert of_type(gcs.received(), "HEARTBEAT")
+    endpoint.heartbeat_if_quiet(ap)
+    assert of_type(gcs.received(), "HEARTBEAT") == []  # one just went out
+    clock.t += 0.9
+    endpoint.heartbeat_if_quiet(ap)
+    assert of_type(gcs.received(), "HEARTBEAT") == []
+    clock.t += 0.2  # 1.1 s of wall time, and the sim has not moved on
+    endpoint.heartbeat_if_quiet(ap)
+    assert len(of_type(gcs.received(), "HEARTBEAT")) == 1
