@@ -6,6 +6,13 @@ waypoint and the target task, with the paper's team sizes and models). They run 
 run's full outputs (telemetry, metrics, report, plots) go to ``DIR/<controller>_<task>/``, and the
 table to ``DIR/paper_table.json`` (``{CONTROLLER: {TASK: {ROLE: {"mean", "std"}}}}``, metres) and
 ``DIR/paper_table.md``.
+
+``--seeds 1-9`` flies every experiment at each seed (outputs in ``<experiment>/seed_<k>/``): the
+table's mean and std are then the means over the runs of each run's, and each role also carries
+``runs``, ``mean_min`` and ``mean_max``, the range of the runs' means (the paper reports one run,
+and one run of a turbulent flight is one draw). ``--beyond`` also flies scenarios/beyond/: the
+paper's setups taken further (its swarm controllers on the 6-DOF airships it flew only the
+formation on, faults), tabled apart in ``DIR/beyond_table.json`` and the Markdown's last section.
 """
 
 from __future__ import annotations
@@ -26,6 +33,7 @@ def _paper_scenarios() -> Path:
 
 
 PAPER_SCENARIOS = _paper_scenarios()
+BEYOND_SCENARIOS = PAPER_SCENARIOS.parent / "beyond"
 
 # Table I (mean) and Table II (standard deviation) of the paper, metres (DESIGN.md).
 PAPER_TABLE: dict[str, dict[str, dict[str, dict[str, float]]]] = {
@@ -52,89 +60,178 @@ def scenario_path(controller: str, task: str, folder: Path = PAPER_SCENARIOS) ->
     return folder / f"{controller}_{task}.toml"
 
 
-def run_experiment(controller: str, task: str, out_dir: str, seed: int | None,
-                   folder: Path = PAPER_SCENARIOS) -> dict:  # fmt: skip
-    """One experiment, in this process; returns its metrics (as written to metrics.json)."""
+def beyond_paths(folder: Path = BEYOND_SCENARIOS) -> list[Path]:
+    """The experiments beyond the paper (scenarios/beyond/*.toml), by name."""
+    return sorted(folder.glob("*.toml"))
+
+
+class SeedsError(ValueError):
+    """A --seeds that is not a list of seeds."""
+
+
+def parse_seeds(text: str) -> tuple[int, ...]:
+    """'1-9' or '1,3,5' (or a mix: '1-3,7'): the seeds, in order, each once."""
+    seeds: list[int] = []
+    try:
+        for part in text.split(","):
+            lo, _, hi = part.strip().partition("-")
+            first, last = int(lo), int(hi) if hi else int(lo)
+            if last < first:
+                raise ValueError(part)
+            seeds += [k for k in range(first, last + 1) if k not in seeds]
+    except ValueError:
+        raise SeedsError(f"seeds must look like 1-9 or 1,3,5, got {text!r}") from None
+    if not seeds or min(seeds) < 0:
+        raise SeedsError(f"seeds must be whole numbers >= 0, got {text!r}")
+    return tuple(seeds)
+
+
+def run_experiment(path: str, out_dir: str, seed: int | None) -> dict:
+    """One scenario, in this process; returns its metrics (as written to metrics.json)."""
     from airswarm.batch import run_scenario
     from airswarm.report import write_outputs
     from airswarm.scenario import load_scenario
 
-    scenario = load_scenario(scenario_path(controller, task, folder))
+    scenario = load_scenario(path)
     result = run_scenario(scenario, seed=seed, progress=False)
-    metrics = write_outputs(result, Path(out_dir) / f"{controller}_{task}")
+    metrics = write_outputs(result, Path(out_dir))
     metrics["wall_s"] = result.wall_s
     return metrics
 
 
 def run_paper(out: Path, seed: int | None = None, jobs: int | None = None, log=sys.stderr,
-              folder: Path = PAPER_SCENARIOS) -> dict:  # fmt: skip
-    """Run every experiment (the scenarios in ``folder``), write the tables; returns ours."""
+              folder: Path = PAPER_SCENARIOS, *, seeds: tuple[int, ...] | None = None,
+              beyond: Path | None = None, only: frozenset[str] | None = None) -> dict:  # fmt: skip
+    """Run every experiment (the scenarios in ``folder``), write the tables; returns ours.
+
+    ``seeds``: every experiment at each of these seeds, the tables giving the means over them
+    (each run's outputs in ``<experiment>/seed_<k>/``); else one run, at ``seed`` or each
+    scenario's own. ``beyond``: a folder of more experiments (scenarios/beyond/), flown the same
+    way and tabled apart in ``beyond_table.json`` and the Markdown's last section. ``only``: the
+    names of the experiments to fly (``formation_waypoint``, ``boids_target_6dof``, ...), the
+    tables then holding just those; an unknown name is a ``FileNotFoundError``.
+    """
     out.mkdir(parents=True, exist_ok=True)
-    missing = [scenario_path(c, t, folder) for c, t in EXPERIMENTS]
-    missing = [str(p) for p in missing if not p.is_file()]
+    paths = {f"{c}_{t}": scenario_path(c, t, folder) for c, t in EXPERIMENTS}
+    missing = [str(p) for p in paths.values() if not p.is_file()]
     if missing:
         raise FileNotFoundError(f"the paper's scenarios are missing: {', '.join(missing)}")
-    jobs = jobs or max(1, min(len(EXPERIMENTS), os.cpu_count() or 1))
-    metrics: dict[tuple[str, str], dict] = {}
+    extra = {p.stem: p for p in beyond_paths(beyond)} if beyond is not None else {}
+    if only is not None:
+        unknown = sorted(only - set(paths) - set(extra))
+        if unknown:
+            raise FileNotFoundError(f"no experiment {', '.join(unknown)} (see scenarios/paper, "
+                                    "and scenarios/beyond with --beyond)")  # fmt: skip
+        paths = {k: v for k, v in paths.items() if k in only}
+        extra = {k: v for k, v in extra.items() if k in only}
+    runs_of = seeds or (seed,)
+    todo = [(name, path, k) for name, path in {**paths, **extra}.items() for k in runs_of]
+    jobs = jobs or max(1, min(len(todo), os.cpu_count() or 1))
+    metrics: dict[str, list[dict]] = {name: [] for name in {**paths, **extra}}
     wall0 = time.perf_counter()
-    log.write(f"airswarm paper: {len(EXPERIMENTS)} experiments on {jobs} processes -> {out}/\n")
+    log.write(f"airswarm paper: {len(todo)} runs on {jobs} processes -> {out}/\n")
     with ProcessPoolExecutor(max_workers=jobs) as pool:
         futures = {
-            pool.submit(run_experiment, c, t, str(out), seed, folder): (c, t)
-            for c, t in EXPERIMENTS
-        }
+            pool.submit(run_experiment, str(path), str(out / name / f"seed_{k}" if seeds
+                        else out / name), k): name
+            for name, path, k in todo
+        }  # fmt: skip
         for done, future in enumerate(as_completed(futures), start=1):
-            c, t = futures[future]
+            name = futures[future]
             m = future.result()
-            metrics[(c, t)] = m
+            metrics[name].append(m)
             figures = ", ".join(f"{role} {s['mean']:.2f} m" for role, s in m["errors_m"].items())
-            log.write(f"  [{done}/{len(EXPERIMENTS)}] {c:9s} {t:8s} {m['airships']} airships, "
-                      f"{m['duration_s']:.0f} s in {m['wall_s']:.0f} s: {figures}\n")  # fmt: skip
+            log.write(f"  [{done}/{len(todo)}] {name:22s} seed {m['seed']:<3d} {m['airships']} "
+                      f"airships, {m['duration_s']:.0f} s in {m['wall_s']:.0f} s: {figures}\n")  # fmt: skip
             log.flush()
-    table = {c: {t: _ours(metrics[(c, t)], c, t) for t in PAPER_TABLE[c]} for c in PAPER_TABLE}
+    for runs in metrics.values():
+        runs.sort(key=lambda m: m["seed"])
+    table = {
+        c: {t: _ours(metrics[f"{c}_{t}"], c) for t in PAPER_TABLE[c] if f"{c}_{t}" in paths}
+        for c in PAPER_TABLE
+    }
+    table = {c: tasks for c, tasks in table.items() if tasks}
     (out / "paper_table.json").write_text(json.dumps(table, indent=2) + "\n", encoding="utf-8")
-    (out / "paper_table.md").write_text(_markdown(table, metrics, seed), encoding="utf-8")
+    text = _markdown(table, metrics, seed, seeds)
+    if extra:
+        beyond_table = {name: _beyond(metrics[name]) for name in extra}
+        (out / "beyond_table.json").write_text(json.dumps(beyond_table, indent=2) + "\n",
+                                               encoding="utf-8")  # fmt: skip
+        text += _beyond_markdown(beyond_table, metrics, extra)
+    (out / "paper_table.md").write_text(text, encoding="utf-8")
     log.write(f"airswarm paper: done in {time.perf_counter() - wall0:.0f} s\n")
     return table
 
 
-def _ours(m: dict, controller: str, task: str) -> dict[str, dict[str, float]]:
-    """The roles the paper reports for this experiment (and the leader where we have it)."""
-    roles = [r for r in ("leader", "followers", "swarm_centre") if r in m["errors_m"]]
-    if controller != "formation":
-        roles = [r for r in roles if r == "swarm_centre"]
-    return {r: {"mean": m["errors_m"][r]["mean"], "std": m["errors_m"][r]["std"]} for r in roles}
+def _stats(runs: list[dict], role: str) -> dict[str, float]:
+    """One role over the runs: the means of the runs' mean and std, the range of the means."""
+    means = [m["errors_m"][role]["mean"] for m in runs]
+    stds = [m["errors_m"][role]["std"] for m in runs]
+    out = {"mean": sum(means) / len(means), "std": sum(stds) / len(stds)}
+    if len(runs) > 1:
+        out |= {"runs": len(runs), "mean_min": min(means), "mean_max": max(means)}
+    return out
 
 
-def _markdown(table: dict, metrics: dict, seed: int | None) -> str:
+def _roles(runs: list[dict], controller: str) -> list[str]:
+    """The roles the paper reports for this controller (and the leader where we have it)."""
+    roles = [r for r in ("leader", "followers", "swarm_centre") if r in runs[0]["errors_m"]]
+    return roles if controller == "formation" else [r for r in roles if r == "swarm_centre"]
+
+
+def _ours(runs: list[dict], controller: str) -> dict[str, dict[str, float]]:
+    return {r: _stats(runs, r) for r in _roles(runs, controller)}
+
+
+def _beyond(runs: list[dict]) -> dict:
+    m = runs[0]
+    return {"controller": m["controller"], "task": m["task"], "model": m["model"],
+            "airships": m["airships"], "errors_m": _ours(runs, m["controller"])}  # fmt: skip
+
+
+def _cells(stats: dict[str, float]) -> str:
+    """'mean | std' of ours, with the range of the runs' means when there are several."""
+    spread = f" ({stats['mean_min']:.2f}-{stats['mean_max']:.2f})" if "runs" in stats else ""
+    return f"{stats['mean']:.2f}{spread} | {stats['std']:.2f}"
+
+
+def _markdown(table: dict, metrics: dict, seed: int | None, seeds: tuple[int, ...] | None) -> str:
+    if seeds:
+        runs = (f"{len(seeds)} runs per experiment (seeds {_seed_list(seeds)}): the means over "
+                "them of each run's mean and std, and in brackets the range of the runs' means.")  # fmt: skip
+    else:
+        runs = "one run per experiment" + (
+            f", seed {seed}." if seed is not None else ", each scenario's own seed."
+        )
     lines = [
         "# The paper's experiments, flown by airswarm",
         "",
         "Errors in metres, Euclidean (DESIGN.md): a follower's distance to its formation slot, the",
         "formation leader's distance to the target (target task) or off its leg (waypoint task), the",
         "swarm centre's distance off the route or to the target (Boids, RPSO). Paper: Table I (mean)",
-        "and Table II (std) of Artaxo et al. Ours: one run per experiment"
-        + (f", seed {seed}." if seed is not None else ", each scenario's own seed."),
+        f"and Table II (std) of Artaxo et al. Ours: {runs}",
         "",
         "| controller | task | role | airships | model | ours mean | ours std | paper mean | paper std |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
     for c, tasks in table.items():
         for t, roles in tasks.items():
-            m = metrics[(c, t)]
+            m = metrics[f"{c}_{t}"][0]
             for role, ours in roles.items():
                 paper = PAPER_TABLE[c][t].get(role)
                 pm, ps = (f"{paper['mean']:.2f}", f"{paper['std']:.2f}") if paper else ("-", "-")
                 lines.append(f"| {c} | {t} | {role} | {m['airships']} | {m['model']} | "
-                             f"{ours['mean']:.2f} | {ours['std']:.2f} | {pm} | {ps} |")  # fmt: skip
+                             f"{_cells(ours)} | {pm} | {ps} |")  # fmt: skip
     lines += ["", "## Runs", "", "| experiment | seed | duration [s] | wall [s] | min separation [m] | "
               "swarm entropy, Balch [m] |", "|---|---|---|---|---|---|"]  # fmt: skip
-    for (c, t), m in sorted(metrics.items()):
-        sep = m["min_separation_m"]
-        ent = m.get("swarm_entropy_m")
-        lines.append(f"| [{c}_{t}]({c}_{t}/report.md) | {m['seed']} | {m['duration_s']:.0f} | "
-                     f"{m['wall_s']:.1f} | {'-' if sep is None else f'{sep:.1f}'} | "
-                     f"{'-' if ent is None else f'{ent:.1f}'} |")  # fmt: skip
+    for name, runs in sorted(metrics.items()):
+        for m in runs:
+            sep = m["min_separation_m"]
+            ent = m.get("swarm_entropy_m")
+            where = f"{name}/seed_{m['seed']}" if seeds else name
+            lines.append(f"| [{name}]({where}/report.md) | {m['seed']} | {m['duration_s']:.0f} | "
+                         f"{m['wall_s']:.1f} | {'-' if sep is None else f'{sep:.1f}'} | "
+                         f"{'-' if ent is None else f'{ent:.1f}'} |")  # fmt: skip
     lines += [
         "",
         "The swarm entropy is Balch's hierarchic social entropy (swarm/entropy.py, exact over the",
@@ -145,20 +242,52 @@ def _markdown(table: dict, metrics: dict, seed: int | None) -> str:
     return "\n".join(lines)
 
 
+def _beyond_markdown(beyond: dict, metrics: dict, paths: dict[str, Path]) -> str:
+    lines = [
+        "## Beyond the paper",
+        "",
+        "The same errors for setups the paper did not fly (scenarios/beyond/, each file says why).",
+        "",
+        "| experiment | controller | task | role | airships | model | ours mean | ours std |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for name, row in beyond.items():
+        for role, ours in row["errors_m"].items():
+            lines.append(f"| {name} | {row['controller']} | {row['task']} | {role} | "
+                         f"{row['airships']} | {row['model']} | {_cells(ours)} |")  # fmt: skip
+    return "\n".join([*lines, ""])
+
+
+def _seed_list(seeds: tuple[int, ...]) -> str:
+    if seeds == tuple(range(seeds[0], seeds[-1] + 1)) and len(seeds) > 2:
+        return f"{seeds[0]}-{seeds[-1]}"
+    return ", ".join(str(k) for k in seeds)
+
+
 def add_parser(sub) -> None:
     p = sub.add_parser(
         "paper", help="run the paper's six experiments and write its table beside ours"
     )
     p.add_argument("--out", required=True, help="output folder (created)")
-    p.add_argument("--seed", type=int, default=None, help="one seed for every experiment")
+    seeds = p.add_mutually_exclusive_group()
+    seeds.add_argument("--seed", type=int, default=None, help="one seed for every experiment")
+    seeds.add_argument("--seeds", default=None, metavar="SEEDS",
+                       help="every experiment at each of these seeds (1-9, or 1,3,5), the means")  # fmt: skip
+    p.add_argument("--beyond", action="store_true",
+                   help="also the experiments of scenarios/beyond/ (the paper's setups taken further)")  # fmt: skip
+    p.add_argument("--only", default=None, metavar="NAMES",
+                   help="just these experiments, comma-separated (e.g. boids_target,formation_waypoint)")  # fmt: skip
     p.add_argument("--jobs", type=int, default=None, help="processes (default: one per core)")
     p.set_defaults(func=_cmd_paper)
 
 
 def _cmd_paper(args) -> int:
     try:
-        table = run_paper(Path(args.out), args.seed, args.jobs)
-    except FileNotFoundError as e:
+        seeds = parse_seeds(args.seeds) if args.seeds else None
+        only = frozenset(n.strip() for n in args.only.split(",")) if args.only else None
+        table = run_paper(Path(args.out), args.seed, args.jobs, seeds=seeds, only=only,
+                          beyond=BEYOND_SCENARIOS if args.beyond else None)  # fmt: skip
+    except (FileNotFoundError, SeedsError) as e:
         print(f"airswarm paper: {e}", file=sys.stderr)
         return 2
     print(f"{'controller':10s} {'task':9s} {'role':13s} {'ours':>14s} {'paper':>14s}")
@@ -170,5 +299,10 @@ def _cmd_paper(args) -> int:
                 print(
                     f"{c:10s} {t:9s} {role:13s} {ours['mean']:6.2f} / {ours['std']:5.2f} {p:>14s}"
                 )
+    beyond = Path(args.out) / "beyond_table.json"
+    if args.beyond and beyond.is_file():
+        for name, row in json.loads(beyond.read_text()).items():
+            for role, ours in row["errors_m"].items():
+                print(f"{name:34s} {role:13s} {ours['mean']:6.2f} / {ours['std']:5.2f}")
     print(f"tables in {args.out}/paper_table.md and paper_table.json")
     return 0

@@ -6,7 +6,16 @@ import io
 import json
 import re
 
-from airswarm.paper import EXPERIMENTS, PAPER_SCENARIOS, PAPER_TABLE, run_paper
+import pytest
+
+from airswarm.paper import (
+    EXPERIMENTS,
+    PAPER_SCENARIOS,
+    PAPER_TABLE,
+    SeedsError,
+    parse_seeds,
+    run_paper,
+)
 
 
 def test_the_paper_table_has_every_experiment_beside_the_papers_numbers(tmp_path):
@@ -39,3 +48,50 @@ def test_missing_scenarios_are_named(tmp_path):
 
     with pytest.raises(FileNotFoundError, match=r"formation_waypoint\.toml"):
         run_paper(tmp_path / "out", folder=tmp_path)
+
+
+def test_several_seeds_give_the_means_and_the_range_and_beyond_is_tabled_apart(tmp_path):
+    short, beyond = tmp_path / "scenarios", tmp_path / "beyond"
+    short.mkdir()
+    beyond.mkdir()
+    for c, t in EXPERIMENTS:
+        text = (PAPER_SCENARIOS / f"{c}_{t}.toml").read_text()
+        (short / f"{c}_{t}.toml").write_text(
+            re.sub(r"(?m)^duration_s = .*$", "duration_s = 1.0", text, count=1)
+        )
+    text = (PAPER_SCENARIOS.parent / "beyond" / "boids_waypoint_6dof.toml").read_text()
+    (beyond / "boids_waypoint_6dof.toml").write_text(
+        re.sub(r"(?m)^duration_s = .*$", "duration_s = 1.0", text, count=1)
+    )
+    log = io.StringIO()
+    table = run_paper(tmp_path / "out", jobs=2, log=log, folder=short, seeds=(1, 2), beyond=beyond,
+                      only=frozenset({"boids_waypoint", "boids_waypoint_6dof"}))  # fmt: skip
+    assert set(table) == {"boids"} and set(table["boids"]) == {"waypoint"}
+    out = tmp_path / "out"
+    stats = table["boids"]["waypoint"]["swarm_centre"]
+    runs = [
+        json.loads((out / "boids_waypoint" / f"seed_{k}" / "metrics.json").read_text())
+        for k in (1, 2)
+    ]
+    means = [m["errors_m"]["swarm_centre"]["mean"] for m in runs]
+    assert stats["runs"] == 2 and stats["mean"] == sum(means) / 2
+    assert (stats["mean_min"], stats["mean_max"]) == (min(means), max(means))
+    far = json.loads((out / "beyond_table.json").read_text())
+    assert far["boids_waypoint_6dof"]["model"] == "6dof"
+    assert far["boids_waypoint_6dof"]["errors_m"]["swarm_centre"]["runs"] == 2
+    md = (out / "paper_table.md").read_text()
+    assert "seeds 1, 2" in md and "## Beyond the paper" in md
+    assert "| boids_waypoint_6dof | boids | waypoint | swarm_centre | 4 | 6dof |" in md
+    assert "[4/4]" in log.getvalue()  # one experiment and one beyond, at 2 seeds each
+    with pytest.raises(FileNotFoundError, match="no experiment boids_nowhere"):
+        run_paper(tmp_path / "out", folder=short, only=frozenset({"boids_nowhere"}))
+
+
+@pytest.mark.parametrize("text", ["", "x", "3-1", "1,-2", "-1"])
+def test_seeds_that_are_not_seeds_are_refused(text):
+    with pytest.raises(SeedsError):
+        parse_seeds(text)
+
+
+def test_seeds_are_ranges_and_lists():
+    assert parse_seeds("1-3,7,2") == (1, 2, 3, 7)
