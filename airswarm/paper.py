@@ -290,7 +290,8 @@ def _cmd_paper(args) -> int:
     except (FileNotFoundError, SeedsError) as e:
         print(f"airswarm paper: {e}", file=sys.stderr)
         return 2
-    print(f"{'controller':10s} {'task':9s} {'role':13s} {'ours':>14s} {'paper':>14s}")
+    if table:
+        print(f"{'controller':10s} {'task':9s} {'role':13s} {'ours':>14s} {'paper':>14s}")
     for c, tasks in table.items():
         for t, roles in tasks.items():
             for role, ours in roles.items():
@@ -301,8 +302,9 @@ def _cmd_paper(args) -> int:
                 )
     beyond = Path(args.out) / "beyond_table.json"
     if args.beyond and beyond.is_file():
+        print(f"beyond the paper: {'experiment':24s} {'role':13s} {'ours':>14s}")
         for name, row in json.loads(beyond.read_text()).items():
             for role, ours in row["errors_m"].items():
-                print(f"{name:34s} {role:13s} {ours['mean']:6.2f} / {ours['std']:5.2f}")
+                print(f"{'':17s} {name:24s} {role:13s} {ours['mean']:6.2f} / {ours['std']:5.2f}")
     print(f"tables in {args.out}/paper_table.md and paper_table.json")
     return 0
