@@ -35,7 +35,9 @@ def _write(tmp_path, text):
     return path
 
 
-@pytest.mark.parametrize("path", sorted((ROOT / "scenarios").glob("**/*.toml")), ids=lambda p: p.name)
+@pytest.mark.parametrize(
+    "path", sorted((ROOT / "scenarios").glob("**/*.toml")), ids=lambda p: p.name
+)
 def test_every_shipped_scenario_loads(path):
     s = load_scenario(path)
     assert s.airships and s.duration_s > 0
