@@ -6,11 +6,10 @@ the wall clock; every wait is on what telemetry shows, with a wall-clock timeout
 from __future__ import annotations
 
 import asyncio
-import contextlib
 import math
 
 import pytest
-from live_px4 import START_HEIGHT_M, lat_lon_of, live_airship, ne_of
+from live_px4 import START_HEIGHT_M, lat_lon_of, live_airship, mavsdk_system, ne_of
 from live_px4 import first as _first  # guards every wait with 30 s of wall time
 
 SPEEDUP = 20.0
@@ -23,25 +22,13 @@ async def _polled(getter, every_s: float = 0.05):
         await asyncio.sleep(every_s)
 
 
-@contextlib.asynccontextmanager
-async def _autopilot(api_port: int):
-    """MAVSDK as a ground station, connected to the airship; yields its System."""
-    from mavsdk.asyncio import Configuration, Mavsdk
-    from mavsdk.component_type import ComponentType
-
-    config = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
-    async with Mavsdk(config) as sdk:
-        await sdk.add_any_connection(f"udpin://0.0.0.0:{api_port}")
-        yield await sdk.first_autopilot(timeout_s=60.0)
-
-
 def test_mavsdk_actions_fly_the_airship(tmp_path):
     from mavsdk.asyncio.plugins.action import ActionAsync
     from mavsdk.asyncio.plugins.param import ParamAsync
     from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
 
     async def run(api_port: int) -> None:
-        async with _autopilot(api_port) as system:
+        async with mavsdk_system(api_port) as system:
             action, telemetry, param = (
                 ActionAsync(system),
                 TelemetryAsync(system),
@@ -116,7 +103,7 @@ def test_mavsdk_mission_raw_upload_download_fly_to_the_end_and_clear(tmp_path):
                 item.param2, item.param3, item.param4, item.x, item.y, item.z, item.mission_type)  # fmt: skip
 
     async def run(api_port: int) -> None:
-        async with _autopilot(api_port) as system:
+        async with mavsdk_system(api_port) as system:
             mission_raw, telemetry = MissionRawAsync(system), TelemetryAsync(system)
             items = [waypoint(0, 60.0), waypoint(1, 150.0)]
             await mission_raw.upload_mission(items)
