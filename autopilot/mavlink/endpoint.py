@@ -468,10 +468,7 @@ class MavlinkEndpoint:
         if self._last_m is None or self.clock() - self._heartbeat_wall_s < HEARTBEAT_WALL_S:
             return
         self._heartbeat_wall_s = self.clock()
-        msg = self.telemetry.heartbeat(self._last_m, autopilot)
-        for link in self.links:
-            link.send(msg)
-            self.stats.sent += 1
+        self._send_all(Outcome((self.telemetry.heartbeat(self._last_m, autopilot),)))
 
     def send_event(self, severity: int, text: str, kind: str = "", seq: int = -1) -> None:
         """An autopilot event as STATUSTEXT (and MISSION_ITEM_REACHED for a reached item)."""

@@ -23,6 +23,9 @@ CUSTOM = M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
 P = noamay_params()
 VELOCITY_MASK = 0b0000_1001_1100_0111  # MAVSDK's set_velocity_ned: ignore x y z, accel, yaw rate
 HERE = (0.0, 0.0, -150.0)
+# a measurement at sim time 0, at HERE, at rest in the air
+AT_REST = Measurement(0.0, HERE, (0.0, 0.0, 0.0), 0.0, 0.0, 0.0, (0.0, 0.0, 0.0), (3.0, 0.0, 0.0),
+                      (0.0, 0.0, 0.0), (0.0,) * 4)  # fmt: skip
 
 
 class FakeClock:
@@ -128,8 +131,7 @@ def _offboard(gcs):
 
 
 def _heartbeat_main_mode(endpoint, ap) -> int:
-    m = Measurement(0.0, HERE, (0.0, 0.0, 0.0), 0.0, 0.0, 0.0, (0.0, 0.0, 0.0), (3.0, 0.0, 0.0),
-                    (0.0, 0.0, 0.0), (0.0,) * 4)  # fmt: skip
+    m = AT_REST
     return (endpoint.telemetry.heartbeat(m, ap).custom_mode >> 16) & 0xFF
 
 
@@ -254,8 +256,7 @@ def test_failed_ground_links_send_nothing_but_still_listen_and_come_back_on_ok(r
     assert [t.text for t in of_type(replies, "STATUSTEXT")] == ["failure injection: MAVLink off"]
     assert endpoint.failures.mavlink_off and not endpoint.failures.radio_off
 
-    m = Measurement(0.0, HERE, (0.0, 0.0, 0.0), 0.0, 0.0, 0.0, (0.0, 0.0, 0.0), (3.0, 0.0, 0.0),
-                    (0.0, 0.0, 0.0), (0.0,) * 4)  # fmt: skip
+    m = AT_REST
     endpoint.send_telemetry(m, ap)  # the first frame: every stream is due
     endpoint.send_event(5, "an event")
     _param_set(gcs, "TKO_ALT", 80.0)  # heard and applied, but not echoed
@@ -279,8 +280,7 @@ def test_a_failed_thruster_shows_in_sys_status_health(rig):
     settle(endpoint, ap)
     texts = [t.text for t in of_type(gcs.received(), "STATUSTEXT")]
     assert texts == ["failure injection: thruster 2 off"]
-    m = Measurement(0.0, HERE, (0.0, 0.0, 0.0), 0.0, 0.0, 0.0, (0.0, 0.0, 0.0), (3.0, 0.0, 0.0),
-                    (0.0, 0.0, 0.0), (0.0,) * 4)  # fmt: skip
+    m = AT_REST
     status = endpoint.telemetry.build(M.MAVLINK_MSG_ID_SYS_STATUS, m, ap)
     motors = M.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
     assert status.onboard_control_sensors_present & motors
@@ -289,8 +289,7 @@ def test_a_failed_thruster_shows_in_sys_status_health(rig):
 
 def test_a_heartbeat_goes_out_every_wall_second_when_the_sim_is_slow(rig):
     clock, gcs, endpoint, ap, _ = rig
-    m = Measurement(0.0, HERE, (0.0, 0.0, 0.0), 0.0, 0.0, 0.0, (0.0, 0.0, 0.0), (3.0, 0.0, 0.0),
-                    (0.0, 0.0, 0.0), (0.0,) * 4)  # fmt: skip
+    m = AT_REST
     endpoint.send_telemetry(m, ap)  # every stream due: a heartbeat among them
     assert of_type(gcs.received(), "HEARTBEAT")
     endpoint.heartbeat_if_quiet(ap)
