@@ -28,10 +28,12 @@ no timers.
 
 from __future__ import annotations
 
+import collections
 import contextlib
+import errno
 import hashlib
 import socket
-import struct
+import sys
 import time
 import traceback
 from collections.abc import Callable
@@ -53,21 +55,38 @@ from autopilot.mavlink.effects import (
     apply_effect,
 )
 from autopilot.mavlink.geo import Home
-from autopilot.mavlink.messages import AUTOPILOT_COMPONENT, Address, is_for, mavlink, statustext
+from autopilot.mavlink.messages import (
+    AUTOPILOT_COMPONENT,
+    Address,
+    is_for,
+    mavlink,
+    sender_of,
+    statustext,
+)
 from autopilot.mavlink.mission_protocol import (
     MissionProtocol,
+    mission_ack_message,
     mission_current_for,
     mission_item_reached_message,
 )
 from autopilot.mavlink.offboard_protocol import OffboardProtocol
-from autopilot.mavlink.param_protocol import ParamProtocol, ParamStore
+from autopilot.mavlink.param_protocol import (
+    ParamProtocol,
+    ParamStore,
+    param_id_bytes,
+    param_name,
+)
 from autopilot.mavlink.telemetry import TelemetryBuilder, TelemetrySchedule
 from autopilot.params import PX4_ALIASES, PX4_FIXED
+from autopilot.storage import TLOG_MAX_BYTES_DEFAULT, Storage
 
 API_BASE_PORT = 14540
 GCS_PORT = 14550
 HEARTBEAT_WALL_S = 1.0  # the longest wall time between two heartbeats, whatever the sim does
 MAX_DATAGRAM = 65535
+MESSAGES_PER_POLL = 256  # a link's messages handled per poll: a flood waits in the socket (or is
+# dropped by the kernel, as UDP is), while the heartbeat and telemetry go on
+LIST_BURST = 32  # parameter values sent per link and poll while a PARAM_REQUEST_LIST is answered
 
 
 @dataclass
@@ -76,29 +95,48 @@ class EndpointStats:
     sent: int = 0
     malformed_bytes: int = 0  # bytes pymavlink could not make a message of
     not_for_us: int = 0
+    faults: int = 0  # unexpected exceptions caught in a handler, a codec or a send (FaultLog)
+    coalesced: int = 0  # parameter-list requests answered by a list already on its way
 
 
-class Tlog:
-    """A telemetry log as MAVProxy and QGroundControl write it: per message, an 8-byte big-endian
-    Unix time in microseconds, then the message's bytes. Flushed at least once a second, so a
-    SIGKILL loses at most the last second."""
+class EndpointError(Exception):
+    """The endpoint cannot be had (a port in use, a host unknown); the message says which."""
 
-    FLUSH_EVERY_S = 1.0
 
-    def __init__(self, path: str) -> None:
-        Path(path).parent.mkdir(parents=True, exist_ok=True)
-        self._file = open(path, "ab")  # noqa: SIM115  (held open for the process's life)
-        self._last_flush = time.monotonic()
+def _reason(e: OSError) -> str:
+    return e.strerror or str(e)
 
-    def write(self, raw: bytes) -> None:
-        self._file.write(struct.pack(">Q", int(time.time() * 1e6)) + raw)
-        now = time.monotonic()
-        if now - self._last_flush >= self.FLUSH_EVERY_S:
-            self._file.flush()
-            self._last_flush = now
 
-    def close(self) -> None:
-        self._file.close()
+FAULT_REPEAT_S = 10.0  # a fault of a kind already told is told again at most this often
+
+
+class FaultLog:
+    """Unexpected exceptions of the MAVLink shell: counted by place and kind, told on stderr once
+    per kind (and then at most once every ``FAULT_REPEAT_S``), never raised into the loop."""
+
+    def __init__(self, name: str, clock: Callable[[], float] = time.monotonic) -> None:
+        self.name = name
+        self.clock = clock
+        self.counts: dict[tuple[str, str], int] = {}
+        self._told_s: dict[tuple[str, str], float] = {}
+
+    def record(self, where: str, exc: BaseException) -> None:
+        key = (where, type(exc).__name__)
+        n = self.counts.get(key, 0) + 1
+        self.counts[key] = n
+        now = self.clock()
+        if now - self._told_s.get(key, -float("inf")) < FAULT_REPEAT_S:
+            return
+        self._told_s[key] = now
+        frames = traceback.extract_tb(exc.__traceback__)
+        at = f" at {Path(frames[-1].filename).name}:{frames[-1].lineno}" if frames else ""
+        print(f"{self.name}: {where} failed: {type(exc).__name__}: {exc}{at} "
+              f"({n} so far; answered with the protocol's error, flying on)",
+              file=sys.stderr, flush=True)  # fmt: skip
+
+    @property
+    def total(self) -> int:
+        return sum(self.counts.values())
 
 
 SIGNING_EPOCH_S = 1420070400  # MAVLink 2 signing timestamps count 10 us from 2015-01-01
@@ -127,56 +165,83 @@ def _gets_through(msg) -> bool:
 
 
 def bind_address(host: str) -> str:
-    """Where our sockets bind to reach ``host``: loopback for loopback, else every interface."""
-    return "127.0.0.1" if host.startswith("127.") or host == "localhost" else "0.0.0.0"
+    """Where our sockets bind to reach ``host``: loopback for loopback, else the address of the
+    one interface the kernel routes ``host`` through (a connected UDP socket sends nothing)."""
+    if host.startswith("127.") or host == "localhost":
+        return "127.0.0.1"
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+        probe.connect((host, 9))  # no packet goes out: this only asks the routing table
+        return probe.getsockname()[0]
 
 
 class UdpLink:
-    """One UDP conversation with a ground port: a socket of ours, sending to ``remote``."""
+    """One UDP conversation with a ground port: a socket of ours, sending to ``remote``.
+
+    ``remote`` is the link's partner for good, as PX4's remote port is: streams and timers go
+    there whoever else writes to the socket. A request from another address is answered there
+    (the reply goes where the request came from), and moves nothing: one stray packet cannot take
+    a ground station's telemetry away. ``local_port`` is the socket's own port (0: any free one;
+    PX4's SITL binds 14580 + k - 1 for its API link and 18570 + k - 1 for its GCS link, so a second
+    autopilot for the same airship cannot start beside the first).
+    """
 
     muted = False  # the ground links are failed on purpose: nothing goes out but _gets_through
 
-    def __init__(self, remote: tuple[str, int], sysid: int, tlog: Tlog | None = None) -> None:
+    def __init__(self, remote: tuple[str, int], sysid: int, log: Callable[[bytes], None] | None = None,
+                 local_port: int = 0, bind: str | None = None) -> None:  # fmt: skip
         self.remote = remote
-        self.tlog = tlog
+        self.log = log  # the tlog's writer (Storage.log), or None
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.bind((bind_address(remote[0]), 0))
+        try:
+            self.sock.bind((bind or bind_address(remote[0]), local_port))
+        except OSError:
+            self.sock.close()
+            raise
         self.sock.setblocking(False)
+        self.local = self.sock.getsockname()
         self.mav = mavlink.MAVLink(None, srcSystem=sysid, srcComponent=AUTOPILOT_COMPONENT)
         self.mav.robust_parsing = True
-        self.peer: tuple[str, int] | None = None  # where replies go: the last sender, else remote
+        self.outbox: dict[tuple | None, collections.deque] = {}  # paced replies, by requester
 
-    def send(self, msg) -> None:
+    def send(self, msg, to: tuple[str, int] | None = None) -> None:
+        """``msg`` to ``to`` (a requester) or to the partner; may raise what packing raises."""
         if self.muted and not _gets_through(msg):
             return
         raw = msg.pack(self.mav)
-        if self.tlog is not None:
-            self.tlog.write(raw)
+        if self.log is not None:
+            self.log(raw)
         with contextlib.suppress(OSError):  # nobody listening yet is not an error on a UDP link
-            self.sock.sendto(raw, self.peer or self.remote)
+            self.sock.sendto(raw, to or self.remote)
 
-    def receive(self, stats: EndpointStats) -> list:
+    def receive(self, stats: EndpointStats, budget: int) -> list[tuple]:
+        """Up to ``budget`` messages waiting on the socket, each with the address it came from."""
         out = []
-        while True:
+        while len(out) < budget:
             try:
                 data, addr = self.sock.recvfrom(MAX_DATAGRAM)
             except (BlockingIOError, InterruptedError):
                 return out
             except OSError:
                 return out  # ICMP port unreachable from an earlier send, and the like
-            self.peer = addr
-            try:
-                msgs = self.mav.parse_buffer(data) or []
-            except Exception:  # pymavlink raises a variety of errors on hostile input
-                stats.malformed_bytes += len(data)
+            for msg in self._parse(data, stats):
+                out.append((msg, None if addr == self.remote else addr))
+        return out
+
+    def _parse(self, data: bytes, stats: EndpointStats) -> list:
+        try:
+            msgs = self.mav.parse_buffer(data) or []
+        except Exception:  # pymavlink raises a variety of errors on hostile input
+            stats.malformed_bytes += len(data)
+            return []
+        good = []
+        for msg in msgs:
+            if msg.get_type() == "BAD_DATA":
+                stats.malformed_bytes += len(getattr(msg, "data", b""))
                 continue
-            for msg in msgs:
-                if msg.get_type() == "BAD_DATA":
-                    stats.malformed_bytes += len(getattr(msg, "data", b""))
-                    continue
-                if self.tlog is not None:
-                    self.tlog.write(bytes(msg.get_msgbuf()))
-                out.append(msg)
+            if self.log is not None:
+                self.log(bytes(msg.get_msgbuf()))
+            good.append(msg)
+        return good
 
     def close(self) -> None:
         self.sock.close()
@@ -185,22 +250,21 @@ class UdpLink:
 class TcpClientLink(UdpLink):
     """One ground tool connected to the airship's TCP server port (ArduPilot's SITL habit)."""
 
-    def __init__(self, conn: socket.socket, sysid: int, tlog: Tlog | None = None) -> None:
+    def __init__(self, conn: socket.socket, sysid: int) -> None:
         self.remote = conn.getpeername()
-        self.tlog = tlog
+        self.log = None
         self.sock = conn
         self.sock.setblocking(False)
+        self.local = conn.getsockname()
         self.mav = mavlink.MAVLink(None, srcSystem=sysid, srcComponent=AUTOPILOT_COMPONENT)
         self.mav.robust_parsing = True
-        self.peer = None
+        self.outbox = {}
         self.closed = False
 
-    def send(self, msg) -> None:
+    def send(self, msg, to: tuple[str, int] | None = None) -> None:
         if self.closed or (self.muted and not _gets_through(msg)):
             return
         raw = msg.pack(self.mav)
-        if self.tlog is not None:
-            self.tlog.write(raw)
         try:
             self.sock.sendall(raw)
         except (BlockingIOError, InterruptedError):
@@ -208,9 +272,9 @@ class TcpClientLink(UdpLink):
         except OSError:
             self.closed = True
 
-    def receive(self, stats: EndpointStats) -> list:
+    def receive(self, stats: EndpointStats, budget: int) -> list[tuple]:
         out = []
-        while not self.closed:
+        while not self.closed and len(out) < budget:
             try:
                 data = self.sock.recv(MAX_DATAGRAM)
             except (BlockingIOError, InterruptedError):
@@ -221,12 +285,7 @@ class TcpClientLink(UdpLink):
             if not data:
                 self.closed = True
                 break
-            try:
-                msgs = self.mav.parse_buffer(data) or []
-            except Exception:
-                stats.malformed_bytes += len(data)
-                continue
-            out += [m for m in msgs if m.get_type() != "BAD_DATA"]
+            out += [(msg, None) for msg in self._parse(data, stats)]
         return out
 
 
@@ -274,18 +333,43 @@ class MavlinkEndpoint:
     target_source: Callable[[], TargetSetpoint | None] | None = None
     clock: Callable[[], float] = time.monotonic  # the protocols' timers: wall seconds
     host: str = "127.0.0.1"  # the ground station's machine: its API and GCS ports get the links
+    api_local_port: int = 0  # our end of the API link (0: any free port; PX4: 14580 + k - 1)
+    gcs_local_port: int = 0  # our end of the GCS link (0: any free port; PX4: 18570 + k - 1)
+    bind: str | None = None  # the address our sockets take (None: the one that reaches ``host``)
+    tlog_max_bytes: int = TLOG_MAX_BYTES_DEFAULT  # the tlog rotates past this (storage.py)
 
     def __post_init__(self) -> None:
         self.own = Address(self.sysid, AUTOPILOT_COMPONENT)
+        self.name = f"airswarm autopilot {self.sysid}"
         api = self.api_port if self.api_port is not None else API_BASE_PORT + self.sysid - 1
-        self.tlog = Tlog(self.tlog_path) if self.tlog_path else None
-        host = socket.gethostbyname(self.host)  # once: a name would be looked up at every send
-        self.links = [UdpLink((host, api), self.sysid, self.tlog)]
-        if self.gcs_port:
-            self.links.append(UdpLink((host, self.gcs_port), self.sysid))
+        self.storage = Storage(self.tlog_path, self.params_path, self.tlog_max_bytes, self.name)
+        self.faults = FaultLog(self.name, self.clock)
+        try:
+            host = socket.gethostbyname(self.host)  # once: a name would be looked up at every send
+            bind = self.bind or bind_address(host)
+        except OSError as e:
+            raise EndpointError(
+                f"the ground host {self.host!r} cannot be reached: {_reason(e)}"
+            ) from e
+        tlog = self.storage.log if self.tlog_path else None
+        self.links: list[UdpLink] = []
+        self.tcp = None
+        try:
+            self.links.append(self._open(
+                f"UDP {bind}:{self.api_local_port or 'any'} (our end of the API link)",
+                lambda: UdpLink((host, api), self.sysid, tlog, self.api_local_port, bind)))  # fmt: skip
+            if self.gcs_port:
+                self.links.append(self._open(
+                    f"UDP {bind}:{self.gcs_local_port or 'any'} (our end of the GCS link)",
+                    lambda: UdpLink((host, self.gcs_port), self.sysid, None, self.gcs_local_port, bind)))  # fmt: skip
+            if self.tcp_port is not None:
+                self.tcp = self._open(f"TCP {bind}:{self.tcp_port} (the MAVLink TCP server)",
+                                      lambda: TcpServer(self.tcp_port, bind))  # fmt: skip
+        except EndpointError:
+            for link in self.links:
+                link.close()
+            raise
         self.stats = EndpointStats()
-        tcp_address = bind_address(self.host)
-        self.tcp = TcpServer(self.tcp_port, tcp_address) if self.tcp_port is not None else None
         if self.signing is not None:
             for link_id, link in enumerate(self.links):
                 enable_signing(link.mav, self.signing, link_id)
@@ -301,17 +385,28 @@ class MavlinkEndpoint:
         self.schedule = TelemetrySchedule()
         self.telemetry = TelemetryBuilder(self.home, self.autopilot_type, self._heartbeat_modes)
         self.telemetry.uid = self.sysid
+        self.telemetry.storage = self.storage if self.tlog_path else None
         self._requested: list[int] = []  # REQUEST_MESSAGE ids to send once
         self.failures = Failures()  # injected on purpose; the node applies all but the links'
         self._heartbeat_wall_s = -float("inf")  # when the last heartbeat went out (``clock``)
+        self.world_lost = False  # no sensor frame for a while (the node says): told in telemetry
+        self.storage.start()
+
+    def _open(self, what: str, build):
+        try:
+            return build()
+        except OSError as e:
+            hint = ""
+            if e.errno == errno.EADDRINUSE:
+                hint = f": is another autopilot for airship {self.sysid} running?"
+            raise EndpointError(f"{what} cannot be had: {_reason(e)}{hint}") from e
 
     def close(self) -> None:
         if self.tcp is not None:
             self.tcp.close()
         for link in self.links:
             link.close()
-        if self.tlog is not None:
-            self.tlog.close()
+        self.storage.close()
 
     def _heartbeat_modes(self, mode: FlightMode, armed: bool) -> tuple[int, int]:
         return cp.heartbeat_modes(mode, armed, self.offboard.shows_offboard(mode))
@@ -330,40 +425,87 @@ class MavlinkEndpoint:
             return None
         try:
             return self.target_source()
-        except Exception:  # the process's hook failing must not stop the MAVLink loop
-            traceback.print_exc()
+        except Exception as e:  # the process's hook failing must not stop the MAVLink loop
+            self.faults.record("the target source", e)
             return None
 
     def poll(self, now_s: float, autopilot: Autopilot, p_ned_m) -> None:
-        """Read every pending message, answer it, and apply what it asks of the autopilot; then
-        the offboard watchdogs. ``now_s`` is the sim time, which the protocols do not use: they run
-        on the wall clock (``clock``, see the module's docstring)."""
+        """Read pending messages (at most ``MESSAGES_PER_POLL`` a link), answer them, and apply
+        what they ask of the autopilot; then the paced replies, the offboard watchdogs and the
+        storage's news. ``now_s`` is the sim time, which the protocols do not use: they run on the
+        wall clock (``clock``, see the module's docstring). Nothing a message does, however
+        malformed, raises out of here (``_handle``)."""
         if self.tcp is not None:
-            for conn in self.tcp.accept():
-                link = TcpClientLink(conn, self.sysid)
-                link.muted = self.failures.mavlink_off
-                if self.signing is not None:
-                    enable_signing(link.mav, self.signing, len(self.links))
-                self.links.append(link)
-            gone = [link for link in self.links if getattr(link, "closed", False)]
-            for link in gone:
-                link.close()
-                self.links.remove(link)
+            self._accept_tcp()
         for link in self.links:
-            for msg in link.receive(self.stats):
+            for msg, to in link.receive(self.stats, MESSAGES_PER_POLL):
                 self.stats.received += 1
-                if not is_for(msg, self.own):
-                    self.stats.not_for_us += 1
-                    continue
-                outcome = self._dispatch(msg, self.clock(), autopilot, p_ned_m)
+                self._handle(msg, to, link, autopilot, p_ned_m)
+            self._drain(link)
+        try:
+            watched = cp.VehicleState(mode=autopilot.mode, params=autopilot.params)  # all they read
+            outcome = self.offboard.tick(self.clock(), watched)
+            self._send_all(outcome)
+            self._apply(outcome, autopilot, None, None)
+        except Exception as e:
+            self.faults.record("the offboard watchdog", e)
+        for notice in self.storage.notices():
+            self._send_all(Outcome((statustext(notice.severity, notice.text),)))
+
+    def _accept_tcp(self) -> None:
+        for conn in self.tcp.accept():
+            link = TcpClientLink(conn, self.sysid)
+            link.muted = self.failures.mavlink_off
+            if self.signing is not None:
+                enable_signing(link.mav, self.signing, len(self.links))
+            self.links.append(link)
+        gone = [link for link in self.links if getattr(link, "closed", False)]
+        for link in gone:
+            link.close()
+            self.links.remove(link)
+
+    def _handle(self, msg, to, link: UdpLink, autopilot: Autopilot, p_ned_m) -> None:
+        """One message, answered on ``link`` (to ``to``, a requester other than the partner);
+        an exception in its handler is recorded and answered with the protocol's error."""
+        try:
+            if not is_for(msg, self.own):
+                self.stats.not_for_us += 1
+                return
+            outcome = self._dispatch(msg, self.clock(), autopilot, p_ned_m)
+            if msg.get_type() == "PARAM_REQUEST_LIST":
+                self._queue_list(link, to, outcome.messages)
+            else:
                 for reply in outcome.messages:
-                    link.send(reply)
-                    self.stats.sent += 1
-                self._apply(outcome, autopilot, link)
-        watched = cp.VehicleState(mode=autopilot.mode, params=autopilot.params)  # all they read
-        outcome = self.offboard.tick(self.clock(), watched)
-        self._send_all(outcome)
-        self._apply(outcome, autopilot, None)
+                    self._send(link, reply, to)
+            self._apply(outcome, autopilot, link, to)
+        except Exception as e:
+            self.faults.record(f"{msg.get_type()} from {_who(msg)}", e)
+            self.stats.faults = self.faults.total
+            for reply in error_replies(msg, e):
+                self._send(link, reply, to)
+
+    def _queue_list(self, link: UdpLink, to, values) -> None:
+        """A parameter list goes out paced (``LIST_BURST`` values a poll); asked again while one
+        is on its way to the same requester, the list on its way is the answer."""
+        if link.outbox.get(to):
+            self.stats.coalesced += 1
+            return
+        link.outbox[to] = collections.deque(values)
+
+    def _drain(self, link: UdpLink) -> None:
+        for to, queue in list(link.outbox.items()):
+            for _ in range(min(LIST_BURST, len(queue))):
+                self._send(link, queue.popleft(), to)
+            if not queue:
+                del link.outbox[to]
+
+    def _send(self, link: UdpLink, msg, to=None) -> None:
+        try:
+            link.send(msg, to)
+            self.stats.sent += 1
+        except Exception as e:  # a message that cannot be packed (a value out of its field's range)
+            self.faults.record(f"sending {msg.get_type()}", e)
+            self.stats.faults = self.faults.total
 
     def _dispatch(self, msg, wall_s: float, autopilot: Autopilot, p_ned_m) -> Outcome:
         kind = msg.get_type()
@@ -380,15 +522,17 @@ class MavlinkEndpoint:
     def tick(self, now_s: float) -> None:
         """Timers of the mission protocol (an upload's retries), on the wall clock (``now_s``,
         the sim time, is not used), answered on every link."""
-        self._send_all(self.missions.tick(self.clock()))
+        try:
+            self._send_all(self.missions.tick(self.clock()))
+        except Exception as e:
+            self.faults.record("the mission protocol's timers", e)
 
     def _send_all(self, outcome: Outcome) -> None:
         for link in self.links:
             for msg in outcome.messages:
-                link.send(msg)
-                self.stats.sent += 1
+                self._send(link, msg)
 
-    def _apply(self, outcome: Outcome, autopilot: Autopilot, link: UdpLink | None) -> None:
+    def _apply(self, outcome: Outcome, autopilot: Autopilot, link: UdpLink | None, to) -> None:
         """Apply the effects in order; a refusal is told on ``link`` (None: on every link)."""
         for effect in outcome.effects:
             if isinstance(effect, SetMessageInterval):
@@ -408,9 +552,9 @@ class MavlinkEndpoint:
                 if isinstance(effect, SetMode)
                 else apply_effect(autopilot, effect)
             ):
-                self._refused(effect, link)
+                self._refused(effect, link, to)
             elif isinstance(effect, SetParams) and self.params_path:
-                self.param_store.save(self.params_path)  # a restart keeps them
+                self.storage.save_params(self.param_store.file_text())  # a restart keeps them
 
     def set_failures(self, failures: Failures) -> None:
         """Put ``failures`` in force and say so on every link (before a mute, after an unmute)."""
@@ -423,8 +567,25 @@ class MavlinkEndpoint:
             for link in self.links:
                 link.muted = False
         for link in self.links:
-            link.send(text)
+            self._send(link, text)
             link.muted = failures.mavlink_off
+
+    def set_world_lost(self, lost: bool, quiet_s: float = 0.0) -> None:
+        """The world's sensor frames stopped (or came back): heartbeat CRITICAL and SYS_STATUS's
+        sensors unhealthy while they are missing, and a STATUSTEXT each way."""
+        if lost == self.world_lost:
+            return
+        self.world_lost = lost
+        self.telemetry.world_lost = lost
+        if lost:
+            text = f"no sensor frames from the world for {quiet_s:.0f} s"
+            self.send_event(mavlink.MAV_SEVERITY_CRITICAL, text)
+            print(
+                f"{self.name}: {text}; the airship is not controlled", file=sys.stderr, flush=True
+            )
+        else:
+            self.send_event(mavlink.MAV_SEVERITY_NOTICE, "sensor frames from the world again")
+            print(f"{self.name}: sensor frames from the world again", file=sys.stderr, flush=True)
 
     def _set_mode(self, autopilot: Autopilot, effect: SetMode) -> bool:
         """A mode change ends OFFBOARD and FOLLOW_TARGET (an Engage effect after it renews them);
@@ -434,10 +595,12 @@ class MavlinkEndpoint:
             self.offboard.release()
         return applied
 
-    def _refused(self, effect, link: UdpLink | None) -> None:
+    def _refused(self, effect, link: UdpLink | None, to=None) -> None:
         text = statustext(mavlink.MAV_SEVERITY_WARNING, f"refused: {type(effect).__name__}")
-        for target in [link] if link is not None else self.links:
-            target.send(text)
+        if link is not None:
+            self._send(link, text, to)
+        else:
+            self._send_all(Outcome((text,)))
 
     def send_telemetry(self, m: Measurement, autopilot: Autopilot) -> None:
         """Every stream due at the measurement's sim time, and any one-off requested messages."""
@@ -450,17 +613,19 @@ class MavlinkEndpoint:
             self._mission_seq = progress
             due.append(mavlink.MAVLINK_MSG_ID_MISSION_CURRENT)
         for msg_id in due:
-            if msg_id == mavlink.MAVLINK_MSG_ID_MISSION_CURRENT:
-                msg = mission_current_for(autopilot)
-            else:
-                msg = self.telemetry.build(msg_id, m, autopilot)
+            try:
+                if msg_id == mavlink.MAVLINK_MSG_ID_MISSION_CURRENT:
+                    msg = mission_current_for(autopilot)
+                else:
+                    msg = self.telemetry.build(msg_id, m, autopilot)
+            except Exception as e:  # one stream that cannot be built must not silence the rest
+                self.faults.record(f"building telemetry message {msg_id}", e)
+                continue
             if msg is None:
                 continue
             if msg_id == mavlink.MAVLINK_MSG_ID_HEARTBEAT:
                 self._heartbeat_wall_s = self.clock()
-            for link in self.links:
-                link.send(msg)
-                self.stats.sent += 1
+            self._send_all(Outcome((msg,)))
 
     def heartbeat_if_quiet(self, autopilot: Autopilot) -> None:
         """A heartbeat now if none went out for `HEARTBEAT_WALL_S` of wall time (and there has
@@ -472,7 +637,41 @@ class MavlinkEndpoint:
 
     def send_event(self, severity: int, text: str, kind: str = "", seq: int = -1) -> None:
         """An autopilot event as STATUSTEXT (and MISSION_ITEM_REACHED for a reached item)."""
-        for link in self.links:
-            link.send(statustext(severity, text))
-            if kind == "reached" and seq >= 0:
-                link.send(mission_item_reached_message(seq))
+        messages = [statustext(severity, text)]
+        if kind == "reached" and seq >= 0:
+            messages.append(mission_item_reached_message(seq))
+        self._send_all(Outcome(tuple(messages)))
+
+
+def _who(msg) -> str:
+    return f"{msg.get_srcSystem()}/{msg.get_srcComponent()}"
+
+
+def error_replies(msg, exc: BaseException) -> tuple:
+    """The protocol's own error for a request whose handler failed: COMMAND_ACK FAILED,
+    MISSION_ACK ERROR, PARAM_ERROR; a STATUSTEXT naming the failure in every case. Built from the
+    header and plain fields only, so that it cannot fail the way the handler did."""
+    kind = msg.get_type()
+    partner = sender_of(msg)
+    text = statustext(mavlink.MAV_SEVERITY_ERROR, f"{kind} failed: {type(exc).__name__}")
+    try:
+        if kind in ("COMMAND_LONG", "COMMAND_INT", "SET_MODE"):
+            command = mavlink.MAV_CMD_DO_SET_MODE if kind == "SET_MODE" else int(msg.command)
+            return text, mavlink.MAVLink_command_ack_message(
+                command & 0xFFFF, mavlink.MAV_RESULT_FAILED, 0, 0,
+                partner.system_id, partner.component_id,
+            )  # fmt: skip
+        if kind.startswith("MISSION_") and kind != "MISSION_ACK":
+            mission_type = int(getattr(msg, "mission_type", 0)) & 0xFF
+            return text, mission_ack_message(partner, mavlink.MAV_MISSION_ERROR, mission_type)
+        if kind.startswith("PARAM_"):
+            name = param_name(getattr(msg, "param_id", ""))
+            index = int(getattr(msg, "param_index", -1))
+            index = index if -32768 <= index <= 32767 else -1
+            return text, mavlink.MAVLink_param_error_message(
+                partner.system_id, partner.component_id, param_id_bytes(name[:16]), index,
+                mavlink.MAV_PARAM_ERROR_PERMISSION_DENIED,
+            )  # fmt: skip
+    except Exception:  # the message is too strange even for that: the STATUSTEXT alone
+        pass
+    return (text,)

@@ -62,8 +62,9 @@ _KINDS = ("PARAM_REQUEST_LIST", "PARAM_REQUEST_READ", "PARAM_SET")
 
 
 def param_id_bytes(name: str) -> bytes:
-    """A parameter name as PARAM_VALUE's 16-byte field."""
-    raw = name.encode("ascii")
+    """A parameter name as PARAM_VALUE's 16-byte field; a character that is not ASCII (a hostile
+    PARAM_SET's name, echoed in its PARAM_ERROR) goes out as '?'."""
+    raw = name.encode("ascii", errors="replace")
     if len(raw) > PARAM_ID_CHARS:
         raise ValueError(f"parameter name {name!r} is longer than {PARAM_ID_CHARS} characters")
     return raw.ljust(PARAM_ID_CHARS, b"\0")
@@ -132,15 +133,18 @@ class ParamStore:
 
     def save(self, path: str | os.PathLike[str]) -> None:
         """Write the non-default values to ``path`` atomically (temp file + os.replace)."""
-        path = Path(path)
+        text = self.file_text()
+        write_atomically(Path(path), lambda f: f.write(text.encode("utf-8")))
+
+    def file_text(self) -> str:
+        """The parameter file's text: the non-default values, as ``save`` writes them."""
         changed = {
             name: value
             for name, value in self._params.values.items()
             if value != PARAM_DEFS[name].default
         }
         document = {"format": FILE_FORMAT, "version": FILE_VERSION, "values": changed}
-        text = json.dumps(document, indent=2, sort_keys=True) + "\n"
-        write_atomically(path, lambda f: f.write(text.encode("utf-8")))
+        return json.dumps(document, indent=2, sort_keys=True) + "\n"
 
 
 class ParamProtocol:

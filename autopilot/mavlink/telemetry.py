@@ -33,6 +33,14 @@ SENSORS = (
     | M.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
     | M.MAV_SYS_STATUS_SENSOR_BATTERY
 )  # what the emulated airship carries; all present, enabled and healthy
+WORLD_SENSORS = (
+    M.MAV_SYS_STATUS_SENSOR_3D_GYRO
+    | M.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+    | M.MAV_SYS_STATUS_SENSOR_3D_MAG
+    | M.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
+    | M.MAV_SYS_STATUS_SENSOR_DIFFERENTIAL_PRESSURE
+    | M.MAV_SYS_STATUS_SENSOR_GPS
+)  # what the world's sensor frames carry: unhealthy while none arrive
 
 CAPABILITIES = (
     M.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT
@@ -117,6 +125,8 @@ class TelemetryBuilder:
         self.battery = Battery()
         self.uid = 0  # the endpoint sets its system id
         self.failures = Failures()  # the endpoint's, kept current: SYS_STATUS health tells of them
+        self.storage = None  # the endpoint's Storage when it logs: SYS_STATUS's logging bit
+        self.world_lost = False  # no sensor frames: heartbeat CRITICAL, the sensors unhealthy
 
     def build(self, msg_id: int, m: Measurement, ap: Autopilot):
         """The message with this id, or None if this builder does not make it."""
@@ -127,6 +137,8 @@ class TelemetryBuilder:
     def heartbeat(self, m: Measurement, ap: Autopilot):
         base, custom = self.heartbeat_modes(ap.mode, ap.armed)
         status = M.MAV_STATE_ACTIVE if ap.armed else M.MAV_STATE_STANDBY
+        if self.world_lost:  # PX4 says CRITICAL when it has lost what it flies by
+            status = M.MAV_STATE_CRITICAL
         return M.MAVLink_heartbeat_message(
             M.MAV_TYPE_AIRSHIP, self.autopilot_type, base, custom, status, 3
         )
@@ -140,6 +152,11 @@ class TelemetryBuilder:
             f.thrusters_off or f.surfaces_off or f.surfaces_stuck
         ):  # injected: the outputs are not ok
             healthy &= ~M.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
+        if self.storage is not None:  # a tlog is kept: logging present, healthy while it writes
+            present |= M.MAV_SYS_STATUS_LOGGING
+            healthy |= M.MAV_SYS_STATUS_LOGGING if self.storage.logging_ok else 0
+        if self.world_lost:
+            healthy &= ~WORLD_SENSORS
         return M.MAVLink_sys_status_message(present, present, healthy, 100, volts_mv, amps_ca, remaining,
                                             0, 0, 0, 0, 0, 0)  # fmt: skip
 
