@@ -13,14 +13,12 @@ import csv
 import json
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 
 from airswarm.up import stop_processes
 
-UP_TIMEOUT_S = 120.0
 UP_STOP_TIMEOUT_S = 30.0  # longer than `up` takes to stop its own children
 
 
@@ -66,6 +64,9 @@ def run_fly(args) -> int:
             check=False,
         )  # fmt: skip
         result = "finished" if gcs.returncode == 0 else "NOT finished"
+    except FlyError as e:
+        print(f"airswarm fly: {e}", file=sys.stderr, flush=True)
+        return 1
     finally:
         stop_processes([up], UP_STOP_TIMEOUT_S)
     logs = _read_logs(state, args.airships)
@@ -80,19 +81,21 @@ def run_fly(args) -> int:
 
 
 def _wait_up(up: subprocess.Popen, n: int) -> list[dict]:
+    """``up``'s line for each airship, which it prints once the airship answers MAVLink (``up``
+    has its own time limit, --ready-timeout-s, and says which airship failed and why)."""
     lines = []
-    deadline = time.monotonic() + UP_TIMEOUT_S
     while len(lines) < n:
         line = up.stdout.readline()
         if not line:
-            raise SystemExit(
-                f"airswarm fly: airswarm up exited ({up.poll()}) before the swarm was up"
-            )
+            raise FlyError(f"airswarm up exited ({up.wait()}) before every airship was up; its "
+                           f"lines above say why")  # fmt: skip
         if line.startswith("{"):
             lines.append(json.loads(line))
-        if time.monotonic() > deadline:
-            raise SystemExit("airswarm fly: the swarm did not come up in time")
     return lines
+
+
+class FlyError(Exception):
+    """What ended the main job early, in a sentence for the terminal."""
 
 
 def _read_logs(state: Path, n: int) -> dict[int, dict[str, np.ndarray]]:

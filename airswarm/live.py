@@ -16,9 +16,12 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import json
+import os
 import signal
 import sys
 import threading
+import time
 
 from airswarm.scenario import Scenario, ScenarioError, load_scenario
 from autopilot.params import PARAM_DEFS
@@ -92,6 +95,7 @@ def autopilot_main(args: argparse.Namespace) -> int:
     from sim_bridge.zenoh_config import airship_node, build_config, use_runtime_threads
 
     use_runtime_threads()  # a cut radio link must not stall the world link for 10 s
+    _die_on_thread_failure(f"airswarm autopilot {args.sysid}")
     security = _mesh_security(args.mesh_config, airship_node(args.sysid))
     world_link, radio = _checked(lambda: autopilot_mesh_options(args, security))
     scenario = _load(args.scenario)
@@ -107,55 +111,128 @@ def autopilot_main(args: argparse.Namespace) -> int:
         spec = next((a for a in scenario.airships if a.sysid == args.sysid), None)
         if spec is not None and spec.mode == "mission":
             autopilot.set_mode(FlightMode.MISSION)
-    from autopilot.mavlink.endpoint import MavlinkEndpoint, signing_key
+    from autopilot.mavlink.endpoint import EndpointError, MavlinkEndpoint, signing_key
     from autopilot.mavlink.geo import Home
 
+    name = f"airswarm autopilot {args.sysid}"
     home = Home(*(args.home if args.home else scenario_home(scenario)))
-    endpoint = _checked_endpoint(lambda: MavlinkEndpoint(
-        args.sysid,
-        home,
-        api_port=args.api_port,
-        gcs_port=args.gcs_port or None,
-        params_path=args.params_file,
-        tlog_path=args.tlog,
-        tcp_port=args.tcp_port,
-        host=args.mavlink_host,
-        signing=signing_key(args.signing_key) if args.signing_key else None,
-    ), args.mavlink_host)  # fmt: skip
+    api_port = args.api_port if args.api_port is not None else API_BASE_PORT + args.sysid - 1
+    try:
+        endpoint = MavlinkEndpoint(
+            args.sysid,
+            home,
+            api_port=api_port,
+            gcs_port=args.gcs_port or None,
+            params_path=args.params_file,
+            tlog_path=args.tlog,
+            tlog_max_bytes=int(args.tlog_max_mb * 1024 * 1024),
+            tcp_port=args.tcp_port,
+            host=args.mavlink_host,
+            bind=args.mavlink_bind,
+            api_local_port=api_port + API_LOCAL_OFFSET if args.api_local_port is None else args.api_local_port,
+            gcs_local_port=GCS_LOCAL_BASE_PORT + args.sysid - 1 if args.gcs_local_port is None else args.gcs_local_port,
+            signing=signing_key(args.signing_key) if args.signing_key else None,
+        )  # fmt: skip
+    except EndpointError as e:
+        print(f"{name}: {e}", file=sys.stderr)
+        return 2
     store = endpoint.param_store  # values a previous run saved (PARAM_SET) win over the scenario's
-    for name, value in scenario.autopilot_params if scenario else ():
-        if store[name] == PARAM_DEFS[name].default:
-            store.set(name, value)
+    for pname, value in scenario.autopilot_params if scenario else ():
+        if store[pname] == PARAM_DEFS[pname].default:
+            store.set(pname, value)
     autopilot.set_params(store.params)
     if scenario and scenario.mission and not scenario.controller.is_swarm:
         endpoint.missions.load_mission(scenario.mission)
-    with contextlib.ExitStack() as sessions:
-        session = sessions.enter_context(zenoh.open(build_config(world_link)))
-        swarm_session = session  # shared, unless the swarm has its radio apart from the world link
-        if radio is not None:
-            try:
-                swarm_session = sessions.enter_context(zenoh.open(build_config(radio)))
-            except zenoh.ZError as e:  # a client whose router is not up yet fails to open
-                print(f"airswarm: the swarm radio cannot open: {e}", file=sys.stderr)
-                endpoint.close()
-                return 1
-        swarm = _swarm_node(args, swarm_session, autopilot) if args.controller != "none" else None
-        if swarm is not None:  # FOLLOW_TARGET from the ground tracks the target the mesh reports
-            endpoint.target_source = swarm.target_setpoint
-        node = AutopilotNode(
-            autopilot, session, args.sysid, args.world_id, mavlink=endpoint, swarm=swarm,
-            schedule=scenario.failure_schedule(args.sysid) if scenario else None,
-            kill_at_s=scenario.kill_time_s(args.sysid) if scenario else None,
-        )  # fmt: skip
-        _stop_on_signals(node.stop)
-        worker = threading.Thread(target=node.run, name=f"autopilot-{args.sysid}", daemon=True)
-        worker.start()
-        while worker.is_alive():
-            worker.join(0.2)
-        if swarm is not None:
-            swarm.close()
-    endpoint.close()
+    try:
+        with contextlib.ExitStack() as sessions:
+            session = sessions.enter_context(zenoh.open(build_config(world_link)))
+            if _already_flown(session, args.world_id, args.sysid):
+                print(f"{name}: airship {args.sysid} of world {args.world_id!r} already has an autopilot "
+                      f"(its liveliness token is on the mesh); refusing to start a second one",
+                      file=sys.stderr)  # fmt: skip
+                return 2
+            swarm_session = (
+                session  # shared, unless the swarm has its radio apart from the world link
+            )
+            if radio is not None:
+                try:
+                    swarm_session = sessions.enter_context(zenoh.open(build_config(radio)))
+                except zenoh.ZError as e:  # a client whose router is not up yet fails to open
+                    print(f"{name}: the swarm radio cannot open: {e}", file=sys.stderr)
+                    return 1
+            swarm = (
+                _swarm_node(args, swarm_session, autopilot) if args.controller != "none" else None
+            )
+            if (
+                swarm is not None
+            ):  # FOLLOW_TARGET from the ground tracks the target the mesh reports
+                endpoint.target_source = swarm.target_setpoint
+            node = AutopilotNode(
+                autopilot, session, args.sysid, args.world_id, mavlink=endpoint, swarm=swarm,
+                schedule=scenario.failure_schedule(args.sysid) if scenario else None,
+                kill_at_s=scenario.kill_time_s(args.sysid) if scenario else None,
+                on_ready=lambda: _say_ready(args.sysid, endpoint),
+            )  # fmt: skip
+            _stop_on_signals(node.stop)
+            worker = threading.Thread(target=node.run, name=f"autopilot-{args.sysid}", daemon=True)
+            worker.start()
+            while worker.is_alive():
+                worker.join(0.2)
+            if swarm is not None:
+                swarm.close()
+    finally:
+        endpoint.close()
     return 0
+
+
+API_LOCAL_OFFSET = 40  # our end of the API link: API port + 40 (PX4's SITL: 14580 + k - 1)
+GCS_LOCAL_BASE_PORT = 18570  # our end of the GCS link: 18570 + k - 1, as PX4's SITL
+API_BASE_PORT = 14540  # airship k's API port: 14540 + k - 1 (MAVSDK's udpin://0.0.0.0:14540)
+DUPLICATE_WINDOW_S = 1.0  # how long a starting autopilot looks for another of its airship
+READY_EVENT = "ready"  # the autopilot's line on stdout once it flies and answers MAVLink
+
+
+def _say_ready(sysid: int, endpoint) -> None:
+    """One JSON line on stdout: this airship has its first frame answered and MAVLink polled.
+
+    ``airswarm up`` waits for it, then asks the airship over MAVLink before it reports it up."""
+    local = endpoint.links[0].local
+    print(json.dumps({"event": READY_EVENT, "sysid": sysid, "mavlink_local": [local[0], local[1]]}),
+          flush=True)  # fmt: skip
+
+
+def _already_flown(
+    session, world_id: str, sysid: int, window_s: float = DUPLICATE_WINDOW_S
+) -> bool:
+    """True if another autopilot holds this airship's liveliness token on the mesh. Asked for
+    ``window_s`` (wall time): a new peer meets the peers beyond the world by gossip within tens of
+    milliseconds, and only then sees their tokens."""
+    from sim_bridge import lockstep
+
+    key = lockstep.autopilot_token_key(world_id, sysid)
+    deadline = time.monotonic() + window_s
+    while True:
+        if any(reply.ok is not None for reply in session.liveliness().get(key, timeout=0.2)):
+            return True
+        if time.monotonic() >= deadline:
+            return False
+        time.sleep(0.1)
+
+
+def _die_on_thread_failure(name: str) -> None:
+    """A thread that dies of an exception takes its process down: a line on stderr saying which
+    thread and why, then exit status 70 (EX_SOFTWARE). An airship whose control loop has ended
+    must not look alive to the world, the mesh or a ground station."""
+    default = threading.excepthook
+
+    def hook(info) -> None:
+        default(info)  # the traceback, as Python prints it
+        thread = info.thread.name if info.thread is not None else "?"
+        print(f"{name}: thread {thread!r} died ({info.exc_type.__name__}: {info.exc_value}); "
+              f"stopping with status 70", file=sys.stderr, flush=True)  # fmt: skip
+        os._exit(70)
+
+    threading.excepthook = hook
 
 
 def router_main(args: argparse.Namespace) -> int:
@@ -238,15 +315,6 @@ def _mesh_security(path: str | None, name: str):
     from sim_bridge.zenoh_config import load_mesh_security
 
     return _checked(lambda: load_mesh_security(path, name))
-
-
-def _checked_endpoint(build, host: str):
-    """``build()`` of the MAVLink endpoint, or exit 2 when its host or ports cannot be had."""
-    try:
-        return build()
-    except OSError as e:  # an unknown --mavlink-host, a TCP port in use
-        print(f"airswarm: MAVLink with ground host {host}: {e.strerror or e}", file=sys.stderr)
-        raise SystemExit(2) from None
 
 
 def _checked(build):
@@ -335,8 +403,25 @@ def build_parser() -> argparse.ArgumentParser:
         "--mavlink-host", default="127.0.0.1", metavar="ADDRESS",
         help="the ground station's machine, whose API and GCS ports get MAVLink (PX4's -t)",
     )  # fmt: skip
+    a.add_argument(
+        "--api-local-port", type=int, default=None, metavar="PORT",
+        help="our end of the API link (default API port + 40, PX4's 14580 + k - 1; 0: any free one)",
+    )  # fmt: skip
+    a.add_argument(
+        "--gcs-local-port", type=int, default=None, metavar="PORT",
+        help="our end of the GCS link (default 18570 + sysid - 1, as PX4; 0: any free one)",
+    )  # fmt: skip
+    a.add_argument(
+        "--mavlink-bind", default=None, metavar="ADDRESS",
+        help="the address the MAVLink sockets take (default: loopback, or the one interface that "
+        "reaches --mavlink-host; 0.0.0.0: every interface)",
+    )  # fmt: skip
     a.add_argument("--params-file", default=None, help="JSON file the parameters persist in")
     a.add_argument("--tlog", default=None, help="telemetry log (.tlog) of the API link")
+    a.add_argument(
+        "--tlog-max-mb", type=float, default=64.0,
+        help="the tlog moves to NAME.1 past this size, in MiB (default 64; two files at most)",
+    )  # fmt: skip
     a.add_argument("--tcp-port", type=int, default=None, help="also serve MAVLink on this TCP port")
     a.add_argument(
         "--signing-key",
@@ -368,9 +453,77 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def join_negative_values(argv: list[str], options: tuple[str, ...] = ("--home",)) -> list[str]:
+    """``--home -22.8,-47.1,600`` as ``--home=-22.8,-47.1,600``: argparse takes a value that starts
+    with '-' (and is not one plain number) for an option of its own, so a home south of the
+    equator or west of Greenwich would be refused as written."""
+    out, i = [], 0
+    while i < len(argv):
+        if argv[i] in options and i + 1 < len(argv) and argv[i + 1][:2].lstrip("-")[:1].isdigit():
+            out.append(f"{argv[i]}={argv[i + 1]}")
+            i += 2
+        else:
+            out.append(argv[i])
+            i += 1
+    return out
+
+
+def autopilot_argv(**options) -> list[str]:
+    """The arguments of ``python -m airswarm.live autopilot`` that mean ``options`` (the autopilot
+    parser's own names: ``sysid=2, home=(-22.8, -47.1, 600.0), swarm_connect=[...]``; None leaves
+    an option out). Every value goes as ``--name=value`` (so a negative number stays a value),
+    and the result is parsed back with the autopilot's own parser and checked to mean the same:
+    ``airswarm up`` and the autopilot share one definition of the options."""
+    argv = []
+    for dest, value in options.items():
+        if value is None:
+            continue
+        flag = "--" + dest.replace("_", "-")
+        if dest == "home":
+            argv.append(f"{flag}={','.join(repr(float(v)) for v in value)}")
+        elif isinstance(value, list | tuple):
+            argv += [f"{flag}={v}" for v in value]
+        else:
+            argv.append(f"{flag}={value}")
+    parsed = vars(build_parser().parse_args(["autopilot", *argv]))
+    for dest, value in options.items():
+        if value is None:
+            continue
+        got = parsed.get(dest)
+        want = list(value) if isinstance(value, list) else value
+        if dest == "home":
+            got, want = tuple(got), tuple(float(v) for v in value)
+        if got != want and str(got) != str(want):
+            raise ValueError(f"autopilot option {dest}={value!r} reads back as {got!r}")
+    return argv
+
+
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    argv = sys.argv[1:] if argv is None else argv
+    die_with_parent()
+    args = build_parser().parse_args(join_negative_values(argv))
     return args.func(args)
+
+
+PARENT_PID_ENV = "AIRSWARM_PARENT_PID"  # set by ``airswarm up`` for the processes it starts
+
+
+def die_with_parent() -> None:
+    """A process started by ``airswarm up`` ends when ``up`` ends, however ``up`` ended (even by
+    SIGKILL): Linux's parent-death signal, SIGTERM, set here first thing. If ``up`` is already
+    gone by now, this process stops at once."""
+    parent = os.environ.get(PARENT_PID_ENV)
+    if not parent or not sys.platform.startswith("linux"):
+        return
+    import ctypes
+
+    PR_SET_PDEATHSIG = 1  # linux/prctl.h
+    libc = ctypes.CDLL(None, use_errno=True)
+    libc.prctl(PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0)
+    if os.getppid() != int(parent):
+        print("airswarm: the airswarm up that started this process is gone; stopping",
+              file=sys.stderr)  # fmt: skip
+        raise SystemExit(1)
 
 
 if __name__ == "__main__":

@@ -1,23 +1,50 @@
 """``airswarm up``: the world, N autopilot processes and the mesh, until SIGINT or SIGTERM.
 
-Every child is started here and stopped here: on a signal, on the world's exit, and when this
-process is killed it takes its children with it at the next chance (they are also in its process
-group, so Ctrl-C at a terminal reaches them directly). An autopilot that crashes leaves its airship
-uncontrolled in the world, as a real one would; the rest fly on.
+What it promises, and how:
+
+* **It starts only what can fly.** The ports every airship needs (our ends of its MAVLink links,
+  PX4's 14580 + k - 1 and 18570 + k - 1, and its TCP port) are checked first: a fleet already
+  running on them is refused with one line, before anything starts. The kernels are compiled once
+  before any process starts (airswarm/warmup.py), not by every process at the same time.
+* **An airship is reported once it flies.** Each autopilot says on stdout when it has answered its
+  first sensor frame; ``up`` then asks it over MAVLink (a PARAM_REQUEST_READ to its API link) and
+  reports the airship only when the answer comes: ``airship k: ...`` or, with ``--json``, one
+  JSON line ``{"sysid", "pid", "mavlink"}`` per airship, in system-id order.
+* **It tells the truth about its children.** Their lines reach the terminal marked with whose they
+  are. An autopilot killed by a signal from outside (the scenario's kill, a test's SIGKILL: a
+  dropped agent) leaves its airship drifting, and the rest fly on; an autopilot that ends by itself
+  (a crash, a refused start) stops the fleet with exit status 1 and its last line, unless
+  ``--on-crash restart`` (start it again) or ``continue`` says otherwise. The world's end ends the
+  fleet.
+* **Its children end with it,** whatever ends it: a signal stops them (SIGTERM, then SIGKILL after
+  ``STOP_TIMEOUT_S``), and if ``up`` itself is SIGKILLed, Linux's parent-death signal ends them
+  (airswarm/live.py, ``die_with_parent``).
 """
 
 from __future__ import annotations
 
+import collections
+import contextlib
 import json
+import os
 import signal
 import socket
 import subprocess
 import sys
 import threading
 import time
+from dataclasses import dataclass, field
 from pathlib import Path
 
-from airswarm.live import MESH_CONFIG_HELP, parse_home
+from airswarm.live import (
+    API_LOCAL_OFFSET,
+    GCS_LOCAL_BASE_PORT,
+    MESH_CONFIG_HELP,
+    PARENT_PID_ENV,
+    READY_EVENT,
+    autopilot_argv,
+    parse_home,
+)
 from autopilot.mavlink.endpoint import API_BASE_PORT, GCS_PORT
 from sim_bridge.zenoh_config import (
     WORLD_NODE,
@@ -27,6 +54,9 @@ from sim_bridge.zenoh_config import (
 )
 
 STOP_TIMEOUT_S = 10.0
+READY_TIMEOUT_S = 180.0  # default wall time an airship has to answer MAVLink after its start
+PROBE_EVERY_S = 0.5  # how often an airship that has not answered is asked again
+RESTARTS_MAX = 3  # --on-crash restart gives up on an airship after this many restarts
 
 
 def free_tcp_port() -> int:
@@ -35,88 +65,301 @@ def free_tcp_port() -> int:
         return s.getsockname()[1]
 
 
-def run_up(args) -> int:
-    scenario_args = ["--scenario", args.scenario] if args.scenario else []
-    proto = "tcp"
-    mesh_args = []
-    if args.mesh_config:  # checked here once, so a bad file stops before anything starts
+class UpError(Exception):
+    """What keeps the fleet from starting or flying on, in one sentence for the terminal."""
+
+
+@dataclass
+class Child:
+    """One process ``up`` started: its command, its pipes' last lines, its ready line."""
+
+    name: str
+    cmd: list[str]
+    sysid: int | None = None  # an autopilot's airship (None: the world)
+    proc: subprocess.Popen | None = None
+    ready: dict | None = None
+    restarts: int = 0
+    last_lines: collections.deque = field(default_factory=lambda: collections.deque(maxlen=5))
+    _ready_event: threading.Event = field(default_factory=threading.Event)
+
+    def start(self, stdout_to_terminal: bool) -> None:
+        env = dict(os.environ, **{PARENT_PID_ENV: str(os.getpid())})
+        self.ready, self._ready_event = None, threading.Event()
+        self.proc = subprocess.Popen(self.cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                     text=True, errors="replace", env=env)  # fmt: skip
+        tag = f"[{self.name}] "
+        threading.Thread(target=self._read, args=(self.proc.stdout, tag, stdout_to_terminal, True),
+                         daemon=True, name=f"{self.name} stdout").start()  # fmt: skip
+        threading.Thread(target=self._read, args=(self.proc.stderr, tag, True, False),
+                         daemon=True, name=f"{self.name} stderr").start()  # fmt: skip
+
+    def _read(self, pipe, tag: str, show: bool, is_stdout: bool) -> None:
+        for line in pipe:
+            line = line.rstrip("\n")
+            if is_stdout and line.startswith("{") and f'"{READY_EVENT}"' in line:
+                self.ready = {}
+                with contextlib.suppress(ValueError):
+                    self.ready = json.loads(line)
+                self._ready_event.set()
+                continue
+            if not is_stdout:
+                self.last_lines.append(line)
+            if show:
+                print(tag + line, file=sys.stderr, flush=True)
+
+    def wait_ready(self, timeout_s: float) -> bool:
+        return self._ready_event.wait(timeout_s)
+
+    def why(self) -> str:
+        """The child's last words, for a person: its last line on stderr, or its exit status."""
+        code = self.proc.returncode if self.proc else None
+        status = _describe_exit(code)
+        lines = [line for line in self.last_lines if line.strip()]
+        return f"{status}: {lines[-1].strip()}" if lines else status
+
+
+def _describe_exit(code: int | None) -> str:
+    if code is None:
+        return "still running"
+    if code < 0:
         try:
-            proto = endpoint_protocol(load_mesh_security(args.mesh_config, WORLD_NODE))
-        except MeshConfigError as e:
-            print(f"airswarm up: {e}", file=sys.stderr)
-            return 2
-        mesh_args = ["--mesh-config", str(Path(args.mesh_config).absolute())]
-    if args.swarm_port is not None and args.controller == "none":
-        print("airswarm up: --swarm-port needs a swarm --controller", file=sys.stderr)
-        return 2
-    world_port = args.world_port or free_tcp_port()
-    endpoint = f"{proto}/127.0.0.1:{world_port}"
-    swarm_seed = None  # the swarm's own sessions (radios): airship 1 listens here, the rest dial it
-    if args.swarm_port is not None:
-        swarm_seed = f"{proto}/127.0.0.1:{args.swarm_port or free_tcp_port()}"
-    state_dir = Path(args.state_dir)
-    state_dir.mkdir(parents=True, exist_ok=True)
-    python = sys.executable
-    children: list[tuple[str, subprocess.Popen]] = []
-    stop = threading.Event()
+            return f"killed by {signal.Signals(-code).name}"
+        except ValueError:
+            return f"killed by signal {-code}"
+    return f"exited with status {code}"
 
-    def on_signal(signum, _frame):
-        stop.set()
 
-    signal.signal(signal.SIGINT, on_signal)
-    signal.signal(signal.SIGTERM, on_signal)
+def run_up(args) -> int:
     try:
-        world = subprocess.Popen(
-            [python, "-m", "airswarm.live", "world", "--airships", str(args.airships), "--listen", endpoint,
-             "--speedup", str(args.speedup), *scenario_args, *mesh_args],
-            stdout=subprocess.DEVNULL if args.json else None,
+        return _Fleet(args).run()
+    except UpError as e:
+        print(f"airswarm up: {e}", file=sys.stderr, flush=True)
+        return 2
+
+
+class _Fleet:
+    def __init__(self, args) -> None:
+        self.args = args
+        self.stop = threading.Event()
+        self.children: list[Child] = []
+
+    def run(self) -> int:
+        args = self.args
+        proto, mesh_args = self._mesh()
+        if args.swarm_port is not None and args.controller == "none":
+            raise UpError("--swarm-port needs a swarm --controller")
+        self._check_ports()
+        state_dir = Path(args.state_dir)
+        try:
+            state_dir.mkdir(parents=True, exist_ok=True)
+        except OSError as e:
+            raise UpError(f"the state directory {state_dir} cannot be made: {e.strerror}") from None
+        signal.signal(signal.SIGINT, lambda *_: self.stop.set())
+        signal.signal(signal.SIGTERM, lambda *_: self.stop.set())
+        try:
+            self._warm_up()
+            if self.stop.is_set():
+                return 0
+            world_port = args.world_port or free_tcp_port()
+            endpoint = f"{proto}/127.0.0.1:{world_port}"
+            scenario_args = ["--scenario", args.scenario] if args.scenario else []
+            world = Child("world", [sys.executable, "-m", "airswarm.live", "world", "--airships",
+                                    str(args.airships), "--listen", endpoint, "--speedup", str(args.speedup),
+                                    *scenario_args, *mesh_args])  # fmt: skip
+            world.start(stdout_to_terminal=not args.json)
+            self.children.append(world)
+            for k in range(1, args.airships + 1):
+                child = Child(
+                    f"airship {k}", self._autopilot_cmd(k, endpoint, proto, state_dir), sysid=k
+                )
+                child.start(stdout_to_terminal=not args.json)
+                self.children.append(child)
+            if not self._report_ready():
+                return 1 if not self.stop.is_set() else 0
+            return self._supervise()
+        finally:
+            stop_processes([c.proc for c in self.children if c.proc is not None])
+
+    # --- before anything starts -----------------------------------------------------------------
+    def _mesh(self) -> tuple[str, list[str]]:
+        if not self.args.mesh_config:
+            return "tcp", []
+        try:  # checked here once, so a bad file stops before anything starts
+            proto = endpoint_protocol(load_mesh_security(self.args.mesh_config, WORLD_NODE))
+        except MeshConfigError as e:
+            raise UpError(str(e)) from None
+        return proto, ["--mesh-config", str(Path(self.args.mesh_config).absolute())]
+
+    def _check_ports(self) -> None:
+        """Refuse to start on ports another fleet (or anything else) holds."""
+        a = self.args
+        address = "127.0.0.1" if a.mavlink_host in (None, "127.0.0.1", "localhost") else "0.0.0.0"
+        for k in range(1, a.airships + 1):
+            wanted = [
+                (socket.SOCK_DGRAM, a.api_base_port + k - 1 + API_LOCAL_OFFSET, "its API link")
+            ]
+            if a.gcs_port:
+                wanted.append((socket.SOCK_DGRAM, GCS_LOCAL_BASE_PORT + k - 1, "its GCS link"))
+            if a.tcp_base_port:
+                wanted.append(
+                    (socket.SOCK_STREAM, a.tcp_base_port + 10 * (k - 1), "its TCP server")
+                )
+            for kind, port, what in wanted:
+                with socket.socket(socket.AF_INET, kind) as s:
+                    try:
+                        s.bind((address, port))
+                    except OSError as e:
+                        proto = "UDP" if kind == socket.SOCK_DGRAM else "TCP"
+                        raise UpError(
+                            f"{proto} port {port} (airship {k}'s end of {what}) is in use ({e.strerror}): "
+                            f"is another fleet running? Stop it, or choose other ports "
+                            f"(--api-base-port, --tcp-base-port)"
+                        ) from None
+
+    def _warm_up(self) -> None:
+        from airswarm import warmup
+
+        if warmup.is_warm():
+            return
+        proc = subprocess.Popen([sys.executable, "-m", "airswarm.warmup"],
+                                env=dict(os.environ, **{PARENT_PID_ENV: str(os.getpid())}))  # fmt: skip
+        while proc.poll() is None:
+            if self.stop.wait(0.2):
+                stop_processes([proc])
+                return
+        if proc.returncode != 0:
+            raise UpError(f"compiling the kernels failed ({_describe_exit(proc.returncode)})")
+
+    def _autopilot_cmd(self, k: int, world_endpoint: str, proto: str, state_dir: Path) -> list[str]:
+        a = self.args
+        swarm_listen = swarm_connect = None
+        if a.swarm_port is not None:  # the swarm's own sessions: airship 1 listens, the rest dial
+            seed = f"{proto}/127.0.0.1:{a.swarm_port or self._swarm_port()}"
+            swarm_listen = [seed] if k == 1 else [f"{proto}/127.0.0.1:0"]
+            swarm_connect = None if k == 1 else [seed]
+        options = autopilot_argv(
+            sysid=k, connect=world_endpoint, api_port=a.api_base_port + k - 1,
+            gcs_port=a.gcs_port, params_file=str(state_dir / f"params_{k}.json"),
+            tlog=str(state_dir / f"airship_{k}.tlog"), tlog_max_mb=a.tlog_max_mb,
+            controller=a.controller, swarm_log=str(state_dir / f"swarm_{k}.csv"),
+            scenario=a.scenario, home=a.home, swarm_listen=swarm_listen, swarm_connect=swarm_connect,
+            tcp_port=a.tcp_base_port + 10 * (k - 1) if a.tcp_base_port else None,
+            signing_key=a.signing_key, mavlink_host=a.mavlink_host,
+            mesh_config=str(Path(a.mesh_config).absolute()) if a.mesh_config else None,
         )  # fmt: skip
-        children.append(("world", world))
-        for k in range(1, args.airships + 1):
-            api_port = args.api_base_port + k - 1
-            cmd = [python, "-m", "airswarm.live", "autopilot", "--sysid", str(k), "--connect", endpoint,
-                   "--api-port", str(api_port), "--gcs-port", str(args.gcs_port),
-                   "--params-file", str(state_dir / f"params_{k}.json"), "--tlog", str(state_dir / f"airship_{k}.tlog"),
-                   "--controller", args.controller, "--swarm-log", str(state_dir / f"swarm_{k}.csv"),
-                   *scenario_args, *mesh_args]  # fmt: skip
-            if swarm_seed is not None and k == 1:
-                cmd += ["--swarm-listen", swarm_seed]
-            elif swarm_seed is not None:
-                cmd += ["--swarm-listen", f"{proto}/127.0.0.1:0", "--swarm-connect", swarm_seed]
-            if args.home:
-                cmd += ["--home", ",".join(str(v) for v in args.home)]
-            if args.tcp_base_port:
-                cmd += ["--tcp-port", str(args.tcp_base_port + 10 * (k - 1))]
-            if args.signing_key:
-                cmd += ["--signing-key", args.signing_key]
-            if args.mavlink_host:
-                cmd += ["--mavlink-host", args.mavlink_host]
-            p = subprocess.Popen(cmd)
-            children.append((f"autopilot {k}", p))
-            line = {"sysid": k, "pid": p.pid, "mavlink": f"udpin://0.0.0.0:{api_port}"}
-            if args.tcp_base_port:
-                line["mavlink_tcp"] = f"tcpout://127.0.0.1:{args.tcp_base_port + 10 * (k - 1)}"
-            if args.json:
-                print(json.dumps(line), flush=True)
-            else:
-                print(f"airship {k}: pid {p.pid}, MAVLink {line['mavlink']} (QGroundControl: udp {args.gcs_port})",
-                      flush=True)  # fmt: skip
-        reported: set[str] = set()
-        while not stop.is_set():
-            if world.poll() is not None:
+        return [sys.executable, "-m", "airswarm.live", "autopilot", *options]
+
+    def _swarm_port(self) -> int:
+        if not hasattr(self, "_swarm_seed_port"):
+            self._swarm_seed_port = free_tcp_port()
+        return self._swarm_seed_port
+
+    # --- coming up ------------------------------------------------------------------------------
+    def _report_ready(self) -> bool:
+        """Wait for each airship to answer MAVLink and report it, in system-id order."""
+        a = self.args
+        deadline = time.monotonic() + a.ready_timeout_s
+        for child in self.children[1:]:
+            while not child.wait_ready(0.2):
+                if self.stop.is_set():
+                    return False
+                self._check_alive_while_starting(child)
+                if time.monotonic() > deadline:
+                    raise UpError(
+                        f"{child.name}: its autopilot did not answer its first sensor frame within "
+                        f"{a.ready_timeout_s:g} s (is the world running? see the lines above)"
+                    )
+            while not _answers_mavlink(child.ready, child.sysid, a.signing_key):
+                if self.stop.is_set():
+                    return False
+                self._check_alive_while_starting(child)
+                if time.monotonic() > deadline:
+                    raise UpError(f"{child.name}: its autopilot flies but does not answer MAVLink "
+                                  f"at {child.ready.get('mavlink_local')}")  # fmt: skip
+            self._announce(child)
+        return True
+
+    def _check_alive_while_starting(self, child: Child) -> None:
+        world = self.children[0]
+        if world.proc.poll() is not None:
+            raise UpError(f"the world {world.why()}")
+        if child.proc.poll() is not None:
+            raise UpError(f"{child.name}: its autopilot {child.why()} before it was up")
+
+    def _announce(self, child: Child) -> None:
+        a, k = self.args, child.sysid
+        api_port = a.api_base_port + k - 1
+        line = {"sysid": k, "pid": child.proc.pid, "mavlink": f"udpin://0.0.0.0:{api_port}"}
+        if a.tcp_base_port:
+            line["mavlink_tcp"] = f"tcpout://127.0.0.1:{a.tcp_base_port + 10 * (k - 1)}"
+        if a.json:
+            print(json.dumps(line), flush=True)
+        else:
+            gcs = f"; QGroundControl: udp {a.gcs_port}" if a.gcs_port else ""
+            print(
+                f"airship {k}: up, pid {child.proc.pid}, MAVLink {line['mavlink']}{gcs}", flush=True
+            )
+
+    # --- flying ---------------------------------------------------------------------------------
+    def _supervise(self) -> int:
+        world, told = self.children[0], set()
+        while not self.stop.wait(0.2):
+            if world.proc.poll() is not None:
                 print(
-                    f"airswarm up: the world exited ({world.returncode}); stopping", file=sys.stderr
+                    f"airswarm up: the world {world.why()}; stopping the fleet",
+                    file=sys.stderr,
+                    flush=True,
                 )
                 return 1
-            for name, p in children[1:]:
-                if p.poll() is not None and name not in reported:
-                    reported.add(name)
-                    print(f"airswarm up: {name} exited ({p.returncode}); its airship is uncontrolled",
-                          file=sys.stderr)  # fmt: skip
-            stop.wait(0.2)
+            for child in self.children[1:]:
+                if child.proc.poll() is None or child.name in told:
+                    continue
+                if child.proc.returncode < 0 or self.args.on_crash == "continue":
+                    told.add(child.name)
+                    print(f"airswarm up: {child.name}: autopilot {child.why()}; its airship drifts "
+                          f"uncontrolled, the rest fly on", file=sys.stderr, flush=True)  # fmt: skip
+                elif self.args.on_crash == "restart" and child.restarts < RESTARTS_MAX:
+                    child.restarts += 1
+                    print(f"airswarm up: {child.name}: autopilot {child.why()}; restarting it "
+                          f"({child.restarts} of {RESTARTS_MAX})", file=sys.stderr, flush=True)  # fmt: skip
+                    child.start(stdout_to_terminal=not self.args.json)
+                else:
+                    print(f"airswarm up: {child.name}: autopilot {child.why()}; stopping the fleet "
+                          f"(--on-crash restart or continue fly on)", file=sys.stderr, flush=True)  # fmt: skip
+                    return 1
         return 0
-    finally:
-        stop_processes([p for _, p in children])
+
+
+def _answers_mavlink(ready: dict, sysid: int, signing: str | None = None,
+                     timeout_s: float = PROBE_EVERY_S) -> bool:  # fmt: skip
+    """Ask the airship for its first parameter over its API link (signed with the fleet's
+    passphrase, if any); True when it answers."""
+    from pymavlink.dialects.v20 import common as mavlink
+
+    from autopilot.mavlink.endpoint import enable_signing, signing_key
+
+    address = tuple(ready.get("mavlink_local") or ())
+    if len(address) != 2:
+        return False
+    if address[0] == "0.0.0.0":
+        address = ("127.0.0.1", address[1])
+    mav = mavlink.MAVLink(None, srcSystem=255, srcComponent=mavlink.MAV_COMP_ID_MISSIONPLANNER)
+    mav.robust_parsing = True
+    if signing:
+        enable_signing(mav, signing_key(signing), 0)
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.settimeout(timeout_s)
+        s.sendto(mavlink.MAVLink_param_request_read_message(sysid, 1, b"", 0).pack(mav), address)
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            try:
+                data, _ = s.recvfrom(65535)
+            except (TimeoutError, OSError):
+                return False
+            for msg in mav.parse_buffer(data) or []:
+                if msg.get_type() == "PARAM_VALUE" and msg.get_srcSystem() == sysid:
+                    return True
+    return False
 
 
 def stop_processes(processes, timeout_s: float = STOP_TIMEOUT_S) -> None:
@@ -137,30 +380,44 @@ def add_parser(sub) -> None:
     up = sub.add_parser(
         "up", help="start the world and one autopilot process per airship, until Ctrl-C"
     )
-    up.add_argument("scenario", nargs="?", default=None, help="scenario file (optional)")
-    up.add_argument("--airships", type=int, default=3)
+    up.add_argument("scenario", nargs="?", default=None, help="scenario file (default: the embedded "
+                    "world, N airships 60 m apart at 150 m, 3 m/s wind from the west)")  # fmt: skip
+    up.add_argument("--airships", type=int, default=3, help="how many airships (default 3)")
     up.add_argument("--controller", choices=("formation", "boids", "rpso", "none"), default="formation",
-                    help="the swarm controller every airship's agent runs (none: no swarm layer)")  # fmt: skip
-    up.add_argument("--speedup", type=float, default=1.0)
-    up.add_argument("--home", type=parse_home, default=None, help="LAT,LON,ALT_AMSL")
-    up.add_argument("--json", action="store_true", help="one JSON line per airship once it is up")
-    up.add_argument("--api-base-port", type=int, default=API_BASE_PORT)
-    up.add_argument("--gcs-port", type=int, default=GCS_PORT)
+                    help="the swarm controller every airship's agent runs (none: no swarm layer; "
+                    "default formation)")  # fmt: skip
+    up.add_argument("--speedup", type=float, default=1.0,
+                    help="sim seconds per wall second (default 1: real time)")  # fmt: skip
+    up.add_argument("--home", type=parse_home, default=None,
+                    help="LAT,LON,ALT_AMSL in degrees and metres (default: the scenario's, or "
+                    "-22.8184,-47.0647,600 near Campinas)")  # fmt: skip
+    up.add_argument("--json", action="store_true",
+                    help="one JSON line per airship once it answers MAVLink, nothing else on stdout")  # fmt: skip
+    up.add_argument("--api-base-port", type=int, default=API_BASE_PORT,
+                    help=f"airship k's MAVLink API port is this + k - 1 (default {API_BASE_PORT}, "
+                    "MAVSDK's udpin://0.0.0.0:14540)")  # fmt: skip
+    up.add_argument("--gcs-port", type=int, default=GCS_PORT,
+                    help=f"the ground station port every airship talks to (default {GCS_PORT}, "
+                    "QGroundControl's; 0: none)")  # fmt: skip
     up.add_argument(
         "--mavlink-host", default=None, metavar="ADDRESS",
         help="the ground station's machine, if not this one (its API and GCS ports get MAVLink)",
     )  # fmt: skip
     up.add_argument(
         "--tcp-base-port", type=int, default=5760,
-        help="airship k also serves MAVLink on TCP base + 10 (k - 1), like ArduPilot SITL; 0: none",
+        help="airship k also serves MAVLink on TCP base + 10 (k - 1), like ArduPilot SITL "
+        "(default 5760; 0: none)",
     )  # fmt: skip
     up.add_argument(
-        "--world-port", type=int, default=0, help="the world's Zenoh port (0: any free one)"
+        "--world-port",
+        type=int,
+        default=0,
+        help="the world's Zenoh TCP port (default 0: any free one)",
     )
     up.add_argument(
         "--signing-key",
         default=None,
-        help="MAVLink 2 signing passphrase: unsigned commands refused",
+        help="MAVLink 2 signing passphrase: unsigned commands refused (default: no signing)",
     )
     up.add_argument(
         "--swarm-port", type=int, default=None,
@@ -169,6 +426,16 @@ def add_parser(sub) -> None:
     )  # fmt: skip
     up.add_argument("--mesh-config", default=None, help=MESH_CONFIG_HELP)
     up.add_argument(
-        "--state-dir", default="out/state", help="where each airship keeps its parameters"
-    )
+        "--state-dir", default="out/state",
+        help="where each airship keeps its parameters, tlog and swarm log (default out/state)",
+    )  # fmt: skip
+    up.add_argument("--tlog-max-mb", type=float, default=64.0,
+                    help="each airship's tlog moves to NAME.1 past this size, MiB (default 64)")  # fmt: skip
+    up.add_argument(
+        "--on-crash", choices=("stop", "restart", "continue"), default="stop",
+        help="when an autopilot ends by itself (not killed by a signal): stop the fleet with "
+        f"status 1 (default), restart it (at most {RESTARTS_MAX} times), or fly on without it",
+    )  # fmt: skip
+    up.add_argument("--ready-timeout-s", type=float, default=READY_TIMEOUT_S,
+                    help=f"wall seconds the fleet has to answer MAVLink (default {READY_TIMEOUT_S:g})")  # fmt: skip
     up.set_defaults(func=run_up)

@@ -20,6 +20,7 @@ from __future__ import annotations
 import os
 import signal
 import threading
+import time
 import traceback
 from dataclasses import dataclass
 
@@ -27,6 +28,7 @@ from autopilot.core import Autopilot, AutopilotOutput, FlightMode, InnerLoop, Me
 from autopilot.failures import HEALTHY, FailureSchedule
 from sim_bridge import lockstep
 
+WORLD_LOST_WALL_S = 3.0  # no sensor frame for this long (wall time): the world is gone or stalled
 DT_DEFAULT_S = 0.1  # the first frame, or a reset, has no previous frame to take dt from
 MAVLINK_POLL_S = 0.01  # between frames the MAVLink links are read at least this often
 SWARM_SEVERITY = 5  # MAV_SEVERITY_NOTICE: a member lost, a new leader, the task started
@@ -58,8 +60,17 @@ class AutopilotNode:
 
     def __init__(self, autopilot: Autopilot, session, sysid: int, world_id: str = "default", mavlink=None,
                  swarm=None, schedule: FailureSchedule | None = None,
-                 kill_at_s: float | None = None) -> None:  # fmt: skip
+                 kill_at_s: float | None = None, on_ready=None,
+                 wall_clock=time.monotonic) -> None:  # fmt: skip
         self.autopilot = autopilot
+        self.on_ready = (
+            on_ready  # called once, after the first frame is answered and MAVLink polled
+        )
+        self.failure: BaseException | None = None  # what ended ``run`` other than ``stop()``
+        self._wall = (
+            wall_clock  # only to notice the world's frames stopping (the transport's clock)
+        )
+        self._frame_wall_s: float | None = None  # when the last sensor frame was handled
         self.schedule = schedule  # scenario failures, on the frames' sim time (needs ``mavlink``)
         self.kill_at_s = kill_at_s  # the scenario's kill of this autopilot (sim time)
         self.mavlink = mavlink  # a MavlinkEndpoint, polled from this thread between control steps
@@ -103,6 +114,16 @@ class AutopilotNode:
             self._cond.notify_all()
 
     def run(self) -> None:
+        """The control loop, until ``stop()``. Whatever else ends it is kept in ``failure`` and
+        raised on, so that the process's thread hook ends the process saying why (airswarm/live.py)."""
+        try:
+            self._run()
+        except BaseException as e:
+            self.failure = e
+            raise
+
+    def _run(self) -> None:
+        ready = self.on_ready is None
         while not self._stop.is_set():
             with self._cond:
                 if self._slot is None and not self._stop.is_set():
@@ -112,8 +133,22 @@ class AutopilotNode:
                 self.mavlink.poll(self._last_t or 0.0, self.autopilot, self._last_p_ned)
                 self.mavlink.tick(self._last_t or 0.0)
                 self.mavlink.heartbeat_if_quiet(self.autopilot)
-            if sensors is not None:
-                self.handle(sensors)
+            if sensors is not None and self.handle(sensors) is not None:
+                self._frame_wall_s = self._wall()
+                if self.mavlink is not None:
+                    self.mavlink.set_world_lost(False)
+            self._watch_world()
+            if not ready and self.stats.frames > 0:
+                ready = True
+                self.on_ready()
+
+    def _watch_world(self) -> None:
+        """Tell the ground stations when the world's frames stop (after the first one came)."""
+        if self.mavlink is None or self._frame_wall_s is None:
+            return
+        quiet_s = self._wall() - self._frame_wall_s
+        if quiet_s >= WORLD_LOST_WALL_S:
+            self.mavlink.set_world_lost(True, quiet_s)
 
     def handle(self, sensors) -> bytes | None:
         """Process one sensor frame; returns the answer sent (None if the frame was dropped)."""

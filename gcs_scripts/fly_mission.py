@@ -40,6 +40,23 @@ def say(text: str) -> None:
     print(f"[gcs {time.strftime('%H:%M:%S')}] {text}", flush=True)
 
 
+class GroundError(Exception):
+    """What stopped the ground script, in a sentence that names the airship and what to check."""
+
+
+async def connect(k: int, sdk, port: int, timeout_s: float):
+    """Airship k's system on its API port, or GroundError after ``timeout_s``."""
+    await sdk.add_any_connection(f"udpin://0.0.0.0:{port}")
+    system = await sdk.first_autopilot(timeout_s=timeout_s)
+    if system is None:
+        raise GroundError(
+            f"airship {k}: no heartbeat on udp port {port} within {timeout_s:g} s; is its "
+            f"autopilot running (airswarm up lists each airship once it answers MAVLink) and "
+            f"is this its API port (14540 + k - 1 unless --base-port says otherwise)?"
+        )
+    return system
+
+
 async def wait_healthy(k: int, system, timeout_s: float) -> None:
     telemetry = TelemetryAsync(system)
 
@@ -48,7 +65,13 @@ async def wait_healthy(k: int, system, timeout_s: float) -> None:
             if health.is_global_position_ok and health.is_home_position_ok:
                 return
 
-    await asyncio.wait_for(healthy(), timeout_s)
+    try:
+        await asyncio.wait_for(healthy(), timeout_s)
+    except TimeoutError:
+        raise GroundError(
+            f"airship {k}: connected, but no global position and home within {timeout_s:g} s; "
+            f"is the world running (its autopilot says 'no sensor frames from the world')?"
+        ) from None
     say(f"airship {k}: global position and home ok")
 
 
@@ -110,8 +133,7 @@ async def run(args: argparse.Namespace) -> int:
         systems = {}
         for k, sdk in sdks.items():
             await sdk.__aenter__()
-            await sdk.add_any_connection(f"udpin://0.0.0.0:{args.base_port + k - 1}")
-            systems[k] = await sdk.first_autopilot(timeout_s=args.connect_timeout_s)
+            systems[k] = await connect(k, sdk, args.base_port + k - 1, args.connect_timeout_s)
             say(f"airship {k}: connected (system id {await systems[k].get_system_id()})")
         await asyncio.gather(
             *(wait_healthy(k, s, args.connect_timeout_s) for k, s in systems.items())
@@ -152,6 +174,9 @@ async def run(args: argparse.Namespace) -> int:
         else:
             say(f"mission finished on every airship, {took}")
         return 0
+    except GroundError as e:
+        say(str(e))
+        return 2
     except Exception as e:  # MAVSDK's errors carry the result; say it and fail
         say(f"failed: {type(e).__name__}: {e}")
         return 1

@@ -82,6 +82,10 @@ async def run(args: argparse.Namespace) -> int:
         except Exception as e:  # MAVSDK says why: no heartbeat in time
             say(f"airship {args.airship} at {url}: not connected ({e})")
             return 1
+        if system is None:
+            say(f"airship {args.airship}: no heartbeat at {url} within {args.connect_timeout_s:g} s; "
+                f"is its autopilot running, and is this its API port?")  # fmt: skip
+            return 2
         say(f"airship {args.airship}: connected on {url}")
         if args.enable:
             params = ParamAsync(system)
