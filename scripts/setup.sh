@@ -19,3 +19,6 @@ if [ ! -f "$stamp" ] || [ "$root/pyproject.toml" -nt "$stamp" ]; then
   "$root/.venv/bin/python" -m pip install --quiet -e "$root[test]"
   touch "$stamp"
 fi
+# The airship's kernels are compiled once here, not by every live process at once (airswarm/warmup.py);
+# when they are already cached for today's sources this takes well under a second.
+"$root/.venv/bin/python" -m airswarm.warmup --if-cold
