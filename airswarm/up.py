@@ -314,7 +314,7 @@ class _Fleet:
             for child in self.children[1:]:
                 if child.proc.poll() is None or child.name in told:
                     continue
-                if child.proc.returncode < 0 or self.args.on_crash == "continue":
+                if child.proc.returncode <= 0 or self.args.on_crash == "continue":
                     told.add(child.name)
                     print(f"airswarm up: {child.name}: autopilot {child.why()}; its airship drifts "
                           f"uncontrolled, the rest fly on", file=sys.stderr, flush=True)  # fmt: skip

@@ -155,20 +155,28 @@ class Storage:
             self._write_params(text)
 
     def _write_tlog(self, data: bytes) -> None:
+        """Append whole records; a write the disk cut short is cut back to the last whole record
+        (truncating frees what it took), so the tlog never ends in half a message."""
+        kept = None
         try:
             if self._file is None:
                 self.tlog_path.parent.mkdir(parents=True, exist_ok=True)
-                self._file = open(self.tlog_path, "ab")  # noqa: SIM115  (held open while logging)
-                self._file_bytes = self._file.tell()
+                self._file = open(self.tlog_path, "ab", buffering=0)  # noqa: SIM115  (held open)
+                self._file_bytes = self._file.seek(0, os.SEEK_END)
             if self._file_bytes + len(data) > self.tlog_max_bytes and self._file_bytes > 0:
                 self._rotate()
-            self._file.write(data)
-            self._file.flush()
+            kept = self._file_bytes
+            view = memoryview(data)
+            while view:
+                view = view[self._file.write(view) :]
             self._file_bytes += len(data)
         except OSError as e:
             with self._lock:
                 self.logging_ok = False
                 self.dropped_bytes += len(data)
+            if kept is not None:
+                with contextlib.suppress(OSError):
+                    os.truncate(self.tlog_path, kept)
             self._close_file_quietly()
             self._notice(
                 2, f"logging stopped: {_reason(e)}", f"tlog {self.tlog_path}: {_reason(e)}"
@@ -178,7 +186,7 @@ class Storage:
         self._file.close()
         self._file = None
         os.replace(self.tlog_path, self.tlog_path.with_name(self.tlog_path.name + ".1"))
-        self._file = open(self.tlog_path, "ab")  # noqa: SIM115
+        self._file = open(self.tlog_path, "ab", buffering=0)  # noqa: SIM115
         self._file_bytes = 0
         self.rotations += 1
 
