@@ -182,6 +182,10 @@ def autopilot_main(args: argparse.Namespace) -> int:
                 swarm.close()
     finally:
         endpoint.close()
+        st = endpoint.stats
+        print(f"{name}: stopped; MAVLink received {st.received}, sent {st.sent}, malformed bytes "
+              f"{st.malformed_bytes}, not for us {st.not_for_us}, handler faults {endpoint.faults.total}, "
+              f"list requests coalesced {st.coalesced}", file=sys.stderr, flush=True)  # fmt: skip
     return 0
 
 

@@ -84,8 +84,13 @@ API_BASE_PORT = 14540
 GCS_PORT = 14550
 HEARTBEAT_WALL_S = 1.0  # the longest wall time between two heartbeats, whatever the sim does
 MAX_DATAGRAM = 65535
-MESSAGES_PER_POLL = 256  # a link's messages handled per poll: a flood waits in the socket (or is
-# dropped by the kernel, as UDP is), while the heartbeat and telemetry go on
+# A link's share of each poll: messages are read in batches of RECEIVE_BATCH until the link's
+# LINK_BUDGET_S of CPU time is spent. Handling one message costs about 0.3-1 ms of Python here, so
+# a flood of 10,000 a second cannot all be answered: what is over the budget waits in the socket and
+# is then dropped by the kernel, as a saturated radio drops it, while the control loop keeps its
+# pace and the heartbeat and telemetry go on (the polls come every 10 ms at the most).
+RECEIVE_BATCH = 16
+LINK_BUDGET_S = 0.002
 LIST_BURST = 32  # parameter values sent per link and poll while a PARAM_REQUEST_LIST is answered
 
 
@@ -430,7 +435,7 @@ class MavlinkEndpoint:
             return None
 
     def poll(self, now_s: float, autopilot: Autopilot, p_ned_m) -> None:
-        """Read pending messages (at most ``MESSAGES_PER_POLL`` a link), answer them, and apply
+        """Read pending messages (for ``LINK_BUDGET_S`` a link at most), answer them, and apply
         what they ask of the autopilot; then the paced replies, the offboard watchdogs and the
         storage's news. ``now_s`` is the sim time, which the protocols do not use: they run on the
         wall clock (``clock``, see the module's docstring). Nothing a message does, however
@@ -438,9 +443,14 @@ class MavlinkEndpoint:
         if self.tcp is not None:
             self._accept_tcp()
         for link in self.links:
-            for msg, to in link.receive(self.stats, MESSAGES_PER_POLL):
-                self.stats.received += 1
-                self._handle(msg, to, link, autopilot, p_ned_m)
+            deadline = time.perf_counter() + LINK_BUDGET_S
+            while True:
+                batch = link.receive(self.stats, RECEIVE_BATCH)
+                for msg, to in batch:
+                    self.stats.received += 1
+                    self._handle(msg, to, link, autopilot, p_ned_m)
+                if len(batch) < RECEIVE_BATCH or time.perf_counter() >= deadline:
+                    break
             self._drain(link)
         try:
             watched = cp.VehicleState(mode=autopilot.mode, params=autopilot.params)  # all they read

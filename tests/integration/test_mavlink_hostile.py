@@ -93,6 +93,15 @@ class Rig:
             out += self.ground.received()
         return out
 
+    def drain(self, count: int, safety_s: float = 30.0) -> list:
+        """Poll until the endpoint has read ``count`` more messages (its CPU budget per poll may
+        leave some in the socket for the next), and return what came back."""
+        target, out = self.endpoint.stats.received + count, []
+        deadline = time.monotonic() + safety_s
+        while self.endpoint.stats.received < target and time.monotonic() < deadline:
+            out += self.settle(polls=1)
+        return out
+
     def close(self) -> None:
         self.endpoint.close()
         self.ground.close()
@@ -146,7 +155,7 @@ def test_a_handler_that_fails_is_answered_with_the_protocol_error_and_told_once(
         protocol.handle = broken
     for _ in range(5):
         rig.ground.send(make())
-    out = rig.settle()
+    out = rig.drain(5) + rig.settle()
     replies = kinds(out, reply)
     assert len(replies) == 5 and all(check(r) for r in replies)
     assert kinds(out, "HEARTBEAT"), "telemetry stopped"
@@ -185,14 +194,15 @@ def test_a_stray_packet_from_another_port_does_not_take_the_telemetry(rig):
         stray.close()
 
 
-def test_a_storm_of_parameter_list_requests_is_answered_one_list_at_a_time(rig):
+def test_a_storm_of_parameter_list_requests_gets_whole_lists_one_at_a_time(rig):
     n = len(rig.endpoint.params)
     for _ in range(200):
         rig.ground.send(M.MAVLink_param_request_list_message(SYSID, 1))
-    out = rig.settle(polls=3 * math.ceil(n / LIST_BURST) + 10)
+    out = rig.drain(200) + rig.settle(polls=3 * math.ceil(n / LIST_BURST) + 10)
     values = kinds(out, "PARAM_VALUE")
-    assert sorted(v.param_index for v in values) == list(range(n))  # one whole list, once
-    assert rig.endpoint.stats.coalesced >= 150
+    lists = sum(v.param_index == 0 for v in values)
+    assert sorted(v.param_index for v in values) == sorted(list(range(n)) * lists)  # whole lists
+    assert lists <= 20 and rig.endpoint.stats.coalesced == 200 - lists  # not 200 of them
     assert kinds(out, "HEARTBEAT")
 
 
@@ -270,7 +280,7 @@ def test_no_frame_of_any_message_fails_a_handler_or_changes_state_by_itself(fuzz
     faults = rig.endpoint.faults.total
     for seq, (msg_id, payload) in enumerate(frames):
         rig.ground.send_raw(frame(msg_id, payload, seq))
-    out = rig.settle(polls=12)  # 1.2 s of sim time: a heartbeat is due (1 Hz)
+    out = rig.drain(len(frames)) + rig.settle(polls=12)  # 1.2 s of sim time: a heartbeat is due
     sent = {msg_id for msg_id, _ in frames}
     assert rig.endpoint.faults.total == faults, rig.endpoint.faults.counts
     assert kinds(out, "HEARTBEAT") or rig.endpoint.failures.mavlink_off, "the heartbeat stopped"
@@ -293,7 +303,7 @@ def test_after_the_fuzz_a_whole_mission_upload_completes(rig):
     for seq in range(200):
         payload = bytes([seq % 256]) * 40
         rig.ground.send_raw(frame(M.MAVLINK_MSG_ID_MISSION_ITEM_INT, payload, seq))
-    rig.settle()
+    rig.drain(200)
     rig.ground.send(M.MAVLink_mission_count_message(SYSID, 1, 2, 0))
     lat, lon = int(-22.8184e7), int(-47.0647e7)
     for _ in range(2):
