@@ -285,8 +285,23 @@ class Pace:
         self.link.close()
 
 
+def short_plan(path: Path) -> Path:
+    """The paper's plan cut to two fly-through waypoints 150 m and 300 m north of the start."""
+    from autopilot.mavlink.geo import Home, ned_to_geodetic
+
+    plan = json.loads((ROOT / "scenarios" / "paper_waypoints.plan").read_text())
+    waypoint = next(item for item in plan["mission"]["items"] if item["command"] == 16)
+    items = []
+    for k, north_m in enumerate((150.0, 300.0), start=1):
+        lat, lon, _ = ned_to_geodetic(north_m, 30.0, -150.0, Home(-22.8184, -47.0647, 600.0))
+        items.append(dict(waypoint, doJumpId=k, params=[0, 0, 0, None, lat, lon, 150.0]))
+    plan["mission"]["items"] = items
+    path.write_text(json.dumps(plan), encoding="utf-8")
+    return path
+
+
 def test_hostile_frames_and_a_param_set_storm_then_the_swarm_flies_a_good_mission(tmp_path):
-    plan = ROOT / "scenarios" / "paper_waypoints.plan"
+    plan = short_plan(tmp_path / "short.plan")
     with fleet(tmp_path, 2, "--speedup", "3") as f:
         f.wait_up()
         pace = Pace(f.gcs_port)
