@@ -63,6 +63,9 @@ FOLLOW_FAST_AIRSPEED_MPS = 5.0
 # A fly-by turn is planned at this share of the yaw-rate limit, leaving the rest for gusts.
 FLY_BY_TURN_RATE_SHARE = 0.6
 HOVER_CAPTURE_RADII = 2.0  # a hover point's approach switches to the hover law this many radii out
+# The approach to a corner looks this many fly-by corners ahead for the speed to arrive at (a
+# corner after a short leg has to be braked for before the leg begins).
+CORNERS_AHEAD = 3
 
 
 class FlightMode(enum.Enum):
@@ -251,6 +254,7 @@ class Autopilot:
         )
         self._last_yaw_rate_ref = 0.0
         self._item_facts_cache: tuple = (None, None, None)
+        self._corner_cache: tuple = (None, ())
         self._leg_params = self._leg_parameters()
         self.armed = True
         self.mode = FlightMode.HOLD
@@ -691,8 +695,17 @@ class Autopilot:
         arc = st.fly_by
         if arc is not None and arc.corner_ne_m == goal and gd.fly_by_passed(own, arc):
             distance = 0.0  # a fly-by waypoint is also reached by passing its turn's midpoint
+        # A fly-through waypoint is also reached by crossing the line through it perpendicular to
+        # its leg, so an airship that turns wider than the acceptance radius never circles it. A
+        # waypoint with a hold is a hover point, whose hover law brings the airship inside.
+        passed = (
+            item.command is MissionCommand.WAYPOINT
+            and item.hold_s <= 0.0
+            and not math.isnan(item.north_m)
+            and gd.passed_finish_line(own, st.leg_start_ne_m, goal)
+        )
         seq_before = self.progress.current
-        self.progress, mission_events = mission_step(items, self.progress, distance, dt_s)
+        self.progress, mission_events = mission_step(items, self.progress, distance, dt_s, passed)
         for ev in mission_events:
             text = {
                 "reached": f"reached item {ev.seq}",
@@ -704,6 +717,16 @@ class Autopilot:
             # the next leg starts at the item just left (or here, if it had no position)
             st.leg_start_ne_m = goal
             st.hold_down_m = down
+            if not self.progress.finished:
+                nxt = items[self.progress.current]
+                if not math.isnan(nxt.north_m) and gd.passed_finish_line(
+                    own, goal, (nxt.north_m, nxt.east_m)
+                ):
+                    # already past the new leg's finish line (a wide turn beyond a short leg, a jump):
+                    # the leg starts here instead, as ArduPlane's set_next_WP does, so the waypoint
+                    # is flown to rather than reached at once
+                    st.leg_start_ne_m = own
+                    st.fly_by = None
             return self._mission_guidance(m, own, dt_s, limits, status)  # fly the new item
         radius, hover_item, following, reach = self._item_facts(item, goal)
         # A hover point is approached on the leg until HOVER_CAPTURE_RADII radii out, then by the
@@ -717,12 +740,12 @@ class Autopilot:
             ref = self._hover(own, m, goal, max(radius, 1.0))
             cross = math.nan
         else:
-            speed = self.progress.cruise_speed_mps
+            rate = FLY_BY_TURN_RATE_SHARE * limits.yaw_rate_max_radps
+            speed = self._corner_limited_speed(own, goal, rate)
             if st.fly_by is None and following is not None and distance <= reach:
                 # a fly-by waypoint: the turn onto the next leg follows an arc that begins before
                 # the waypoint, so the airship rolls out on the next leg instead of overshooting it
                 ground_speed = math.hypot(m.v_ned_mps[0], m.v_ned_mps[1])
-                rate = FLY_BY_TURN_RATE_SHARE * limits.yaw_rate_max_radps
                 arc = gd.fly_by_arc(st.leg_start_ne_m, goal, following, ground_speed, rate, radius,
                                     m.airspeed_mps)  # fmt: skip
                 leg_length = math.hypot(
@@ -735,6 +758,8 @@ class Autopilot:
                     st.fly_by = arc
             ref = None
             if st.fly_by is not None:
+                # on the arc, at most the speed that turns on it
+                speed = min(speed, gd.corner_speed_mps(st.fly_by, rate, speed))
                 look, floor, look_s, g_min = self._leg_params
                 ref = gd.fly_by_reference(
                     own, m.yaw_rad, st.fly_by, speed, look, self._path_gains, limits, self._wind_nose_ne,
@@ -767,18 +792,67 @@ class Autopilot:
     def _fly_by_next(self, item: MissionItem) -> tuple[float, float] | None:
         """Where the next leg goes, when the current item is a fly-by waypoint (no hold) followed by
         a positioned waypoint or hover point; None otherwise (the leg ends at the item)."""
+        following = self._next_leg_end(self.progress.current)
+        return None if following is None else following[1]
+
+    def _next_leg_end(self, index: int) -> tuple[int, tuple[float, float]] | None:
+        """(index, position) of the item the leg after item ``index`` goes to, when that item is
+        a fly-by waypoint (no hold) followed by a positioned waypoint or hover point, else None."""
+        item = self.mission[index]
         if item.command is not MissionCommand.WAYPOINT or item.hold_s > 0.0:
             return None
-        for following in self.mission[self.progress.current + 1 :]:
+        for j in range(index + 1, len(self.mission)):
+            following = self.mission[j]
             if following.command is MissionCommand.CHANGE_SPEED:
                 continue
             positioned = not (math.isnan(following.north_m) or math.isnan(following.east_m))
             if positioned and (
                 following.command is MissionCommand.WAYPOINT or following.command in HOVER_COMMANDS
             ):
-                return (following.north_m, following.east_m)
+                return j, (following.north_m, following.east_m)
             return None
         return None
+
+    def _corner_limited_speed(self, own, goal, rate_radps: float) -> float:
+        """The cruise speed, or less where a fly-by corner ahead has an arc tighter than the cruise
+        speed turns on (a leg too short for the turn, or an acceptance radius the turn must pass
+        within): the braking curve `guidance.approach_speed_mps` to each corner's speed."""
+        cruise = self.progress.cruise_speed_mps
+        start = self._state.leg_start_ne_m
+        key = (self.mission, self.progress.current, start, goal, cruise, rate_radps)
+        if self._corner_cache[0] != key:
+            self._corner_cache = (key, self._corners_ahead(start, goal, cruise, rate_radps))
+        corners = self._corner_cache[1]
+        if not corners:
+            return cruise
+        leg = math.hypot(goal[0] - start[0], goal[1] - start[1])
+        remaining = max(leg - gd.along_track_m(own, start, goal), 0.0)
+        speed = cruise
+        for offset_m, corner_speed in corners:
+            speed = min(speed, gd.approach_speed_mps(remaining + offset_m, corner_speed, cruise))
+        return speed
+
+    def _corners_ahead(self, start, goal, cruise: float, rate_radps: float) -> tuple:
+        """((distance from the current waypoint along the route to the arc's start, corner speed),
+        ...) of the next `CORNERS_AHEAD` fly-by corners whose arcs, planned at the cruise speed,
+        must be flown slower than it; the walk stops where braking from cruise needs no more."""
+        corners = []
+        prev, corner, index, offset = start, goal, self.progress.current, 0.0
+        braking_m = cruise * cruise / (2.0 * gd.CORNER_DECELERATION_MPS2)
+        for _ in range(CORNERS_AHEAD):
+            following = self._next_leg_end(index)
+            if following is None or offset > braking_m:
+                break
+            j, point = following
+            arc = gd.fly_by_arc(prev, corner, point, cruise, rate_radps,
+                                self.mission[index].reached_radius_m, cruise)  # fmt: skip
+            if arc is not None:
+                v = gd.corner_speed_mps(arc, rate_radps, cruise)
+                if v < cruise:
+                    corners.append((offset - arc.lead_m, v))
+            offset += math.hypot(point[0] - corner[0], point[1] - corner[1])
+            prev, corner, index = corner, point, j
+        return tuple(corners)
 
 
 TARGET_LAW_PAPER = 0  # GDN_TGT_LAW: the paper's constant-airspeed walk, hover inside the limit

@@ -119,6 +119,15 @@ TURN_COMMIT_RAD = math.radians(150.0)
 # A fly-by turn passes its waypoint at most this share of the acceptance radius away, so that the
 # waypoint is still reached (see fly_by_turn_distance_m).
 FLY_BY_MAX_MISS_FRACTION = 1.0
+# Before a corner whose fly-by arc is tighter than the cruise speed turns on, the airship slows
+# at this rate (m/s^2) so that it reaches the arc at the speed that flies it. The 6-DOF NOAMAY
+# under the SMC, told to slow from 10 to 2 m/s in calm air, loses 6.6 m/s in the first 4 s
+# (1.65 m/s^2; 1.5 m/s^2 from 7 m/s): the plan asks for half of that, for the SMC's lag and wind.
+CORNER_DECELERATION_MPS2 = 0.8
+# The slowest corner speed (m/s) the approach asks for: below it the NOAMAY turns on the spot
+# anyway (the SMC holds about 0.8 m/s when told 1 m/s), and a waypoint is still reached by
+# passing its finish line (`passed_finish_line`) if the arc is not held.
+CORNER_SPEED_MIN_MPS = 1.0
 # Closer than this (m) the bearing to a goal is undefined (see sfkc_errors).
 _COINCIDENT_M = 1e-6
 
@@ -899,6 +908,39 @@ def fly_by_arc(
     a_n, a_e = corner_ne_m[0] - lead * t1_n, corner_ne_m[1] - lead * t1_e
     centre = (a_n - direction * radius * t1_e, a_e + direction * radius * t1_n)
     return FlyByArc(centre, radius, direction, corner_ne_m, next_end_ne_m, lead)
+
+
+def passed_finish_line(own_ne_m: NePoint, leg_start_ne_m: NePoint, waypoint_ne_m: NePoint) -> bool:
+    """Whether the airship is past the line through the waypoint perpendicular to the leg into it.
+
+    A vehicle that cannot turn inside a waypoint's acceptance radius would circle it for ever;
+    fixed-wing autopilots also accept a waypoint once the vehicle crosses this finish line
+    (ArduPlane: ``Location::past_interval_finish_line``, the leg proportion >= 1; PX4 fixed-wing:
+    the dot product of the leg and waypoint-to-vehicle vectors > 0, `MissionBlock::
+    is_mission_item_reached`). False on a zero-length leg (no direction to cross)."""
+    t_n, t_e, length = _leg(leg_start_ne_m, waypoint_ne_m)
+    if length == 0.0:
+        return False
+    return (own_ne_m[0] - waypoint_ne_m[0]) * t_n + (own_ne_m[1] - waypoint_ne_m[1]) * t_e >= 0.0
+
+
+def corner_speed_mps(arc: FlyByArc, turn_rate_radps: float, cruise_mps: float) -> float:
+    """The airspeed at which the airship turns on the fly-by ``arc`` at ``turn_rate_radps``:
+    ``radius * rate`` (calm air), at most the cruise speed, at least `CORNER_SPEED_MIN_MPS`."""
+    return min(cruise_mps, max(arc.radius_m * turn_rate_radps, CORNER_SPEED_MIN_MPS))
+
+
+def approach_speed_mps(
+    distance_to_turn_m: float,
+    corner_speed: float,
+    cruise_mps: float,
+    deceleration_mps2: float = CORNER_DECELERATION_MPS2,
+) -> float:
+    """The fastest airspeed from which the airship can still slow to ``corner_speed`` over the
+    ``distance_to_turn_m`` left before its turn begins: ``sqrt(v_c^2 + 2 a d)``, at most the
+    cruise speed (the braking curve of a constant deceleration a; d < 0 counts as 0)."""
+    d = max(distance_to_turn_m, 0.0)
+    return min(cruise_mps, math.sqrt(corner_speed * corner_speed + 2.0 * deceleration_mps2 * d))
 
 
 def fly_by_passed(own_ne_m: NePoint, arc: FlyByArc) -> bool:

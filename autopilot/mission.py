@@ -1,8 +1,9 @@
 """Mission items in the autopilot's own terms (local NED, SI), and the executor's pure step.
 
 The MAVLink shell converts MISSION_ITEM_INT (geodetic, MAV_CMD) to these and back; here an item is a
-typed record. The executor walks the items: a waypoint is reached inside its acceptance radius (then
-its hold time is spent hovering), a loiter item hovers inside its radius for its time (or forever),
+typed record. The executor walks the items: a waypoint is reached inside its acceptance radius or,
+when the caller says so, once the airship has passed it (its finish line; then its hold time is spent
+hovering), a loiter item hovers inside its radius for its time (or forever),
 DO_CHANGE_SPEED sets the cruise speed, DO_JUMP repeats a range a number of times, RETURN_TO_LAUNCH
 and LAND end the mission in those modes.
 """
@@ -151,8 +152,10 @@ def advance_non_nav(
 
 
 def mission_step(items: tuple[MissionItem, ...], progress: MissionProgress, horizontal_distance_m: float,
-                 dt_s: float) -> tuple[MissionProgress, list[MissionEvent]]:  # fmt: skip
-    """Advance the executor: reach, dwell, move on. ``horizontal_distance_m`` is to the current item."""
+                 dt_s: float, passed: bool = False) -> tuple[MissionProgress, list[MissionEvent]]:  # fmt: skip
+    """Advance the executor: reach, dwell, move on. ``horizontal_distance_m`` is to the current item;
+    ``passed`` says the airship has flown past it (the guidance's finish-line test), which reaches a
+    waypoint however far off its radius the airship went by (a loiter item needs its radius)."""
     if progress.finished or not items:
         return progress, []
     events: list[MissionEvent] = []
@@ -161,7 +164,8 @@ def mission_step(items: tuple[MissionItem, ...], progress: MissionProgress, hori
         radius = item.reached_radius_m
         if item.command in (MissionCommand.RETURN_TO_LAUNCH, MissionCommand.LAND):
             return progress, events  # the mode that follows takes over; the mission ends there
-        if horizontal_distance_m <= radius:
+        passed = passed and item.command is MissionCommand.WAYPOINT
+        if horizontal_distance_m <= radius or passed:
             events.append(MissionEvent("reached", progress.current))
             progress = replace(progress, phase=ItemPhase.DWELL, dwell_elapsed_s=0.0)
     else:
