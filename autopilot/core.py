@@ -671,6 +671,13 @@ class Autopilot:
             return ref, st.hold_down_m, status(st.hold_ne_m)
         item = items[self.progress.current]
         if item.command is MissionCommand.RETURN_TO_LAUNCH:
+            # The mission ends here and RETURN takes over: the item counts as reached and the
+            # mission as complete, as PX4 reports them (MAVSDK's mission progress and
+            # is_mission_finished wait for that before they show a mission with RTL done).
+            seq = self.progress.current
+            self.progress = replace(self.progress, finished=True)
+            self._events.append(AutopilotEvent("reached", f"reached item {seq}", seq))
+            self._events.append(AutopilotEvent("finished", "mission finished", seq))
             self.set_mode(FlightMode.RETURN)
             self._enter(m)
             return self._guidance(m, dt_s)

@@ -195,3 +195,22 @@ def test_the_documented_parameter_table_is_current():
 
     doc = (Path(__file__).resolve().parents[2] / "docs" / "parameters.md").read_text()
     assert parameter_table_markdown() in doc, "regenerate with: python -m autopilot.params"
+
+
+def test_a_return_item_ends_the_mission_reached_and_complete():
+    """As PX4 reports it (MAVSDK's mission progress and is_mission_finished wait for it): the RTL
+    item counts as reached, the mission as finished, and RETURN flies on."""
+    world = _world()
+    ap = Autopilot(P, TABLE)
+    ap.set_mission(
+        (
+            MissionItem(MissionCommand.WAYPOINT, 0.0, 0.0),
+            MissionItem(MissionCommand.RETURN_TO_LAUNCH),
+        )
+    )
+    ap.set_mode(FlightMode.MISSION)
+    events = []
+    for _ in range(5):
+        events += [(e.kind, e.seq) for e in _step(world, ap).events]
+    assert ("reached", 1) in events and ("finished", 1) in events, events
+    assert ap.mode is FlightMode.RETURN and ap.progress.finished
