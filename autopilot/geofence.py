@@ -143,6 +143,27 @@ def point_in_zone(p: tuple[float, float], zone: FenceZone) -> bool:
     return point_in_polygon(p, zone.vertices_ne_m)
 
 
+def is_empty_zone(zone: FenceZone) -> bool:
+    """A zone no point is inside of: a circle of radius 0 (or a polygon whose vertices coincide).
+
+    MAVSDK-Python's geofence example sends an inclusion circle of radius 0 at 0, 0 as "no circle".
+    PX4 stores such an item as it comes (mavlink_mission.cpp takes param1 as the radius unchecked)
+    and, building its fence, drops every zone home does not satisfy ("Geofence invalid, doesn't
+    contain Home position", navigator/geofence.cpp, checkHomeRequirementsForGeofence); its circle
+    test is strict (``d^2 < r^2``), so a radius-0 circle contains nothing and is always dropped.
+    The shell does the same with empty zones (`usable_zones`)."""
+    if isinstance(zone, FenceCircle):
+        return zone.radius_m <= 0.0
+    first = zone.vertices_ne_m[0]
+    return all(math.dist(first, v) <= BOUNDARY_EPS_M for v in zone.vertices_ne_m)
+
+
+def usable_zones(zones: Sequence[FenceZone]) -> tuple[tuple[FenceZone, ...], tuple[FenceZone, ...]]:
+    """(the zones the autopilot enforces, the empty ones it drops, as PX4 drops them)."""
+    kept = tuple(z for z in zones if not is_empty_zone(z))
+    return kept, tuple(z for z in zones if is_empty_zone(z))
+
+
 def fence_breach(
     zones: Sequence[FenceZone],
     p_ned_m: tuple[float, float, float],

@@ -47,7 +47,11 @@ Items and their checks. Every parameter the airship uses must be finite and in r
   >= 0).
 * FENCE store: NAV_FENCE_POLYGON_VERTEX_INCLUSION/EXCLUSION (param1 vertex count >= 3, all the
   vertices of a polygon in a row; param2 the inclusion group) and
-  NAV_FENCE_CIRCLE_INCLUSION/EXCLUSION (param1 radius > 0).
+  NAV_FENCE_CIRCLE_INCLUSION/EXCLUSION (param1 radius >= 0). Fence positions are taken as they
+  are (latitude = longitude = 0 is a place, not "here"). A circle of radius 0, which MAVSDK's
+  geofence example sends as "no circle", is stored and downloaded as uploaded but not enforced,
+  with PX4's critical STATUSTEXT "Geofence invalid, doesn't contain Home position", as PX4 does
+  (autopilot/geofence.py, `is_empty_zone`).
 * RALLY store: NAV_RALLY_POINT.
 
 Fence and rally lists are validated, kept (:attr:`MissionProtocol.fence`, ``.rally``) and given to
@@ -76,7 +80,7 @@ from dataclasses import dataclass, field
 from typing import ClassVar
 
 from autopilot.core import Autopilot, FlightMode
-from autopilot.geofence import FenceCircle, FencePolygon, RallyPoint
+from autopilot.geofence import FenceCircle, FencePolygon, RallyPoint, usable_zones
 from autopilot.mavlink.effects import (
     NOTHING,
     Outcome,
@@ -151,6 +155,8 @@ _LAT_E7_MAX = 90 * 10**7
 _LON_E7_MAX = 180 * 10**7
 _SPEED_DEF = PARAM_DEFS["GDN_CRUISE_SPD"]
 SPEED_NO_CHANGE, SPEED_DEFAULT = -1.0, -2.0  # DO_CHANGE_SPEED param2 special values
+# PX4's words for a fence zone it drops (navigator/geofence.cpp), sent for each empty zone
+PX4_FENCE_WITHOUT_HOME_TEXT = "Geofence invalid, doesn't contain Home position"
 
 
 # --- items as MAVLink carries them ----------------------------------------------------------------
@@ -296,7 +302,7 @@ def check_item(
             return bad(mavlink.MAV_MISSION_INVALID_PARAM5_X, f"latitude {e7_to_deg(item.x):g}")
         if abs(item.y) > _LON_E7_MAX:
             return bad(mavlink.MAV_MISSION_INVALID_PARAM6_Y, f"longitude {e7_to_deg(item.y):g}")
-        if item.is_here and c not in NAV_POSITION_OPTIONAL:
+        if item.is_here and c not in NAV_POSITION_OPTIONAL | POLYGON_COMMANDS | CIRCLE_COMMANDS:
             return bad(mavlink.MAV_MISSION_INVALID_PARAM5_X, "needs a position, not 0, 0")
         if c in POLYGON_COMMANDS | CIRCLE_COMMANDS or c == C.MAV_CMD_NAV_LAND:
             pass  # altitude unused (fence) or the ground (land)
@@ -360,7 +366,7 @@ def _check_params(item: WireItem, count: int) -> Rejection | None:
         if c in INCLUSION_COMMANDS:
             checks.append(need(_whole(p2) and p2 >= 0, 2, "inclusion group", p2))
     elif c in CIRCLE_COMMANDS:
-        checks = [need(math.isfinite(p1) and p1 > 0, 1, "circle radius", p1)]
+        checks = [need(math.isfinite(p1) and p1 >= 0, 1, "circle radius", p1)]
         if c in INCLUSION_COMMANDS:
             checks.append(need(_whole(p2) and p2 >= 0, 2, "inclusion group", p2))
     return next((r for r in checks if r is not None), None)
@@ -503,7 +509,8 @@ def fence_zones(items: Sequence[WireItem], home: Home) -> tuple[FencePolygon | F
     zones: list[FencePolygon | FenceCircle] = []
     vertices: list[tuple[float, float]] = []
     for it in items:
-        north, east, _ = local_position(it, home)
+        # a fence position is a place, also at 0, 0 (no "here" for a zone)
+        north, east, _ = geodetic_to_ned(e7_to_deg(it.x), e7_to_deg(it.y), home.alt_amsl_m, home)
         inclusion = it.command in INCLUSION_COMMANDS
         group = int(it.param2) if inclusion else 0
         if it.command in CIRCLE_COMMANDS:
@@ -760,6 +767,7 @@ class MissionProtocol:
         self._stores[mission_type] = items
         self._last_accepted = (partner, mission_type, len(items)) if items else None
         effects: tuple = ()
+        warnings: tuple = ()
         if mission_type == MISSION:
             self._mission = tuple(
                 to_mission_item(
@@ -772,13 +780,17 @@ class MissionProtocol:
             )
             effects = (SetMission(self._mission),)
         elif mission_type == FENCE:
-            self._fence = fence_zones(items, self.home)
+            self._fence, dropped = usable_zones(fence_zones(items, self.home))
             effects = (SetGeofence(self._fence),)
+            warnings = tuple(
+                statustext(mavlink.MAV_SEVERITY_CRITICAL, PX4_FENCE_WITHOUT_HOME_TEXT)
+                for _ in dropped
+            )
         else:
             self._rally = rally_points(items, self.home)
             effects = (SetRallyPoints(self._rally),)
         ack = mission_ack_message(partner, mavlink.MAV_MISSION_ACCEPTED, mission_type)
-        return Outcome((ack,), effects)
+        return Outcome((ack, *warnings), effects)
 
     def _fail(self, up: _Upload, rejection: Rejection) -> Outcome:
         self._upload = None

@@ -7,7 +7,8 @@ copied in; each test makes the same calls in the same order, through MAVSDK 4.x)
   airship's RETURN, hovering over home, does not make). The airship's home is PX4's, as a user
   of the example would set it with ``--home``.
 * examples/geofence.py: fetch home, upload an inclusion square of 0.0002 deg around it together
-  with the placeholder inclusion circle of radius 0 at 0,0 that the example sends as "no circle".
+  with the placeholder inclusion circle of radius 0 at 0,0 that the example sends as "no circle"
+  (see the test for what MAVSDK 4.1 itself does with that circle).
 
 The world runs 20 times faster than the wall clock; budgets are in sim time (GPS_RAW_INT's
 time_usec, which counts the simulation's clock), wall-clock timeouts only guard."""
@@ -101,6 +102,60 @@ def test_mavsdk_mission_example_flies_to_the_end_returns_and_lands(tmp_path):
     with live_airship(tmp_path, SPEEDUP, "--home", _home_arg()) as airship:
         try:
             print(asyncio.run(asyncio.wait_for(run(airship.api_port), 300)))
+        except BaseException:
+            print(airship.logs())
+            raise
+        assert airship.alive()
+
+
+def test_mavsdk_geofence_example_fence_is_taken_as_px4_takes_it(tmp_path):
+    """The example's fence: its square around home through MAVSDK's Geofence plugin, then the
+    square with the placeholder circle as the items go on the wire (through MissionRaw, since
+    MAVSDK 4.1's Geofence plugin refuses a radius-0 circle itself with INVALID_ARGUMENT before
+    sending anything: measured, no MISSION_COUNT reached the airship). As PX4 does, the upload is
+    accepted, the circle is kept in the store but not enforced, and the airship says so."""
+    from mavsdk.asyncio.plugins.geofence import GeofenceAsync
+    from mavsdk.asyncio.plugins.mission_raw import MissionRawAsync
+    from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
+    from mavsdk.plugins.geofence import FenceType, GeofenceData, Point, Polygon
+    from mavsdk.plugins.mission_raw import MissionItem
+
+    global_int, fence = 5, 1  # MAV_FRAME_GLOBAL_INT, MAV_MISSION_TYPE_FENCE
+    vertex, circle = 5001, 5003  # MAV_CMD_NAV_FENCE_POLYGON_VERTEX / CIRCLE_INCLUSION
+
+    def item(seq: int, command: int, lat: float, lon: float, param1: float) -> MissionItem:
+        return MissionItem(seq=seq, frame=global_int, command=command, current=int(seq == 0),
+                           autocontinue=0, param1=param1, param2=0.0, param3=0.0, param4=0.0,
+                           x=round(lat * 1e7), y=round(lon * 1e7), z=0.0, mission_type=fence)  # fmt: skip
+
+    async def run(api_port: int) -> None:
+        async with mavsdk_system(api_port) as system:
+            geofence, telemetry = GeofenceAsync(system), TelemetryAsync(system)
+            mission_raw = MissionRawAsync(system)
+            home = await first(telemetry.subscribe_home(), lambda h: True, "the home position")
+            lat, lon = home.latitude_deg, home.longitude_deg
+            corners = [(lat - 0.0001, lon - 0.0001), (lat + 0.0001, lon - 0.0001),
+                       (lat + 0.0001, lon + 0.0001), (lat - 0.0001, lon + 0.0001)]  # fmt: skip
+            square = Polygon([Point(a, b) for a, b in corners], FenceType.INCLUSION)
+            await geofence.upload_geofence(GeofenceData([square], []))  # raises if refused
+
+            warning = asyncio.ensure_future(  # listening before the upload
+                first(telemetry.subscribe_status_text(), lambda t: "Geofence invalid" in t.text,
+                      "PX4's fence warning")
+            )  # fmt: skip
+            await asyncio.sleep(1.0)
+            items = [item(k, vertex, a, b, 4.0) for k, (a, b) in enumerate(corners)]
+            items.append(item(4, circle, 0.0, 0.0, 0.0))  # Circle(Point(0, 0), 0, INCLUSION)
+            await mission_raw.upload_geofence(items)  # raises if refused
+            assert (await warning).text == "Geofence invalid, doesn't contain Home position"
+            back = await mission_raw.download_geofence()
+            assert [(i.command, i.x, i.y, i.param1) for i in back] == [
+                (i.command, i.x, i.y, i.param1) for i in items
+            ]
+
+    with live_airship(tmp_path, SPEEDUP, "--home", _home_arg()) as airship:
+        try:
+            asyncio.run(asyncio.wait_for(run(airship.api_port), 120))
         except BaseException:
             print(airship.logs())
             raise

@@ -215,3 +215,13 @@ def test_the_geometry_is_pure():
     code = "import sys, autopilot.geofence; print(sorted({'pymavlink', 'zenoh', 'asyncio'} & set(sys.modules)))"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
+
+
+def test_a_radius_0_circle_is_empty_and_dropped_as_px4_drops_it():
+    from autopilot.geofence import is_empty_zone, usable_zones
+
+    placeholder = FenceCircle(True, 0, (0.0, 0.0), 0.0)
+    square = FencePolygon(True, 0, ((-10.0, -10.0), (-10.0, 10.0), (10.0, 10.0), (10.0, -10.0)))
+    assert is_empty_zone(placeholder) and not is_empty_zone(square)
+    assert is_empty_zone(FencePolygon(False, 0, ((5.0, 5.0),) * 3))
+    assert usable_zones((square, placeholder)) == ((square,), (placeholder,))

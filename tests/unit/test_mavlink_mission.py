@@ -501,6 +501,7 @@ def fence(seq, command, ne, p1, p2=0.0):
 POLY_IN = R.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION
 POLY_OUT = R.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION
 CIRCLE_OUT = R.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION
+CIRCLE_IN = R.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION
 
 
 def test_fence_upload_keeps_polygons_and_circles_and_leaves_the_mission(loaded):
@@ -529,14 +530,35 @@ def test_fence_upload_keeps_polygons_and_circles_and_leaves_the_mission(loaded):
         ],
         [fence(0, POLY_IN, (0, 10), 2), fence(1, POLY_IN, (10, 10), 2)],
         [fence(0, POLY_OUT, (0, 10), 3), fence(1, POLY_OUT, (10, 10), 3)],
-        [fence(0, CIRCLE_OUT, (5, 5), 0.0)],
+        [fence(0, CIRCLE_OUT, (5, 5), -1.0)],
     ],
-    ids=["interrupted polygon", "two vertices", "polygon past the count", "zero radius"],
+    ids=["interrupted polygon", "two vertices", "polygon past the count", "negative radius"],
 )
 def test_bad_fence_is_refused_with_param1(proto, items):
     _, out = upload(proto, items, FENCE)
     assert ack_of(out).type == R.MAV_MISSION_INVALID_PARAM1
     assert proto.fence == () and proto.items(FENCE) == ()
+
+
+def test_a_radius_0_circle_at_0_0_is_stored_but_not_enforced_as_px4_does(loaded):
+    """MAVSDK-Python's geofence example: its polygon with the "no circle" placeholder, an
+    inclusion circle of radius 0 at latitude = longitude = 0. PX4 accepts the upload and drops
+    the circle from its fence (it does not contain home) with a critical STATUSTEXT."""
+    square = [(-11, -8), (11, -8), (11, 8), (-11, 8)]
+    items = [fence(i, POLY_IN, ne, 4) for i, ne in enumerate(square)]
+    items.append(item(4, CIRCLE_IN, None, 0.0, REL, (0.0, 0.0, 0.0, 0.0), FENCE))  # at 0, 0
+    _, out = upload(loaded, items, FENCE)
+    assert ack_of(out).type == R.MAV_MISSION_ACCEPTED
+    warnings = [m for m in received(out) if m.get_type() == "STATUSTEXT"]
+    assert [(t.severity, t.text) for t in warnings] == [
+        (R.MAV_SEVERITY_CRITICAL, "Geofence invalid, doesn't contain Home position")
+    ]
+    (polygon,) = loaded.fence  # only the polygon is enforced
+    assert isinstance(polygon, FencePolygon) and polygon.inclusion
+    assert out.effects == (SetGeofence(loaded.fence),)
+    back = download(loaded, FENCE)  # the store keeps what was uploaded
+    assert [m.command for m in back] == [POLY_IN] * 4 + [CIRCLE_IN]
+    assert (back[4].x, back[4].y, back[4].param1) == (0, 0, 0.0)
 
 
 def test_rally_points_are_kept_in_local_ned(loaded):
