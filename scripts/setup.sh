@@ -13,9 +13,10 @@ if [ ! -x "$root/.venv/bin/python" ]; then
   "$python" -m venv "$root/.venv"
 fi
 stamp="$root/.venv/.airswarm-installed"
-if [ ! -f "$stamp" ] || [ "$root/pyproject.toml" -nt "$stamp" ]; then
+if [ ! -f "$stamp" ] || [ "$root/pyproject.toml" -nt "$stamp" ] || [ "$root/constraints.txt" -nt "$stamp" ]; then
   echo "setup: installing airswarm and its dependencies (first time takes a minute or two)" >&2
   "$root/.venv/bin/python" -m pip install --quiet --upgrade pip
-  "$root/.venv/bin/python" -m pip install --quiet -e "$root[test]"
+  # constraints.txt: the versions the tests passed with (scripts/lock.sh, docs/installation.md)
+  "$root/.venv/bin/python" -m pip install --quiet -c "$root/constraints.txt" -e "$root[test]"
   touch "$stamp"
 fi
