@@ -2,10 +2,23 @@
 
 As PX4's SITL does, the airship sends to fixed ground ports on loopback, the API port 14540 + k - 1
 (MAVSDK listens there with ``udpin://0.0.0.0:14540``) and the GCS port 14550 (QGroundControl), from
-a socket of its own, and answers on the link each request came from. With ``host`` another machine
-(PX4's ``mavlink start -t``) the ground ports are that host's, and the sockets take every interface.
-The TCP server port listens on the same side: loopback, or every interface. Bytes that are not MAVLink, or
-fail their checksum, are dropped and counted; nothing a ground station sends can stop the loop.
+a socket of its own (the live autopilot binds PX4's 14580 + k - 1 and 18570 + k - 1, so a second
+autopilot for the same airship cannot start). Each link keeps its ground port as its partner for
+good, as PX4 keeps its remote port: a request from elsewhere is answered where it came from, but
+moves no stream. With ``host`` another machine (PX4's ``mavlink start -t``) the ground ports are
+that host's, and the sockets take the one interface that reaches it (``bind`` overrides). The TCP
+server port listens on the same address.
+
+Nothing a ground station sends can stop the loop. Bytes that are not MAVLink, or fail their
+checksum, are dropped and counted. Every handler, codec and send runs behind one guard
+(``_handle``, ``_send``): an unexpected exception is counted in ``faults`` (a ``FaultLog``), told
+on stderr once per kind and place, and answered with the protocol's own error (COMMAND_ACK FAILED,
+MISSION_ACK ERROR, PARAM_ERROR, and a STATUSTEXT). A link's share of a poll is CPU time
+(``LINK_BUDGET_S``), so a flood is answered as far as the budget goes and the rest is dropped by the
+kernel, while the control loop keeps its pace; a parameter list goes out paced, and a second request
+for one already on its way to the same station is answered by it. The tlog and the parameter file
+are written off this thread (autopilot/storage.py): a disk that fails stops the tlog (SYS_STATUS's
+logging bit, a STATUSTEXT) or keeps the parameters in memory (a STATUSTEXT), never the airship.
 
 Injected failures (MAV_CMD_INJECT_FAILURE, autopilot/failures.py) are kept here as ``failures``,
 the way in for every ground tool: the shell mutes its links while the ground links are failed
