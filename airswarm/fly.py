@@ -185,12 +185,16 @@ def add_parser(sub) -> None:
     )
     fly.add_argument("--plan", default="scenarios/paper_waypoints.plan", help="QGroundControl plan")
     fly.add_argument("--airships", type=int, default=None, help="default: the scenario's, or 3")
-    fly.add_argument("--controller", choices=("formation", "boids", "rpso"), default="formation")
-    fly.add_argument("--speedup", type=float, default=10.0)
-    fly.add_argument("--out", default="out/fly")
+    fly.add_argument("--controller", choices=("formation", "boids", "rpso"), default="formation",
+                     help="the swarm controller (default formation)")  # fmt: skip
+    fly.add_argument("--speedup", type=float, default=10.0,
+                     help="sim seconds per wall second (default 10)")  # fmt: skip
+    fly.add_argument("--out", default="out/fly", help="output folder (default out/fly)")
     fly.add_argument(
         "--timeout-s", type=float, default=600.0, help="wall-clock limit of the flight"
     )
-    fly.add_argument("--api-base-port", type=int, default=14540)
-    fly.add_argument("--gcs-port", type=int, default=14550)
+    fly.add_argument("--api-base-port", type=int, default=14540,
+                     help="airship k's MAVLink API port is this + k - 1 (default 14540)")  # fmt: skip
+    fly.add_argument("--gcs-port", type=int, default=14550,
+                     help="the ground station port (default 14550, QGroundControl's)")  # fmt: skip
     fly.set_defaults(func=run_fly)

@@ -367,19 +367,31 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m airswarm.live")
     sub = parser.add_subparsers(dest="role", required=True)
     w = sub.add_parser("world", help="the world server")
-    w.add_argument("--airships", type=int, default=3)
-    w.add_argument("--scenario", default=None)
-    w.add_argument("--seed", type=int, default=None)
-    w.add_argument("--speedup", type=float, default=1.0)
-    w.add_argument("--control-rate-hz", type=float, default=10.0)
-    w.add_argument("--answer-timeout-s", type=float, default=0.5)
-    w.add_argument("--listen", default="tcp/127.0.0.1:7447")
-    w.add_argument("--world-id", default=DEFAULT_WORLD_ID)
+    w.add_argument(
+        "--airships", type=int, default=3, help="airships in the embedded world (default 3)"
+    )
+    w.add_argument("--scenario", default=None, help="scenario file (default: the embedded world)")
+    w.add_argument(
+        "--seed", type=int, default=None, help="turbulence seed (default: the scenario's, or 0)"
+    )
+    w.add_argument(
+        "--speedup", type=float, default=1.0, help="sim seconds per wall second (default 1)"
+    )
+    w.add_argument("--control-rate-hz", type=float, default=10.0,
+                   help="sensor frames to each autopilot per sim second, Hz (default 10)")  # fmt: skip
+    w.add_argument("--answer-timeout-s", type=float, default=0.5,
+                   help="wall seconds the world waits for an autopilot's answer (default 0.5)")  # fmt: skip
+    w.add_argument("--listen", default="tcp/127.0.0.1:7447",
+                   help="the world's Zenoh endpoint (default tcp/127.0.0.1:7447)")  # fmt: skip
+    w.add_argument("--world-id", default=DEFAULT_WORLD_ID,
+                   help=f"the world's name in its Zenoh keys (default {DEFAULT_WORLD_ID})")  # fmt: skip
     w.add_argument("--mesh-config", default=None, help=MESH_CONFIG_HELP)
     w.set_defaults(func=world_main)
     a = sub.add_parser("autopilot", help="one airship's autopilot")
-    a.add_argument("--sysid", type=int, required=True)
-    a.add_argument("--scenario", default=None)
+    a.add_argument(
+        "--sysid", type=int, required=True, help="this airship's MAVLink system id (1-255)"
+    )
+    a.add_argument("--scenario", default=None, help="scenario file (the world's; default: none)")
     a.add_argument("--connect", default="tcp/127.0.0.1:7447", help="the world's Zenoh endpoint")
     a.add_argument(
         "--listen", default=None, help="the world link's own endpoint (default PROTO/127.0.0.1:0)"
@@ -398,7 +410,8 @@ def build_parser() -> argparse.ArgumentParser:
         "the router(s) given by --swarm-connect, none of --swarm-listen)",
     )  # fmt: skip
     a.add_argument("--mesh-config", default=None, help=MESH_CONFIG_HELP)
-    a.add_argument("--world-id", default=DEFAULT_WORLD_ID)
+    a.add_argument("--world-id", default=DEFAULT_WORLD_ID,
+                   help=f"the world's name in its Zenoh keys (default {DEFAULT_WORLD_ID})")  # fmt: skip
     a.add_argument(
         "--api-port", type=int, default=None, help="MAVLink API port (default 14540 + sysid - 1)"
     )
