@@ -3,9 +3,12 @@
 The node holds a liveliness token (the world's sign that this airship is controlled), takes the
 newest sensor frame from its Zenoh callback through a one-slot hand-over, runs ``Autopilot.update``
 with a dt computed from the frames' sim times (clamped, as PX4's modules clamp theirs), and answers
-with the command stamped with the frame it answers. A duplicate frame is answered again without
-stepping the controller; a frame older than the last one is dropped; a payload that is not a sensor
-message is counted and dropped.
+with the command stamped with the frame it answers. Which frames it steps on is
+`lockstep.FrameGate`'s to say: a duplicate frame is answered again without stepping the controller;
+a frame that does not continue the stream followed (older, far ahead, another world's epoch) is
+dropped and counted, and adopted only when the next frame continues from it, so one stray frame
+(numbered 2^64-1, say) stops nothing and a restarted world is followed from its second frame; a
+payload that is not a sensor message is counted and dropped.
 
 The MAVLink endpoint (autopilot/mavlink/endpoint.py), when given, is polled from this thread. The
 failures injected through it (autopilot/failures.py) are applied here, after the controller: a
@@ -28,6 +31,7 @@ from autopilot.failures import HEALTHY, FailureSchedule
 from sim_bridge import lockstep
 
 DT_DEFAULT_S = 0.1  # the first frame, or a reset, has no previous frame to take dt from
+DT_MAX_S = 1.0  # a longer gap between frames of one stream (frames skipped) is stepped as this
 MAVLINK_POLL_S = 0.01  # between frames the MAVLink links are read at least this often
 SWARM_SEVERITY = 5  # MAV_SEVERITY_NOTICE: a member lost, a new leader, the task started
 # STATUSTEXT severities of the autopilot's events (MAV_SEVERITY: 2 critical, 4 warning, 5 notice,
@@ -49,7 +53,9 @@ EVENT_SEVERITY = {
 class NodeStats:
     frames: int = 0
     duplicates: int = 0
-    stale: int = 0
+    stale: int = 0  # behind the stream followed
+    held: int = 0  # another world's or a jump, not (yet) continued by the next frame
+    resets: int = 0  # a new stream followed (the first frame, a restarted world, after a stall)
     malformed: int = 0
 
 
@@ -72,7 +78,7 @@ class AutopilotNode:
         self._slot = None  # newest sensor frame not yet processed
         self._cond = threading.Condition()
         self._stop = threading.Event()
-        self._last_frame = -1
+        self._gate = lockstep.FrameGate()
         self._last_t = None
         self._last_answer: bytes | None = None
         self._held: dict[int, float] = {}  # stuck surfaces' deflections (Failures.apply_actuators)
@@ -86,15 +92,15 @@ class AutopilotNode:
 
     def _on_sensors(self, sample) -> None:
         try:
-            sysid, sensors = lockstep.decode_sensors(bytes(sample.payload.to_bytes()))
+            frame = lockstep.decode_sensors(bytes(sample.payload.to_bytes()))
         except lockstep.WireError:
+            frame = None
+        if frame is None or frame.sysid != self.sysid:  # garbage, or another airship's sensors
             with self._cond:
                 self.stats.malformed += 1
             return
-        if sysid != self.sysid:
-            return
         with self._cond:
-            self._slot = sensors  # latest wins: a controller late by a frame skips, never queues
+            self._slot = frame  # latest wins: a controller late by a frame skips, never queues
             self._cond.notify()
 
     def stop(self) -> None:
@@ -115,16 +121,24 @@ class AutopilotNode:
             if sensors is not None:
                 self.handle(sensors)
 
-    def handle(self, sensors) -> bytes | None:
+    def handle(self, frame: lockstep.SensorFrame) -> bytes | None:
         """Process one sensor frame; returns the answer sent (None if the frame was dropped)."""
-        if sensors.frame == self._last_frame and self._last_answer is not None:
+        sensors = frame.sensors
+        verdict, since_s = self._gate.judge(frame.epoch, sensors.frame, sensors.t_s)
+        if verdict is lockstep.Verdict.DUPLICATE:
             self.stats.duplicates += 1
-            self._pub.put(self._last_answer)
+            if self._last_answer is not None:
+                self._pub.put(self._last_answer)
             return self._last_answer
-        if sensors.frame < self._last_frame:
+        if verdict is lockstep.Verdict.STALE:
             self.stats.stale += 1
             return None
-        dt = DT_DEFAULT_S if self._last_t is None else sensors.t_s - self._last_t
+        if verdict is lockstep.Verdict.HELD:
+            self.stats.held += 1
+            return None
+        if verdict is lockstep.Verdict.RESET:
+            self.stats.resets += 1  # a new stream: no previous frame to take dt from
+        dt = DT_DEFAULT_S if verdict is lockstep.Verdict.RESET else min(since_s, DT_MAX_S)
         m = Measurement.from_sensors(sensors)
         if self.kill_at_s is not None and m.t_s >= self.kill_at_s:
             os.kill(os.getpid(), signal.SIGKILL)  # nothing closed: the peers see the sockets go
@@ -152,7 +166,7 @@ class AutopilotNode:
             command = failures.apply_kinematic(out.kinematic_command)
             answer = lockstep.encode_kinematic_command(self.sysid, sensors.frame, command)
         self._pub.put(answer)
-        self._last_frame, self._last_t, self._last_answer = sensors.frame, sensors.t_s, answer
+        self._last_t, self._last_answer = sensors.t_s, answer
         self.stats.frames += 1
         return answer
 

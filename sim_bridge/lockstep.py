@@ -9,13 +9,25 @@ recognised here and dropped by the callers (ArduPilot's SITL JSON interface hand
 same way).
 
 Wire format: little-endian ``struct``; a 4-byte magic and version first, so anything else published
-on these keys is refused rather than misread. A pseudo-kinematic airship's messages have magics of
-their own: its sensors carry its three commands (u, r, vd) where a 6-DOF one's carry the ten
-actuators, and its autopilot answers with those three.
+on these keys is refused rather than misread. Every sensor frame carries the world's epoch, a random
+number a world draws when it starts: frames count from 0 again in a restarted world, and the epoch
+tells an autopilot that it is another world's stream, not old frames of this one.
+
+A well-formed frame can still be absurd (numbered 2^64-1, stamped 1e15 s): `FrameGate` judges each
+frame against the stream it has followed and steps only on one that continues it; a frame that
+does not (another epoch, a jump ahead, a step back) is held, and the stream changes to it only when
+the next frame continues from it. One stray frame therefore stalls nothing (at most, one within
+the bounds is stepped on once), and a restarted world, or a stream resumed after a long stall, is
+followed from its second frame.
+
+A pseudo-kinematic airship's messages have magics of their own: its sensors carry its three
+commands (u, r, vd) where a 6-DOF one's carry the ten actuators, and its autopilot answers with
+those three.
 """
 
 from __future__ import annotations
 
+import enum
 import math
 import struct
 from dataclasses import dataclass
@@ -24,20 +36,26 @@ import numpy as np
 
 from sim_bridge.messages import AirshipSensors
 
-MAGIC_SENSORS = b"ASS1"  # airswarm sensors, format 1
+MAGIC_SENSORS = b"ASS2"  # airswarm sensors, format 2 (format 1 had no world epoch)
 MAGIC_ACTUATORS = b"ASA1"  # airswarm actuators, format 1
 MAGIC_TARGET = b"AST1"  # airswarm ground target, format 1
 SENSOR_BLOCK_SIZE = 29  # p_ned 3, v_ned 3, q 4, w_frd 3, v_air_frd 3, wind_ned 3, actuators 10
-_SENSORS = struct.Struct(f"<4sIQd{SENSOR_BLOCK_SIZE}d")  # magic, sysid, frame, t_s, block
+_SENSORS = struct.Struct(f"<4sIQQd{SENSOR_BLOCK_SIZE}d")  # magic, sysid, epoch, frame, t_s, block
 _ACTUATORS = struct.Struct("<4sIQ10d")  # magic, sysid, frame, u
 _TARGET = struct.Struct("<4sIQd6d")  # magic, index, frame, t_s, p_ned, v_ned
-MAGIC_KINEMATIC_SENSORS = b"ASK1"  # airswarm sensors of a pseudo-kinematic airship, format 1
+MAGIC_KINEMATIC_SENSORS = b"ASK2"  # airswarm sensors of a pseudo-kinematic airship, format 2
 MAGIC_KINEMATIC_COMMAND = b"ASC1"  # airswarm kinematic command (u, r, vd), format 1
 KINEMATIC_BLOCK_SIZE = 22  # as the 6-DOF block, with the 3 commands in place of the 10 actuators
-_KINEMATIC_SENSORS = struct.Struct(f"<4sIQd{KINEMATIC_BLOCK_SIZE}d")
+_KINEMATIC_SENSORS = struct.Struct(f"<4sIQQd{KINEMATIC_BLOCK_SIZE}d")
 _KINEMATIC_COMMAND = struct.Struct("<4sIQ3d")  # magic, sysid, frame, (u, r, vd)
 MAX_TARGET_RANGE_M = 1.0e6
 MAX_TARGET_SPEED_MPS = 100.0
+# How far a sensor frame may be ahead of the last one followed and still continue the stream: the
+# world steps 0.1 s of sim time per control frame, and an autopilot late by a few frames skips
+# them; 10 s of sim time (100 control frames) is far beyond any skip, and far short of 1e15 s. In
+# physics frames, 2^20 covers 10 s at 100 kHz.
+MAX_FRAME_STEP_S = 10.0
+MAX_FRAME_STEP = 1 << 20
 
 
 class WireError(ValueError):
@@ -50,6 +68,12 @@ def sensors_key(world_id: str, sysid: int) -> str:
 
 def actuators_key(world_id: str, sysid: int | str = "*") -> str:
     return f"airswarm/{world_id}/actuators/{sysid}"
+
+
+def sysid_of_key(key: str) -> int | None:
+    """The system id a per-airship key ends in (``.../sensors/3`` -> 3); None if it ends in none."""
+    tail = key.rsplit("/", 1)[-1]
+    return int(tail) if tail.isdigit() and len(tail) <= 10 else None
 
 
 def autopilot_token_key(world_id: str, sysid: int | str = "*") -> str:
@@ -100,23 +124,32 @@ class ActuatorFrame:
     u: tuple[float, ...]  # 10 actuators (ActuatorCommand order), or a kinematic (u, r, vd)
 
 
-def encode_sensors(sysid: int, s: AirshipSensors) -> bytes:
+@dataclass(frozen=True, slots=True)
+class SensorFrame:
+    """One sensor message: whose, from which world (its epoch), and the sensors."""
+
+    sysid: int
+    epoch: int  # the world's epoch: drawn at random when the world starts
+    sensors: AirshipSensors
+
+
+def encode_sensors(sysid: int, s: AirshipSensors, epoch: int = 0) -> bytes:
     block = np.concatenate([s.p_ned_m, s.v_ned_mps, s.q_wxyz, s.w_frd_radps, s.v_air_frd_mps, s.wind_ned_mps,
                             s.actuators])  # fmt: skip
     if block.shape == (KINEMATIC_BLOCK_SIZE,):
         return _KINEMATIC_SENSORS.pack(
-            MAGIC_KINEMATIC_SENSORS, sysid, s.frame, s.t_s, *block.tolist()
+            MAGIC_KINEMATIC_SENSORS, sysid, epoch, s.frame, s.t_s, *block.tolist()
         )
     if block.shape != (SENSOR_BLOCK_SIZE,):
         raise WireError(
             f"a sensor message has {SENSOR_BLOCK_SIZE} numbers (6-DOF) or {KINEMATIC_BLOCK_SIZE} "
             f"(kinematic), got {block.shape[0]}"
         )
-    return _SENSORS.pack(MAGIC_SENSORS, sysid, s.frame, s.t_s, *block.tolist())
+    return _SENSORS.pack(MAGIC_SENSORS, sysid, epoch, s.frame, s.t_s, *block.tolist())
 
 
-def decode_sensors(payload: bytes) -> tuple[int, AirshipSensors]:
-    """(sysid, sensors); WireError for anything that is not a whole, finite sensor message."""
+def decode_sensors(payload: bytes) -> SensorFrame:
+    """The frame; WireError for anything that is not a whole, finite sensor message."""
     formats = {_SENSORS.size: (_SENSORS, MAGIC_SENSORS),
                _KINEMATIC_SENSORS.size: (_KINEMATIC_SENSORS, MAGIC_KINEMATIC_SENSORS)}  # fmt: skip
     if len(payload) not in formats:
@@ -125,16 +158,85 @@ def decode_sensors(payload: bytes) -> tuple[int, AirshipSensors]:
             f"{_KINEMATIC_SENSORS.size} (kinematic)"
         )
     layout, expected = formats[len(payload)]
-    magic, sysid, frame, t_s, *block = layout.unpack(payload)
+    magic, sysid, epoch, frame, t_s, *block = layout.unpack(payload)
     if magic != expected:
         raise WireError(f"not an airswarm sensor message (magic {magic!r})")
     if not all(math.isfinite(v) for v in block) or not math.isfinite(t_s):
         raise WireError("sensor message with a non-finite value")
     b = np.array(block)
     b.setflags(write=False)
-    return sysid, AirshipSensors(
+    sensors = AirshipSensors(
         frame, t_s, b[0:3], b[3:6], b[6:10], b[10:13], b[13:16], b[16:19], b[19:]
     )
+    return SensorFrame(sysid, epoch, sensors)
+
+
+class Verdict(enum.Enum):
+    """What `FrameGate.judge` makes of a sensor frame."""
+
+    NEXT = "next"  # continues the stream followed: step on it
+    DUPLICATE = "duplicate"  # the frame stepped on last, again: answer it again
+    RESET = "reset"  # a stream begins (the first frame, or a new one confirmed): step afresh
+    STALE = "stale"  # behind the stream followed, in the same world: dropped
+    HELD = "held"  # another world's, or a jump: dropped until the next frame continues it
+
+
+@dataclass(frozen=True, slots=True)
+class _Mark:
+    epoch: int
+    frame: int
+    t_s: float
+
+    def continued_by(self, epoch: int, frame: int, t_s: float) -> bool:
+        return (
+            epoch == self.epoch
+            and 0 < frame - self.frame <= MAX_FRAME_STEP
+            and 0.0 < t_s - self.t_s <= MAX_FRAME_STEP_S
+        )
+
+
+class FrameGate:
+    """Which sensor frames an autopilot steps on; judged against the stream it follows.
+
+    Pure: no clock, no I/O. A frame continues the stream when it is of the same epoch and ahead of
+    the last frame stepped on by at most ``MAX_FRAME_STEP`` frames and ``MAX_FRAME_STEP_S``
+    seconds. A frame that continues the one stepped on before the last (and not the last) shows
+    the last to have been a stray within those bounds: the stream goes on from the frame before it,
+    so a stray costs the one step taken on it and stalls nothing. Any other frame is held, and
+    adopted as a new stream (a restarted world, a resumption after a stall) only when the next
+    frame continues it. The stream's own frames are never judged against a held one, so a stray
+    (a forged 2^64-1, a time 1e15) delays nothing.
+    """
+
+    def __init__(self) -> None:
+        self._last: _Mark | None = None  # the frame stepped on last
+        self._before: _Mark | None = None  # the frame stepped on before it
+        self._held: _Mark | None = None  # the latest frame that continued neither
+
+    @property
+    def epoch(self) -> int | None:
+        """The epoch of the world followed (None before the first frame)."""
+        return None if self._last is None else self._last.epoch
+
+    def judge(self, epoch: int, frame: int, t_s: float) -> tuple[Verdict, float]:
+        """The verdict on a frame, and the sim time since the frame it continues (NaN unless
+        NEXT: a new stream has no previous frame)."""
+        last, mark = self._last, _Mark(epoch, frame, t_s)
+        if last is None:
+            self._last = mark
+            return Verdict.RESET, math.nan
+        if epoch == last.epoch and frame == last.frame:
+            return Verdict.DUPLICATE, math.nan
+        for ref in (last, self._before):
+            if ref is not None and ref.continued_by(epoch, frame, t_s):
+                self._before, self._last = ref, mark
+                return Verdict.NEXT, t_s - ref.t_s
+        if self._held is not None and self._held.continued_by(epoch, frame, t_s):
+            self._before, self._last, self._held = None, mark, None
+            return Verdict.RESET, math.nan
+        self._held = mark
+        stale = epoch == last.epoch and frame < last.frame
+        return (Verdict.STALE if stale else Verdict.HELD), math.nan
 
 
 def encode_actuators(sysid: int, frame: int, u) -> bytes:

@@ -7,6 +7,11 @@ learns who is alive from the autopilots' liveliness tokens. An airship whose aut
 uncontrolled (thrust off, surfaces neutral) and drifts; one whose autopilot is alive but late keeps
 its last command. The world never hangs on a missing answer.
 
+Every sensor frame carries this world's epoch, drawn at random when the server starts, so an
+autopilot that outlives a world follows the next one, whose frames count from 0 again. A command
+is flown only from the key of the airship it names: a command for airship 3 published on another
+airship's key is dropped and counted (``wrong_key``), whatever its payload says.
+
 This module is the world's I/O shell; it knows airships only by system id and by the lockstep
 messages (sim_bridge.lockstep).
 """
@@ -14,6 +19,7 @@ messages (sim_bridge.lockstep).
 from __future__ import annotations
 
 import json
+import secrets
 import sys
 import threading
 import time
@@ -37,6 +43,7 @@ class WorldServerStats:
     timeouts: int = 0  # frames stepped without an answer from a live autopilot
     stale_or_duplicate: int = 0  # answers for another frame, dropped
     malformed: int = 0  # payloads that were not airswarm actuator messages
+    wrong_key: int = 0  # a command on a key that names another airship (or none), dropped
     uncontrolled: list[int] = field(default_factory=list)  # sysids with no live autopilot
     pace_resets: int = 0  # times the world fell behind its pace by more than PACE_SLACK_S
 
@@ -58,6 +65,7 @@ class WorldServer:
         self.status = status
         self.status_every_s = status_every_s
         self.sysids = list(range(1, world.n_airships + 1))
+        self.epoch = secrets.randbits(64)  # this world's run: frames count from 0 in each
         self.stats = WorldServerStats()
         self._cond = threading.Condition()
         self._answers: dict[int, lockstep.ActuatorFrame] = {}
@@ -85,6 +93,12 @@ class WorldServer:
         if msg is None or len(msg.u) != self.world.U_cmd.shape[1]:  # not this world's model
             with self._cond:
                 self.stats.malformed += 1
+            return
+        if lockstep.sysid_of_key(str(sample.key_expr)) != msg.sysid:
+            # only airship k's autopilot publishes on airship k's key (and an access list can
+            # hold each member to its own keys); a command naming another airship is not flown
+            with self._cond:
+                self.stats.wrong_key += 1
             return
         with self._cond:
             if msg.sysid not in self.sysids or msg.frame != self.world.frame:
@@ -122,7 +136,7 @@ class WorldServer:
             frame = world.frame
             for sysid in self.sysids:
                 self._publishers[sysid].put(
-                    lockstep.encode_sensors(sysid, world.sensors(sysid - 1))
+                    lockstep.encode_sensors(sysid, world.sensors(sysid - 1), self.epoch)
                 )
             for j, (pub, target) in enumerate(zip(self._target_pubs, world.targets, strict=True)):
                 report = lockstep.TargetReport(j, frame, world.t_s, tuple(map(float, target.p_ned_m)),
@@ -180,6 +194,7 @@ class WorldServer:
             "timeouts": self.stats.timeouts,
             "stale_or_duplicate": self.stats.stale_or_duplicate,
             "malformed": self.stats.malformed,
+            "wrong_key": self.stats.wrong_key,
             "pace_resets": self.stats.pace_resets,
         }
         self._status_pub.put(json.dumps(snap).encode())

@@ -24,8 +24,9 @@ def _sensors():
 
 def test_sensor_message_round_trip():
     s = _sensors()
-    sysid, back = lockstep.decode_sensors(lockstep.encode_sensors(3, s))
-    assert sysid == 3 and back.frame == 7 and back.t_s == s.t_s
+    got = lockstep.decode_sensors(lockstep.encode_sensors(3, s, epoch=2**64 - 1))
+    back = got.sensors
+    assert got.sysid == 3 and got.epoch == 2**64 - 1 and back.frame == 7 and back.t_s == s.t_s
     for name in (
         "p_ned_m",
         "v_ned_mps",
@@ -59,7 +60,7 @@ def test_foreign_or_partial_payloads_are_refused(payload):
 
 def test_sensor_message_with_nan_is_refused():
     good = bytearray(lockstep.encode_sensors(1, _sensors()))
-    struct.pack_into("<d", good, 4 + 4 + 8 + 8, math.nan)  # the first position component
+    struct.pack_into("<d", good, 4 + 4 + 8 + 8 + 8, math.nan)  # the first position component
     with pytest.raises(lockstep.WireError, match="non-finite"):
         lockstep.decode_sensors(bytes(good))
 
@@ -103,8 +104,9 @@ def _kinematic_sensors():
 def test_kinematic_sensor_message_round_trip():
     s = _kinematic_sensors()
     assert s.actuators.shape == (3,)  # the airship's (u, r, vd) commands, not 10 actuators
-    sysid, back = lockstep.decode_sensors(lockstep.encode_sensors(4, s))
-    assert sysid == 4 and back.frame == s.frame and back.t_s == s.t_s
+    got = lockstep.decode_sensors(lockstep.encode_sensors(4, s, epoch=5))
+    back = got.sensors
+    assert got.sysid == 4 and got.epoch == 5 and back.frame == s.frame and back.t_s == s.t_s
     for name in ("p_ned_m", "v_ned_mps", "q_wxyz", "w_frd_radps", "wind_ned_mps", "actuators"):
         np.testing.assert_array_equal(getattr(back, name), getattr(s, name))
 
@@ -117,3 +119,56 @@ def test_kinematic_command_round_trip_and_refusals():
     foreign = struct.pack("<4sIQ3d", b"ASA1", 2, 5, 1.0, 2.0, 3.0)  # a 6-DOF magic, 3 values
     with pytest.raises(lockstep.WireError, match="magic"):
         lockstep.decode_actuators(foreign)
+
+
+def test_a_per_airship_key_names_its_airship():
+    assert lockstep.sysid_of_key(lockstep.actuators_key("w", 3)) == 3
+    assert lockstep.sysid_of_key(lockstep.sensors_key("w", 12)) == 12
+    assert lockstep.sysid_of_key("airswarm/w/actuators/x") is None
+    assert lockstep.sysid_of_key("airswarm/w/actuators/" + "9" * 40) is None
+
+
+V = lockstep.Verdict
+
+
+def _stream(gate, epoch, frames, dt_s=0.1, per_frame=10):
+    """The verdicts on frames k (control frames: ``per_frame`` physics frames, ``dt_s`` apart)."""
+    return [gate.judge(epoch, k * per_frame, k * dt_s)[0] for k in frames]
+
+
+def test_frame_gate_steps_on_the_stream_and_answers_duplicates_again():
+    gate = lockstep.FrameGate()
+    assert _stream(gate, 7, range(4)) == [V.RESET, V.NEXT, V.NEXT, V.NEXT]
+    assert gate.judge(7, 30, 0.3)[0] is V.DUPLICATE
+    verdict, since_s = gate.judge(7, 60, 0.6)  # two control frames skipped: still the stream
+    assert verdict is V.NEXT and since_s == pytest.approx(0.3)
+    assert gate.judge(7, 20, 0.2)[0] is V.STALE  # behind the stream
+
+
+@pytest.mark.parametrize(
+    "stray",
+    [(7, 2**64 - 1, 0.5), (7, 50, 1.0e15), (7, 2**64 - 1, 1.0e15), (8, 0, 0.0), (7, 5, 0.05),
+     (7, 1040, 9.0)],
+    ids=["frame-2^64-1", "time-1e15", "both", "another-epoch", "step-back", "ahead-in-bounds"],
+)  # fmt: skip
+def test_one_stray_frame_is_dropped_and_the_stream_goes_on(stray):
+    gate = lockstep.FrameGate()
+    _stream(gate, 7, range(5))
+    gate.judge(*stray)
+    assert _stream(gate, 7, range(5, 10)) == [V.NEXT] * 5
+    assert gate.epoch == 7
+
+
+def test_a_restarted_world_is_followed_from_its_second_frame():
+    gate = lockstep.FrameGate()
+    _stream(gate, 7, range(5000))  # 500 s of the first world
+    assert _stream(gate, 8, range(4)) == [V.HELD, V.RESET, V.NEXT, V.NEXT]
+    assert gate.epoch == 8
+    assert gate.judge(7, 50000, 5000.0)[0] is V.HELD  # a late frame of the old world: not followed
+
+
+def test_a_stream_resumed_after_a_long_stall_is_followed_from_its_second_frame():
+    gate = lockstep.FrameGate()
+    _stream(gate, 7, range(10))
+    # the autopilot was stopped for 100 s of sim time: the world went on without it
+    assert _stream(gate, 7, range(1010, 1013)) == [V.HELD, V.RESET, V.NEXT]
