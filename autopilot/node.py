@@ -34,6 +34,7 @@ DT_DEFAULT_S = 0.1  # the first frame, or a reset, has no previous frame to take
 DT_MAX_S = 1.0  # a longer gap between frames of one stream (frames skipped) is stepped as this
 MAVLINK_POLL_S = 0.01  # between frames the MAVLink links are read at least this often
 SWARM_SEVERITY = 5  # MAV_SEVERITY_NOTICE: a member lost, a new leader, the task started
+SWARM_WARNING_SEVERITY = 4  # MAV_SEVERITY_WARNING: the mission uploaded here was superseded
 # STATUSTEXT severities of the autopilot's events (MAV_SEVERITY: 2 critical, 4 warning, 5 notice,
 # 6 info)
 EVENT_SEVERITY = {
@@ -193,3 +194,5 @@ class AutopilotNode:
             self.mavlink.missions.load_mission(self.autopilot.mission)  # downloadable here too
         for text in swarm_out.texts:
             self.mavlink.send_event(SWARM_SEVERITY, text, "swarm")
+        for text in swarm_out.warnings:  # e.g. this airship's upload superseded by another's
+            self.mavlink.send_event(SWARM_WARNING_SEVERITY, text, "swarm")

@@ -181,6 +181,9 @@ SWARM_DEFS = [
     ),
     ParamDef("SWM_ALT_STEP", 5.0, 0.0, 50.0, "m", "formation: member k (0 leads) flies k steps up"),
     ParamDef("SWM_STALE", 1.5, 0.2, 10.0, "s", "a member silent this long is taken as lost"),
+    ParamDef(
+        "SWM_RANGE", 20_000.0, 100.0, 1.0e6, "m", "mesh messages beyond this of home: refused"
+    ),
 ]
 
 # Geofence and return (PX4's names and meanings, src/modules/navigator/geofence_params.c and

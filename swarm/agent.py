@@ -9,7 +9,11 @@ run it: the live autopilot process (swarm/mesh.py delivers the mesh's messages) 
 loop (which delivers every agent's state to the others in-process).
 
 **The swarm mission** is replicated, versioned, newest wins: ``(version, origin sysid)`` orders two
-missions, an upload on any airship bumps the version past every one seen. A mission says whether
+missions, an upload on any airship bumps the version past every one seen. Versions are 64-bit
+serial numbers (RFC 1982): they wrap from 2^64-1 to 0 and are compared modulo 2^64, so no version a
+peer publishes (2^64-1 included) makes the next one unrepresentable, and one far "ahead" (more than
+2^63) is older, not newest for good. A mission uploaded here that another airship's supersedes is
+reported to this airship's ground station (a warning), which would otherwise never know. A mission says whether
 the task is running (``active``) and from which item it started. Who changed what is read off the
 autopilot: a new mission object there is an upload from its ground station; a mode change the agent
 did not make is the ground station's, MISSION starts the swarm task, any other mode takes this
@@ -18,14 +22,23 @@ airship out of the task (it says so, and publishes ``mission_seq = LEFT``) until
 **Membership** is the live members: a liveliness token seen, and a state heard within
 ``SWM_STALE`` seconds (the second guard, for a frozen peer whose token outlives it by a lease). A
 state from an airship without a token (a foreign id), one older than the last heard (a stale
-frame), or this airship's own id echoed back is dropped and counted.
+frame), or this airship's own id echoed back is dropped and counted. So is a state judged against
+this airship's own clock and the sender's history: stamped more than ``FUTURE_TOLERANCE_S`` ahead of
+this airship's sim time (a state from 1e15 s would otherwise make every later real one stale), or
+farther from the sender's last state than an airship flies in the time between (a forged leader
+400 m off). The state heard before the last is kept, so a stray that passed both checks is
+replaced by the next real state rather than blocking it; a member's history begins again when
+this airship's own clock goes back (a restarted world).
 
 **Formation.** The leader is the lowest live system id: deterministic, so every member agrees
 without a vote once their views agree. The leader flies the mission itself (MISSION mode); every
 follower holds its slot (FOLLOW mode) behind its own leader in the chain from
 `swarm.formation.formation_slots`, recomputed from the live members at every step, so slots
 re-form for the survivors of a loss. A follower's swarm progress mirrors the leader's published
-item; a successor takes the lead at that item.
+item; a successor takes the lead at that item. Progress is monotone across leadership: for
+``SWM_STALE`` after this airship gains members (a member joins or returns, or this airship's own
+steps resume after a freeze), a leader takes the highest item any member publishes before it leads
+on, and a follower does not go back an item because its leader changed.
 
 **Boids and RPSO** ask for a ground velocity (VELOCITY mode) toward the current swarm item, which
 advances when the swarm centre (the mean of the live members' positions) is inside the item's
@@ -67,6 +80,16 @@ IDLE = -1  # mission_seq of a member with no running swarm task
 LEFT = -2  # mission_seq of a member its ground station took out of the task
 MAX_SYSID = 255
 STALE_DEFAULT_S = 1.5
+RANGE_DEFAULT_M = 20_000.0  # SWM_RANGE: the swarm's operating area, a radius about home
+VERSION_MODULUS = 1 << 64  # mission versions are 64-bit serial numbers (RFC 1982)
+# Every member steps on frames of the same world, so a member's state is stamped at most a few
+# frames ahead of this airship's own sim time (more only when this one is starved); a state stamped
+# further ahead is not of this world's present.
+FUTURE_TOLERANCE_S = 2.0
+# The fastest an airship moves over the ground: NOAMAY's top airspeed 15 m/s (sim_bridge/noamay.py)
+# plus 15 m/s of wind, beyond which it is not flown; a state implying more is not the sender's.
+PLAUSIBLE_SPEED_MPS = 30.0
+PLAUSIBLE_SLACK_M = 2.0  # and this much besides, for a state stamped at the same time as the last
 
 
 class SwarmController(enum.Enum):
@@ -102,10 +125,14 @@ class SwarmMission:
     task: SwarmTask = SwarmTask.MISSION
 
     def supersedes(self, other: SwarmMission | None) -> bool:
-        return other is None or (self.version, self.origin_sysid) > (
-            other.version,
-            other.origin_sysid,
-        )
+        """Newer than ``other``: a later version in serial-number order (RFC 1982, modulo 2^64),
+        the higher origin at the same version (or at exactly half the circle apart)."""
+        if other is None:
+            return True
+        ahead = (self.version - other.version) % VERSION_MODULUS
+        if ahead in (0, VERSION_MODULUS // 2):
+            return self.origin_sysid > other.origin_sysid
+        return ahead < VERSION_MODULUS // 2
 
 
 @dataclass(frozen=True, slots=True)
@@ -116,6 +143,7 @@ class AgentConfig:
     altitude_step_m: float = 0.0  # SWM_ALT_STEP: formation member k (0 = leader) flies k steps up
     stale_after_s: float = STALE_DEFAULT_S  # SWM_STALE (also: a target report this old is lost)
     republish_s: float = 1.0  # the mission is published again this often (late joiners get it)
+    range_m: float = RANGE_DEFAULT_M  # SWM_RANGE: a message placing anything farther is refused
 
     @property
     def shape(self) -> Shape:
@@ -125,7 +153,7 @@ class AgentConfig:
     @classmethod
     def from_params(cls, controller: SwarmController, params) -> AgentConfig:
         return cls(controller, int(params["SWM_SHAPE"]), params["SWM_SPACING"],
-                   params["SWM_ALT_STEP"], params["SWM_STALE"])  # fmt: skip
+                   params["SWM_ALT_STEP"], params["SWM_STALE"], range_m=params["SWM_RANGE"])  # fmt: skip
 
 
 @dataclass
@@ -134,6 +162,8 @@ class AgentStats:
     dropped_own: int = 0
     dropped_foreign: int = 0  # no liveliness token for that id, or an id out of range
     dropped_stale: int = 0  # older than the last state heard from that member
+    dropped_future: int = 0  # stamped beyond this airship's own sim time (FUTURE_TOLERANCE_S)
+    dropped_implausible: int = 0  # farther from the member's last state than an airship flies
     missions: int = 0
     dropped_missions: int = 0  # not newer than the one held
     losses: int = 0
@@ -150,12 +180,14 @@ class AgentOutput:
     leader_sysid: int  # the formation leader (0: none)
     error_m: float  # follower: distance to its slot; NaN otherwise
     frame_rad: float = math.nan  # follower: the direction its formation faces (slot frame)
+    warnings: tuple[str, ...] = ()  # for STATUSTEXT at warning severity (an upload superseded)
 
 
 @dataclass(slots=True)
 class _Heard:
     state: MemberState
     received_s: float
+    before: MemberState | None = None  # the state accepted before it
 
 
 # Time constant (s) of the low-pass on the target's acceleration, differenced from its reported
@@ -208,6 +240,7 @@ class _Task:
     v_prev_ne_mps: tuple[float, float] = (0.0, 0.0)
     rpso_memory: object | None = None
     leader: int = 0
+    leader_since_s: float = -math.inf  # when the present leader took over (this host's clock)
     leg_start_ne_m: tuple[float, float] | None = None  # Boids/RPSO: where the current leg began
     course: CourseFilter | None = None  # formation: the way the formation faces
     course_of: int = 0  # the leader whose course it filters
@@ -238,13 +271,18 @@ class SwarmAgent:
         self._last_mode: FlightMode | None = None
         self._last_publish_s = -math.inf
         self._texts: list[str] = []
+        self._warnings: list[str] = []
         self._role = Role.IDLE
+        self._sim_t_s = math.nan  # this airship's own sim time (its latest measurement)
+        self._last_step_s = math.nan  # when the last step ran (the host's clock)
+        self._catch_up_until_s = -math.inf  # gained members: progress is the swarm's highest
 
     # --- what arrives from the mesh --------------------------------------------------------------
     def member_alive(self, sysid: int) -> None:
         if sysid != self.sysid and 1 <= sysid <= MAX_SYSID:
             if sysid not in self._alive and self._engaged:
                 self._texts.append(f"swarm: airship {sysid} joined")
+                self._catch_up_until_s = math.inf  # from the next step for SWM_STALE
             self._alive.add(sysid)
 
     def member_lost(self, sysid: int) -> None:
@@ -259,6 +297,15 @@ class SwarmAgent:
         """The other members whose liveliness this agent holds."""
         return frozenset(self._alive)
 
+    def advance_clock(self, sim_t_s: float) -> None:
+        """This airship's own sim time, which states are judged against (`step` sets it from the
+        measurement; a host may set it before delivering a frame's states). A member's history that
+        lies ahead of it (its clock went back: a restarted world) begins again."""
+        self._sim_t_s = sim_t_s
+        horizon = sim_t_s + FUTURE_TOLERANCE_S
+        for sysid in [k for k, h in self._heard.items() if h.state.t_s > horizon]:
+            del self._heard[sysid]
+
     def receive_state(self, state: MemberState, now_s: float) -> bool:
         """Take a member's state; False (and counted) when it is dropped."""
         if state.sysid == self.sysid:
@@ -267,11 +314,26 @@ class SwarmAgent:
         if state.sysid not in self._alive:
             self.stats.dropped_foreign += 1
             return False
+        if state.t_s > self._sim_t_s + FUTURE_TOLERANCE_S:  # never true before the clock is known
+            self.stats.dropped_future += 1
+            return False
         heard = self._heard.get(state.sysid)
-        if heard is not None and state.t_s < heard.state.t_s:
+        if heard is None:
+            self._heard[state.sysid] = _Heard(state, now_s)
+            self.stats.states += 1
+            return True
+        last, before = heard.state, heard.before
+        if state.t_s >= last.t_s:
+            ref = last
+        elif before is not None and state.t_s >= before.t_s:
+            ref = before  # the last was a stray that passed the checks: go on from the one before
+        else:
             self.stats.dropped_stale += 1
             return False
-        self._heard[state.sysid] = _Heard(state, now_s)
+        if not _plausible(ref, state):
+            self.stats.dropped_implausible += 1
+            return False
+        self._heard[state.sysid] = _Heard(state, now_s, ref)
         self.stats.states += 1
         return True
 
@@ -321,6 +383,12 @@ class SwarmAgent:
     # --- the step ----------------------------------------------------------------------------------
     def step(self, autopilot: Autopilot, m: Measurement, now_s: float, dt_s: float) -> AgentOutput:
         """Read what changed on the autopilot, apply what arrived, and set this step's setpoint."""
+        self.advance_clock(m.t_s)
+        if now_s - self._last_step_s > self.config.stale_after_s:
+            self._catch_up_until_s = math.inf  # this airship was frozen: the others went on
+        if self._catch_up_until_s == math.inf:
+            self._catch_up_until_s = now_s + self.config.stale_after_s
+        self._last_step_s = now_s
         publish = self._local_changes(autopilot)
         changed = self._apply_incoming(autopilot)
         others = [s for s in self.others(now_s) if s.mission_seq != LEFT]
@@ -342,10 +410,11 @@ class SwarmAgent:
             publish = self.mission
         if publish is not None:
             self._last_publish_s = now_s
-        texts = tuple(self._texts)
+        texts, warnings = tuple(self._texts), tuple(self._warnings)
         self._texts.clear()
+        self._warnings.clear()
         return AgentOutput(replace(own, mission_seq=seq, **self._best()), publish, changed, texts,
-                           self._role, leader, error, frame)  # fmt: skip
+                           self._role, leader, error, frame, warnings)  # fmt: skip
 
     # --- the ground station's doings, read off the autopilot ---------------------------------------
     def _local_changes(self, ap: Autopilot) -> SwarmMission | None:
@@ -391,10 +460,12 @@ class SwarmAgent:
 
     def _next_mission(self, items, active: bool, start: int = 0,
                       task: SwarmTask = SwarmTask.MISSION) -> SwarmMission:  # fmt: skip
-        newest = max(
-            (x.version for x in (self.mission, self._incoming) if x is not None), default=0
-        )
-        return SwarmMission(newest + 1, self.sysid, tuple(items), active, start, task)
+        """A mission made here, with the version after the newest seen (wrapping past 2^64-1)."""
+        newest = self.mission
+        if self._incoming is not None and self._incoming.supersedes(newest):
+            newest = self._incoming
+        version = 1 if newest is None else (newest.version + 1) % VERSION_MODULUS
+        return SwarmMission(version, self.sysid, tuple(items), active, start, task)
 
     def _apply_incoming(self, ap: Autopilot) -> bool:
         incoming, self._incoming = self._incoming, None
@@ -405,6 +476,13 @@ class SwarmAgent:
             and incoming.items == self.mission.items
             and incoming.task is self.mission.task
         )
+        mine = self.mission
+        if mine is not None and mine.origin_sysid == self.sysid and incoming.origin_sysid != self.sysid \
+                and incoming.items != mine.items:  # fmt: skip
+            self._warnings.append(
+                f"swarm: the mission uploaded here ({len(mine.items)} items, version {mine.version}) "
+                f"was superseded by airship {incoming.origin_sysid}'s ({len(incoming.items)} items)"
+            )
         self.mission = incoming
         changed = False
         if not same_items or ap.mission != incoming.items:
@@ -439,16 +517,28 @@ class SwarmAgent:
         seen = [s.mission_seq for s in others if s.mission_seq >= 0]
         members = sorted([self.sysid, *states])
         leader = members[0]
+        catching_up = now_s <= self._catch_up_until_s
         if leader != self._task.leader:
             if self._task.leader != 0:
                 self.stats.leader_changes += 1
                 who = "this airship" if leader == self.sysid else f"airship {leader}"
                 self._texts.append(f"swarm: {who} leads from item {self._task.seq}")
+                self._task.leader_since_s = now_s
             self._task.leader = leader
         if leader == self.sysid:
             self._role = Role.LEADER
             if tracking:
                 return self._lead_target(ap, m, now_s), leader, math.nan
+            if catching_up and seen and max(seen) > self._task.seq and not self._task.finished:
+                # back among members that went on without it: it leads on from their item
+                self._task.seq = max(seen)
+                self._texts.append(
+                    f"swarm: this airship leads on from the swarm's item {max(seen)}"
+                )
+                if self._task.seq >= len(items):
+                    self._finish(ap, items)
+                else:
+                    ap.set_current_item(self._task.seq)
             if ap.progress.finished and not self._task.finished:
                 # the autopilot flew the last item (and holds there): the swarm's task is done
                 self._task.finished = True
@@ -466,7 +556,10 @@ class SwarmAgent:
         if tracking:
             pass  # no items to mirror: the leader's progress is the target
         elif leader_state.mission_seq >= 0:
-            self._follow_progress(ap, leader_state.mission_seq, items)
+            seq = leader_state.mission_seq
+            if now_s - self._task.leader_since_s <= self.config.stale_after_s:
+                seq = max(seq, self._task.seq)  # a new leader is no reason to go back an item
+            self._follow_progress(ap, seq, items)
         elif seen:
             self._task.seq = max(self._task.seq, max(seen))
         slot = formation_slots(self.config.shape, members, self.config.spacing_m)[self.sysid]
@@ -630,6 +723,13 @@ class SwarmAgent:
 
     def _own_state(self, m: Measurement, seq: int) -> MemberState:
         return MemberState(self.sysid, m.t_s, m.p_ned_m, m.v_ned_mps, m.yaw_rad, seq)
+
+
+def _plausible(last: MemberState, state: MemberState) -> bool:
+    """Whether a member could have flown from its ``last`` state to ``state`` in the time between."""
+    dt = max(state.t_s - last.t_s, 0.0)
+    moved = math.dist(last.p_ned_m, state.p_ned_m)
+    return moved <= PLAUSIBLE_SPEED_MPS * dt + PLAUSIBLE_SLACK_M
 
 
 def _extrapolated_ne(s: MemberState, t_s: float) -> tuple[float, float]:

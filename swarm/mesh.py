@@ -95,15 +95,19 @@ class SwarmNode:
     def _on_state(self, sample) -> None:
         try:
             key_sysid = wire.sysid_of_key(str(sample.key_expr))
-            self._inbox.put(
-                ("state", wire.decode_state(bytes(sample.payload.to_bytes()), key_sysid))
+            state = wire.decode_state(
+                bytes(sample.payload.to_bytes()), key_sysid, self.agent.config.range_m
             )
+            self._inbox.put(("state", state))
         except wire.WireError as e:
             self._inbox.put(("bad", str(e)))
 
     def _on_mission(self, sample) -> None:
         try:
-            self._inbox.put(("mission", wire.decode_mission(bytes(sample.payload.to_bytes()))))
+            mission = wire.decode_mission(
+                bytes(sample.payload.to_bytes()), self.agent.config.range_m
+            )
+            self._inbox.put(("mission", mission))
         except wire.WireError as e:
             self._inbox.put(("bad", str(e)))
 
@@ -179,6 +183,7 @@ class SwarmNode:
 
     def step(self, autopilot: Autopilot, m: Measurement, dt_s: float) -> AgentOutput:
         now = self._clock()
+        self.agent.advance_clock(m.t_s)  # the states delivered are judged against this frame's time
         self.deliver(now)
         if not self._radio_on:
             self._radio_lease(now)

@@ -10,8 +10,11 @@ Keys, under a world id (``default`` unless told), documented in docs/swarm.md:
 
 Encoding: little-endian ``struct`` with a 4-byte magic and format version first. A decoder takes
 nothing on trust: a payload of the wrong size or magic, a non-finite or absurd number (a position
-beyond ``MAX_RANGE_M`` from home, a speed over ``MAX_SPEED_MPS``), an id out of range, or a state
-whose id is not the one its key names, is a `WireError` for the caller to count and drop.
+beyond ``range_m`` from home on any axis, the swarm's operating area, ``SWM_RANGE``, at most
+``MAX_RANGE_M``; a speed over ``MAX_SPEED_MPS``), an id out of range, or a state whose id is not the
+one its key names, is a `WireError` for the caller to count and drop. What a well-formed message
+may change (its time against the receiver's clock, its position against the sender's history, a
+mission's version) is the agent's to judge (swarm/agent.py).
 """
 
 from __future__ import annotations
@@ -25,7 +28,7 @@ from swarm.types import MemberState
 
 MAGIC_STATE = b"ASM1"  # airswarm member state, format 1
 MAGIC_MISSION = b"ASW1"  # airswarm swarm mission, format 1
-MAX_RANGE_M = 1.0e6  # nothing the swarm flies is 1000 km from home
+MAX_RANGE_M = 1.0e6  # the widest operating area SWM_RANGE may set
 MAX_SPEED_MPS = 100.0  # an airship does 15 m/s; 100 m/s is a broken or hostile sender
 MAX_ITEMS = 1000
 
@@ -66,7 +69,9 @@ def encode_state(s: MemberState) -> bytes:
                        s.best_north_m, s.best_east_m, s.best_fitness)  # fmt: skip
 
 
-def decode_state(payload: bytes, key_sysid: int | None = None) -> MemberState:
+def decode_state(
+    payload: bytes, key_sysid: int | None = None, range_m: float = MAX_RANGE_M
+) -> MemberState:
     if len(payload) != _STATE.size:
         raise WireError(f"member state of {len(payload)} bytes, expected {_STATE.size}")
     magic, sysid, t_s, pn, pe, pd, vn, ve, vd, yaw, seq, bn, be, bf = _STATE.unpack(payload)
@@ -78,7 +83,7 @@ def decode_state(payload: bytes, key_sysid: int | None = None) -> MemberState:
         raise WireError(f"member state of airship {sysid} on airship {key_sysid}'s key")
     _finite("t_s", t_s, 0.0, math.inf)
     for name, v in (("north", pn), ("east", pe), ("down", pd)):
-        _finite(name, v, -MAX_RANGE_M, MAX_RANGE_M)
+        _finite(name, v, -range_m, range_m)
     if math.hypot(vn, ve, vd) > MAX_SPEED_MPS or not all(map(math.isfinite, (vn, ve, vd))):
         raise WireError(f"member state with speed {math.hypot(vn, ve, vd):g} m/s")
     _finite("yaw", yaw, -4 * math.pi, 4 * math.pi)
@@ -86,7 +91,7 @@ def decode_state(payload: bytes, key_sysid: int | None = None) -> MemberState:
         raise WireError(f"member state with mission item {seq}")
     for name, v in (("best north", bn), ("best east", be)):
         if not math.isnan(v):
-            _finite(name, v, -MAX_RANGE_M, MAX_RANGE_M)
+            _finite(name, v, -range_m, range_m)
     if math.isinf(bf):
         raise WireError("member state with an infinite fitness")
     return MemberState(sysid, t_s, (pn, pe, pd), (vn, ve, vd), yaw, seq, bn, be, bf)
@@ -105,7 +110,7 @@ def encode_mission(m: SwarmMission) -> bytes:
     return head + body
 
 
-def decode_mission(payload: bytes) -> SwarmMission:
+def decode_mission(payload: bytes, range_m: float = MAX_RANGE_M) -> SwarmMission:
     if len(payload) < _MISSION.size:
         raise WireError(f"swarm mission of {len(payload)} bytes is shorter than its header")
     magic, version, origin, flags, start, count = _MISSION.unpack_from(payload)
@@ -126,7 +131,7 @@ def decode_mission(payload: bytes) -> SwarmMission:
             raise WireError(f"swarm mission item {k}: unknown command {c}")
         for name, v in (("north", n), ("east", e), ("down", d)):
             if not math.isnan(v):
-                _finite(f"item {k} {name}", v, -MAX_RANGE_M, MAX_RANGE_M)
+                _finite(f"item {k} {name}", v, -range_m, range_m)
         for name, v in (("acceptance radius", acc), ("hold", hold), ("hover radius", hover),
                         ("turns", turns)):  # fmt: skip
             _finite(f"item {k} {name}", v, 0.0, 1.0e7)
