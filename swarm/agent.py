@@ -51,7 +51,7 @@ from __future__ import annotations
 import enum
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, replace
+from dataclasses import astuple, dataclass, replace
 
 import numpy as np
 
@@ -478,7 +478,7 @@ class SwarmAgent:
         )
         mine = self.mission
         if mine is not None and mine.origin_sysid == self.sysid and incoming.origin_sysid != self.sysid \
-                and incoming.items != mine.items:  # fmt: skip
+                and not _same_items(incoming.items, mine.items):  # fmt: skip
             self._warnings.append(
                 f"swarm: the mission uploaded here ({len(mine.items)} items, version {mine.version}) "
                 f"was superseded by airship {incoming.origin_sysid}'s ({len(incoming.items)} items)"
@@ -723,6 +723,15 @@ class SwarmAgent:
 
     def _own_state(self, m: Measurement, seq: int) -> MemberState:
         return MemberState(self.sysid, m.t_s, m.p_ned_m, m.v_ned_mps, m.yaw_rad, seq)
+
+
+def _same_items(a: Sequence[MissionItem], b: Sequence[MissionItem]) -> bool:
+    """Item for item equal, a NaN field (no speed, no position) equal to a NaN."""
+
+    def key(item: MissionItem) -> tuple:
+        return tuple("nan" if isinstance(v, float) and math.isnan(v) else v for v in astuple(item))
+
+    return len(a) == len(b) and all(key(x) == key(y) for x, y in zip(a, b, strict=True))
 
 
 def _plausible(last: MemberState, state: MemberState) -> bool:
