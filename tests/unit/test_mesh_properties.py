@@ -16,6 +16,16 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from sim_bridge import lockstep
+from swarm import wire
+from swarm.agent import (
+    FUTURE_TOLERANCE_S,
+    PLAUSIBLE_SLACK_M,
+    PLAUSIBLE_SPEED_MPS,
+    AgentConfig,
+    SwarmAgent,
+    SwarmMission,
+)
+from swarm.types import MemberState
 
 U32 = st.integers(0, 2**32 - 1)
 U64 = st.integers(0, 2**64 - 1)
@@ -79,3 +89,66 @@ def test_a_restart_is_followed_however_long_the_first_world_ran(n):
         lockstep.Verdict.RESET,
         lockstep.Verdict.NEXT,
     ]
+
+
+# --- the swarm wire and the agent ---------------------------------------------------------------
+
+RANGE_M = 20_000.0
+
+
+@SETTINGS
+@given(sysid=U32, t_s=FLOAT, p=st.lists(FLOAT, min_size=3, max_size=3),
+       v=st.lists(FLOAT, min_size=3, max_size=3), yaw=FLOAT, seq=I32,
+       best=st.lists(FLOAT, min_size=3, max_size=3))  # fmt: skip
+def test_a_member_state_decodes_inside_its_bounds_or_not_at_all(sysid, t_s, p, v, yaw, seq, best):
+    payload = struct.pack("<4sId3d3ddi3d", wire.MAGIC_STATE, sysid, t_s, *p, *v, yaw, seq, *best)
+    try:
+        s = wire.decode_state(payload, key_sysid=sysid if sysid % 2 else None, range_m=RANGE_M)
+    except wire.WireError:
+        return
+    assert 1 <= s.sysid <= 255 and math.isfinite(s.t_s) and s.t_s >= 0.0
+    assert all(math.isfinite(x) and abs(x) <= RANGE_M for x in s.p_ned_m)
+    assert math.hypot(*s.v_ned_mps) <= wire.MAX_SPEED_MPS and math.isfinite(s.yaw_rad)
+    assert -2 <= s.mission_seq <= wire.MAX_ITEMS
+
+
+@SETTINGS
+@given(version=U64, origin=U32, flags=st.integers(0, 255), start=I32,
+       n=FLOAT, e=FLOAT, d=FLOAT, speed=FLOAT, jump=I32, repeat=I32)  # fmt: skip
+def test_a_mission_decodes_inside_the_operating_area_or_not_at_all(version, origin, flags, start,
+                                                                   n, e, d, speed, jump, repeat):  # fmt: skip
+    head = struct.pack("<4sQIBiH", wire.MAGIC_MISSION, version, origin, flags, start, 1)
+    item = struct.pack("<B8dii", 0, n, e, d, 20.0, 0.0, 20.0, speed, 0.0, jump, repeat)
+    try:
+        m = wire.decode_mission(head + item, range_m=RANGE_M)
+    except wire.WireError:
+        return
+    (it,) = m.items
+    assert m.version == version and 1 <= m.origin_sysid <= 255
+    assert all(math.isnan(x) or abs(x) <= RANGE_M for x in (it.north_m, it.east_m, it.down_m))
+    # whatever version it had, the next one made after it is on the wire and supersedes it
+    nxt = SwarmMission((version + 1) % 2**64, 1, m.items)
+    assert nxt.supersedes(m)
+    wire.encode_mission(nxt)
+
+
+@SETTINGS
+@given(t_s=FLOAT, dn=FLOAT, de=FLOAT, dd=FLOAT, now=st.floats(0.0, 1e6))
+def test_one_state_moves_a_member_no_further_than_an_airship_flies(t_s, dn, de, dd, now):
+    """A member heard at ``now`` at the origin; one more state of any time and place (that the
+    decoder lets through): if taken, it is no further in the future than the tolerance and no
+    further away than an airship flies in the time between."""
+    agent = SwarmAgent(1, AgentConfig())
+    agent.member_alive(2)
+    agent.advance_clock(now)
+    agent.receive_state(MemberState(2, now, (0.0, 0.0, -150.0), (0.0, 0.0, 0.0), 0.0), 0.0)
+    state = MemberState(2, t_s, (dn, de, -150.0 + dd), (0.0, 0.0, 0.0), 0.0)
+    try:
+        state = wire.decode_state(wire.encode_state(state), 2, RANGE_M)
+    except wire.WireError:
+        return
+    if agent.receive_state(state, 0.1):
+        (heard,) = agent.others(0.1)
+        assert heard.t_s <= now + FUTURE_TOLERANCE_S
+        moved = math.dist(heard.p_ned_m, (0.0, 0.0, -150.0))
+        assert moved <= PLAUSIBLE_SPEED_MPS * (heard.t_s - now) + PLAUSIBLE_SLACK_M + 1e-9

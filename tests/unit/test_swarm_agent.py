@@ -238,3 +238,67 @@ def test_the_targets_acceleration_is_over_the_reports_sim_times_not_the_wall_clo
         agent.receive_target(SwarmGoal(0.0, 0.0, 0.5 * sim_t, 0.0), wall_t, report_t_s=sim_t)
     goal = agent.target(1000.0 + 0.01 * 199)
     assert goal.a_north_mps2 == pytest.approx(0.5, rel=1e-3)
+
+
+def _clocked_agent(t_s: float = 100.0) -> SwarmAgent:
+    agent = SwarmAgent(1, AgentConfig())
+    agent.member_alive(2)
+    agent.advance_clock(t_s)
+    return agent
+
+
+def test_a_state_from_the_future_is_dropped_and_the_real_stream_goes_on():
+    agent = _clocked_agent(100.0)
+    assert agent.receive_state(_state(2, t_s=99.9), 0.0)
+    assert not agent.receive_state(_state(2, t_s=1.0e15), 0.05)
+    assert agent.stats.dropped_future == 1
+    assert agent.receive_state(_state(2, t_s=100.0), 0.1)  # not stale: the forged one was not kept
+    assert [s.t_s for s in agent.others(0.2)] == [100.0]
+
+
+def test_a_state_farther_than_an_airship_flies_is_dropped():
+    agent = _clocked_agent(100.0)
+    assert agent.receive_state(_state(2, t_s=99.0, n=0.0), 0.0)
+    assert not agent.receive_state(_state(2, t_s=99.1, n=400.0), 0.05)  # 400 m in 0.1 s
+    assert agent.stats.dropped_implausible == 1
+    assert agent.receive_state(_state(2, t_s=100.0, n=25.0), 0.1)  # 25 m in 1 s: an airship can
+
+
+def test_a_stray_that_passes_the_checks_is_replaced_by_the_next_real_state():
+    agent = _clocked_agent(100.0)
+    assert agent.receive_state(_state(2, t_s=99.9, n=0.0), 0.0)
+    assert agent.receive_state(_state(2, t_s=101.5, n=40.0), 0.01)  # 1.6 s ahead: within bounds
+    assert agent.receive_state(_state(2, t_s=100.0, n=0.2), 0.1)  # real: judged on the one before
+    assert agent.stats.dropped_stale == 0
+    assert [s.p_ned_m[0] for s in agent.others(0.2)] == [0.2]
+
+
+def test_when_its_own_clock_goes_back_a_members_history_begins_again():
+    agent = _clocked_agent(500.0)
+    assert agent.receive_state(_state(2, t_s=500.0, n=3000.0), 0.0)
+    agent.advance_clock(0.1)  # a restarted world: frames from 0 again
+    assert agent.receive_state(_state(2, t_s=0.1, n=0.0), 0.1)
+    assert [s.t_s for s in agent.others(0.2)] == [0.1]
+
+
+@pytest.mark.parametrize(
+    ("a", "b"),
+    [((1, 1), (2, 1)), ((2**64 - 1, 1), (0, 1)), ((2**64 - 1, 3), (5, 1)), ((3, 1), (3, 2)),
+     ((2**63 + 5, 9), (0, 1))],
+    ids=["next", "wraps", "wraps-far", "origin", "half-the-circle-ahead-is-behind"],
+)  # fmt: skip
+def test_mission_versions_are_serial_numbers(a, b):
+    older, newer = SwarmMission(*a, ROUTE), SwarmMission(*b, ROUTE)
+    assert newer.supersedes(older) and not older.supersedes(newer)
+
+
+def test_an_upload_after_a_mission_of_version_2_64_minus_1_wraps_and_replicates():
+    fleet = Fleet(3)
+    for agent in fleet.agents.values():
+        agent.receive_mission(SwarmMission(2**64 - 1, 9, ROUTE[:1]))
+    fleet.step()
+    fleet.aps[2].set_mission(ROUTE)
+    for _ in range(3):
+        fleet.step()
+    assert {(a.mission.version, a.mission.origin_sysid) for a in fleet.agents.values()} == {(0, 2)}
+    assert all(len(ap.mission) == 2 for ap in fleet.aps.values())
