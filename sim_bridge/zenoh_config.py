@@ -34,7 +34,9 @@ Why these keys (DESIGN.md, "Known traps", measured with eclipse-zenoh 1.10):
   node is dropped, both ways. The ACL filters the links of the node that holds it. A user name is
   known only to the side that accepted the link (usrpwd is one-way), so a user-name ACL belongs on a
   router that only accepts, with the members as its clients; a mesh of peers identifies members by
-  mutual-TLS common name, which both ends of a link see, and every peer holds the ACL.
+  mutual-TLS common name, which both ends of a link see, and every peer holds the ACL. With
+  ``own_keys_only`` each member may write only its own keys (``member_write_keys``: airship k its
+  actuators, tokens and swarm state, the world its sensors), and hears everything.
 
 Config values are inserted one key at a time with ``insert_json5(key, json.dumps(value))``, which
 raises on a key this Zenoh does not know; opening the session validates the rest.
@@ -143,6 +145,10 @@ class SwarmAccessPolicy:
     member_usernames: tuple[str, ...] = ()
     member_common_names: tuple[str, ...] = ()  # TLS certificate common names
     key_exprs: tuple[str, ...] = (SWARM_KEY_EXPR,)
+    # Each member may write only its own keys (`member_write_keys`): every member still hears
+    # everything on ``key_exprs``, but airship 2 cannot put airship 1's state or actuators, nor
+    # hold airship 1's liveliness tokens; only the world writes sensors and targets.
+    own_keys_only: bool = False
 
     def __post_init__(self) -> None:
         if not self.member_usernames and not self.member_common_names:
@@ -242,8 +248,56 @@ def _ms(seconds: float) -> int:
     return max(1, round(seconds * 1000.0))
 
 
+# What a member sends on its own keys (ingress at the ACL's node), and what it may only receive.
+WRITE_MESSAGES = ("put", "delete", "liveliness_token")
+READ_MESSAGES = ("declare_subscriber", "declare_liveliness_subscriber", "liveliness_query", "query")
+
+
+def member_write_keys(name: str) -> tuple[str, ...]:
+    """The keys (under any world id) the node called ``name`` writes: the world its sensors,
+    targets and status; airship k its actuators, its autopilot token, its swarm state and token,
+    and the swarm mission (which every member may publish: an upload on any airship is the
+    swarm's). Any other name writes nothing."""
+    if name == WORLD_NODE:
+        return ("airswarm/*/sensors/*", "airswarm/*/target/*", "airswarm/*/status")
+    prefix = airship_node(0)[:-1]  # "airship-"
+    tail = name[len(prefix) :] if name.startswith(prefix) else ""
+    if not tail.isdigit() or tail != str(int(tail)):
+        return ()
+    k = int(tail)
+    return (f"airswarm/*/actuators/{k}", f"airswarm/*/autopilot/{k}", f"airswarm/*/swarm/state/{k}",
+            f"airswarm/*/swarm/alive/{k}", "airswarm/*/swarm/mission")  # fmt: skip
+
+
+def _own_keys_config(policy: SwarmAccessPolicy) -> dict:
+    """Per member: hear everything on the swarm keys, write only its own (``own_keys_only``)."""
+    rules = [
+        {"id": "swarm_hear", "messages": list(READ_MESSAGES), "flows": ["ingress", "egress"],
+         "permission": "allow", "key_exprs": list(policy.key_exprs)},
+        {"id": "swarm_deliver", "messages": list(ACL_MESSAGES), "flows": ["egress"],
+         "permission": "allow", "key_exprs": list(policy.key_exprs)},
+    ]  # fmt: skip
+    subjects, policies = [], []
+    members = [("usernames", "user", n) for n in policy.member_usernames]
+    members += [("cert_common_names", "cert", n) for n in policy.member_common_names]
+    for field, kind, name in members:
+        subject = f"{kind}_{name}"
+        subjects.append({"id": subject, field: [name]})
+        granted = ["swarm_hear", "swarm_deliver"]
+        if keys := member_write_keys(name):
+            rule = f"write_{kind}_{name}"
+            rules.append({"id": rule, "messages": list(WRITE_MESSAGES), "flows": ["ingress"],
+                          "permission": "allow", "key_exprs": list(keys)})  # fmt: skip
+            granted.append(rule)
+        policies.append({"id": f"member_{kind}_{name}", "rules": granted, "subjects": [subject]})
+    return {"enabled": True, "default_permission": "deny", "rules": rules, "subjects": subjects,
+            "policies": policies}  # fmt: skip
+
+
 def access_control_config(policy: SwarmAccessPolicy) -> dict:
     """The value of Zenoh's ``access_control`` key for a swarm policy (default deny)."""
+    if policy.own_keys_only:
+        return _own_keys_config(policy)
     subjects = []
     if policy.member_usernames:
         subjects.append({"id": "members_by_user", "usernames": list(policy.member_usernames)})
@@ -444,7 +498,7 @@ MESH_CONFIG_KEYS = {
         "mutual",
         "verify_name_on_connect",
     ),
-    "access": ("member_usernames", "member_common_names", "key_exprs"),
+    "access": ("member_usernames", "member_common_names", "key_exprs", "own_keys_only"),
 }
 
 
@@ -514,8 +568,11 @@ def mesh_security_from_document(
         tls = TlsFiles(**files, **flags)
     access = None
     if (a := tables["access"]) is not None:
-        lists = {k: tuple(_strings(a, k)) for k in MESH_CONFIG_KEYS["access"] if k in a}
-        access = SwarmAccessPolicy(**lists)
+        lists = {k: tuple(_strings(a, k)) for k in MESH_CONFIG_KEYS["access"][:3] if k in a}
+        own = a.get("own_keys_only", False)
+        if not isinstance(own, bool):
+            raise MeshConfigError("access.own_keys_only: expected true or false")
+        access = SwarmAccessPolicy(**lists, own_keys_only=own)
     return MeshSecurity(credentials, dictionary, tls, access)
 
 

@@ -290,6 +290,77 @@ def test_usrpwd_and_acl_admit_members_only(tmp_path):
             del visitor_token, member_token
 
 
+def test_own_keys_only_lets_a_member_write_only_its_own_keys(tmp_path):
+    """Secure mode per member: a router with user/password and ``own_keys_only``; airship 2 tries
+    to speak for airship 1 (its state, its actuators, its liveliness token) and for the world (a
+    sensor frame). None of that reaches anyone; what airship 2 writes on its own keys, and what
+    airship 1 and the world write on theirs, does."""
+    users = {"world": "w-secret", "airship-1": "one-secret", "airship-2": "two-secret"}
+    dictionary = write_credentials_file(tmp_path / "mesh-users.txt", users)
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    policy = SwarmAccessPolicy(member_usernames=tuple(users), own_keys_only=True)
+    router = router_options([endpoint], security=MeshSecurity(dictionary_file=str(dictionary),
+                                                              access=policy))  # fmt: skip
+    with (
+        zenoh.open(build_config(router)) as _router,
+        zenoh.open(build_config(_client(endpoint, "world", users["world"]))) as world,
+        zenoh.open(build_config(_client(endpoint, "airship-1", users["airship-1"]))) as one,
+        zenoh.open(build_config(_client(endpoint, "airship-2", users["airship-2"]))) as two,
+    ):
+        world_inbox = Inbox(world, "airswarm/**")
+        one_inbox = Inbox(one, "airswarm/**")
+        watcher = Watcher(world, "airswarm/**")
+        tokens = [
+            two.liveliness().declare_token("airswarm/w/swarm/alive/1"),  # airship 1's
+            two.liveliness().declare_token("airswarm/w/swarm/alive/2"),  # its own
+            one.liveliness().declare_token("airswarm/w/swarm/alive/1"),
+        ]
+        time.sleep(0.2)  # declarations reach the router
+        forged = {"airswarm/w/swarm/state/1": "forged-state", "airswarm/w/actuators/1":
+                  "forged-actuators", "airswarm/w/sensors/1": "forged-sensors"}  # fmt: skip
+        own = {(two, "airswarm/w/swarm/state/2"): "two-state",
+               (two, "airswarm/w/swarm/mission"): "two-mission",
+               (one, "airswarm/w/actuators/1"): "one-actuators",
+               (world, "airswarm/w/sensors/1"): "world-sensors"}  # fmt: skip
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < ARRIVAL_WINDOW_S:
+            for key, payload in forged.items():
+                two.put(key, payload)
+            for (session, key), payload in own.items():
+                session.put(key, payload)
+            time.sleep(0.05)
+        heard = world_inbox.payloads() | one_inbox.payloads()
+        print(f"\n[zenoh mesh] own keys only: heard {sorted(heard)}")
+        assert {"two-state", "two-mission", "one-actuators"} <= world_inbox.payloads()
+        assert {"two-state", "world-sensors"} <= one_inbox.payloads()
+        assert heard.isdisjoint(forged.values())
+        watcher.wait("alive", "airswarm/w/swarm/alive/2", 1.0)
+        alive_1 = [e for e in watcher.events if e[2] == "airswarm/w/swarm/alive/1"]
+        assert len(alive_1) == 1  # airship 1's own token; airship 2's copy never arrived
+        tokens[2].undeclare()
+        time.sleep(0.5)
+        assert [e[1] for e in watcher.events if e[2] == "airswarm/w/swarm/alive/1"] == [
+            "alive",
+            "gone",
+        ]  # airship 1's token gone, although airship 2 still declares one on its key
+        del tokens
+
+
+def test_own_keys_only_document_names_each_members_keys():
+    acl = access_control_config(
+        SwarmAccessPolicy(("world", "airship-3", "visitor"), own_keys_only=True)
+    )
+    writes = {r["id"]: r["key_exprs"] for r in acl["rules"] if r["id"].startswith("write_")}
+    assert writes == {
+        "write_user_world": ["airswarm/*/sensors/*", "airswarm/*/target/*", "airswarm/*/status"],
+        "write_user_airship-3": ["airswarm/*/actuators/3", "airswarm/*/autopilot/3",
+                                 "airswarm/*/swarm/state/3", "airswarm/*/swarm/alive/3",
+                                 "airswarm/*/swarm/mission"],
+    }  # fmt: skip
+    visitor = next(p for p in acl["policies"] if p["subjects"] == ["user_visitor"])
+    assert visitor["rules"] == ["swarm_hear", "swarm_deliver"]  # hears, writes nothing
+
+
 def _openssl(*args: str, cwd: Path) -> None:
     subprocess.run(["openssl", *args], cwd=cwd, check=True, capture_output=True)
 
