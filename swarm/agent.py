@@ -479,9 +479,10 @@ class SwarmAgent:
         mine = self.mission
         if mine is not None and mine.origin_sysid == self.sysid and incoming.origin_sysid != self.sysid \
                 and not _same_items(incoming.items, mine.items):  # fmt: skip
+            # within STATUSTEXT's 50 characters (up to airship 255 and 99 items)
             self._warnings.append(
-                f"swarm: the mission uploaded here ({len(mine.items)} items, version {mine.version}) "
-                f"was superseded by airship {incoming.origin_sysid}'s ({len(incoming.items)} items)"
+                f"swarm: upload superseded by airship {incoming.origin_sysid} "
+                f"({len(incoming.items)} items)"
             )
         self.mission = incoming
         changed = False
