@@ -533,9 +533,7 @@ class SwarmAgent:
             if catching_up and seen and max(seen) > self._task.seq and not self._task.finished:
                 # back among members that went on without it: it leads on from their item
                 self._task.seq = max(seen)
-                self._texts.append(
-                    f"swarm: this airship leads on from the swarm's item {max(seen)}"
-                )
+                self._texts.append(f"swarm: leading on from the swarm's item {max(seen)}")
                 if self._task.seq >= len(items):
                     self._finish(ap, items)
                 else:

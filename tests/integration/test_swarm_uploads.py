@@ -1,17 +1,25 @@
-"""Two ground stations upload two missions to two airships of a live swarm at once.
+"""The live swarm against its own members' bad timing: two uploads at once, a frozen leader.
 
-Both uploads are ACCEPTED (each airship takes its station's mission); the mesh then orders the two
-by (version, origin) and the newer replaces the other everywhere. The station whose mission lost
-must be told on the airship it uploaded to: a STATUSTEXT at warning severity naming the airship
-whose mission won. `airswarm up` runs the world and the autopilots as processes over a real Zenoh
-mesh; the stations are pymavlink connections on the airships' API ports. Every process the test
-starts is stopped when it ends, also when it fails.
+Two ground stations upload two missions to two airships at once. Both uploads are ACCEPTED (each
+airship takes its station's mission); the mesh then orders the two by (version, origin) and the
+newer replaces the other everywhere. The station whose mission lost must be told on the airship it
+uploaded to: a STATUSTEXT at warning severity naming the airship whose mission won. `airswarm up`
+runs the world and the autopilots as processes over a real Zenoh
+mesh; the stations are pymavlink connections on the airships' API ports.
+
+The formation leader is frozen (SIGSTOP) while it flies to item 1, and resumed (SIGCONT) once its
+successor has gone on to item 2: it must lead on from the swarm's item, and no airship may go back
+an item because the lead changed hands (the issue saw the swarm go back in three of three runs).
+Every process the test starts is stopped (and a stopped one continued) when it ends, also when it
+fails.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
+import os
 import random
 import signal
 import subprocess
@@ -21,6 +29,7 @@ import time
 from pathlib import Path
 
 import pytest
+from mavlink_tap import Tap
 from pymavlink import mavutil
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -28,20 +37,31 @@ HOME = (-22.8184, -47.0647, 600.0)
 M = mavutil.mavlink
 
 
+class Up:
+    def __init__(self, base_port: int, pids: dict[int, int]) -> None:
+        self.base_port, self.pids = base_port, pids
+
+
 @pytest.fixture
-def swarm(tmp_path):
+def swarm(tmp_path, request):
+    n = getattr(request, "param", 2)
     base = random.randrange(21000, 39000, 100)
     p = subprocess.Popen(
-        [sys.executable, "-m", "airswarm.cli", "up", "--airships", "2", "--controller", "formation",
+        [sys.executable, "-m", "airswarm.cli", "up", "--airships", str(n), "--controller", "formation",
          "--speedup", "10", "--json", "--api-base-port", str(base), "--gcs-port", "0",
          "--tcp-base-port", "0", "--state-dir", str(tmp_path / "state")],
         cwd=ROOT, stdout=subprocess.PIPE, text=True,
     )  # fmt: skip
+    up = Up(base, {})
     try:
-        lines = [json.loads(p.stdout.readline()) for _ in range(2)]
-        assert sorted(line["sysid"] for line in lines) == [1, 2]
-        yield base
+        lines = [json.loads(p.stdout.readline()) for _ in range(n)]
+        up.pids = {line["sysid"]: line["pid"] for line in lines}
+        assert sorted(up.pids) == list(range(1, n + 1))
+        yield up
     finally:
+        for pid in up.pids.values():  # a child the test stopped must be able to stop
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(pid, signal.SIGCONT)
         p.send_signal(signal.SIGTERM)
         try:
             p.wait(timeout=30)
@@ -109,7 +129,7 @@ class Station:
 
 
 def test_the_station_whose_upload_was_superseded_is_told_on_its_airship(swarm):
-    stations = {k: Station(k, swarm + k - 1) for k in (1, 2)}
+    stations = {k: Station(k, swarm.base_port + k - 1) for k in (1, 2)}
     try:
         missions = {
             1: [(200.0, 0.0), (200.0, 200.0)],
@@ -146,3 +166,36 @@ def test_the_station_whose_upload_was_superseded_is_told_on_its_airship(swarm):
     finally:
         for st in stations.values():
             st.close()
+
+
+@pytest.mark.parametrize("swarm", [3], indirect=True)
+def test_a_frozen_leader_that_returns_leads_on_from_the_swarms_item(swarm):
+    station = Station(1, swarm.base_port)
+    try:
+        route = [(150.0 * k, 0.0) for k in range(1, 6)]
+        assert station.upload(route) == M.MAV_MISSION_ACCEPTED
+    finally:
+        station.close()
+    tap = Tap({k: swarm.base_port + k - 1 for k in (1, 2, 3)})
+    try:
+        for k in (1, 2, 3):
+            tap.wait_for("heartbeat", 60.0, sysid=k)
+        tap.send(cmd="start", sysid=1)
+        tap.wait_for("mission_current", 60.0, sysid=1, seq=1)  # leading, on its way to item 1
+        os.kill(swarm.pids[1], signal.SIGSTOP)
+        frozen = time.monotonic()
+        ahead = tap.wait_for("mission_current", 120.0, after=frozen, sysid=2, seq=2)
+        os.kill(swarm.pids[1], signal.SIGCONT)
+        resumed = time.monotonic()
+        print(f"froze airship 1 at item 1; airship 2 at item 2 after {ahead['t'] - frozen:.1f} s")
+        back = tap.wait_for("mission_current", 30.0, after=resumed, sysid=1)
+        time.sleep(5.0)  # the swarm flies on under airship 1 (wall time: what is watched is live)
+        after = [e for e in tap.events if e["event"] == "mission_current" and e["t"] >= resumed]
+        texts = [e["text"] for e in tap.events if e["event"] == "text" and e["t"] >= resumed]
+        print(f"after SIGCONT: items reported {[(e['sysid'], e['seq']) for e in after]}, airship 1 "
+              f"back on item {back['seq']} {back['t'] - resumed:.2f} s after; texts {texts}")  # fmt: skip
+        assert back["seq"] >= 2
+        assert all(e["seq"] >= 2 for e in after), after
+        assert any("leading on from the swarm's item 2" in t for t in texts), texts
+    finally:
+        tap.close()
