@@ -27,8 +27,10 @@ this airship's own clock and the sender's history: stamped more than ``FUTURE_TO
 this airship's sim time (a state from 1e15 s would otherwise make every later real one stale), or
 farther from the sender's last state than an airship flies in the time between (a forged leader
 400 m off). The state heard before the last is kept, so a stray that passed both checks is
-replaced by the next real state rather than blocking it; a member's history begins again when
-this airship's own clock goes back (a restarted world).
+replaced by the next real state rather than blocking it; a member's only state so far is replaced
+by a next one far from it (either may be the stray; the third decides); a member's history begins
+again when this airship's own clock goes back (a restarted world). A target report stamped ahead
+of this airship's clock is dropped too (it would freeze the target's acceleration estimate).
 
 **Formation.** The leader is the lowest live system id: deterministic, so every member agrees
 without a vote once their views agree. The leader flies the mission itself (MISSION mode); every
@@ -164,6 +166,8 @@ class AgentStats:
     dropped_stale: int = 0  # older than the last state heard from that member
     dropped_future: int = 0  # stamped beyond this airship's own sim time (FUTURE_TOLERANCE_S)
     dropped_implausible: int = 0  # farther from the member's last state than an airship flies
+    unconfirmed_replaced: int = 0  # a member's only state so far replaced by one far from it
+    dropped_future_targets: int = 0  # target reports stamped beyond this airship's sim time
     missions: int = 0
     dropped_missions: int = 0  # not newer than the one held
     losses: int = 0
@@ -331,6 +335,12 @@ class SwarmAgent:
             self.stats.dropped_stale += 1
             return False
         if not _plausible(ref, state):
+            if before is None and ref is last:
+                # one state heard so far is no history to hold the next to: the first may have
+                # been the stray (a forger speaking first for a member that just joined)
+                self._heard[state.sysid] = _Heard(state, now_s)
+                self.stats.unconfirmed_replaced += 1
+                return True
             self.stats.dropped_implausible += 1
             return False
         self._heard[state.sysid] = _Heard(state, now_s, ref)
@@ -345,6 +355,9 @@ class SwarmAgent:
         own times (``report_t_s``, the world's sim time; the time received when not given: live,
         ``now_s`` is the wall clock, which a speed-up would make too short a time between them)."""
         t_s = now_s if report_t_s is None else report_t_s
+        if report_t_s is not None and report_t_s > self._sim_t_s + FUTURE_TOLERANCE_S:
+            self.stats.dropped_future_targets += 1  # it would stop the estimate for good
+            return
         a_n, a_e = self._target_track.update(
             (target.v_north_mps, target.v_east_mps), t_s, self.config.stale_after_s
         )

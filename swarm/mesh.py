@@ -117,6 +117,9 @@ class SwarmNode:
         except lockstep.WireError as e:
             self._inbox.put(("bad", str(e)))
             return
+        if max(map(abs, r.p_ned_m)) > self.agent.config.range_m:
+            self._inbox.put(("bad", f"target report {r.p_ned_m} outside the operating area"))
+            return
         goal = SwarmGoal(r.p_ned_m[0], r.p_ned_m[1], r.v_ned_mps[0], r.v_ned_mps[1])
         self._inbox.put(("target", (goal, r.t_s)))
 

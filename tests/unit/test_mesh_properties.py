@@ -135,13 +135,14 @@ def test_a_mission_decodes_inside_the_operating_area_or_not_at_all(version, orig
 @SETTINGS
 @given(t_s=FLOAT, dn=FLOAT, de=FLOAT, dd=FLOAT, now=st.floats(0.0, 1e6))
 def test_one_state_moves_a_member_no_further_than_an_airship_flies(t_s, dn, de, dd, now):
-    """A member heard at ``now`` at the origin; one more state of any time and place (that the
-    decoder lets through): if taken, it is no further in the future than the tolerance and no
+    """A member heard twice, last at ``now`` at the origin; one more state of any time and place
+    (that the decoder lets through): if taken, it is no further in the future than the tolerance and no
     further away than an airship flies in the time between."""
     agent = SwarmAgent(1, AgentConfig())
     agent.member_alive(2)
     agent.advance_clock(now)
-    agent.receive_state(MemberState(2, now, (0.0, 0.0, -150.0), (0.0, 0.0, 0.0), 0.0), 0.0)
+    for t in (now - 0.1, now):  # a history of two states: the second confirms the first
+        agent.receive_state(MemberState(2, t, (0.0, 0.0, -150.0), (0.0, 0.0, 0.0), 0.0), 0.0)
     state = MemberState(2, t_s, (dn, de, -150.0 + dd), (0.0, 0.0, 0.0), 0.0)
     try:
         state = wire.decode_state(wire.encode_state(state), 2, RANGE_M)

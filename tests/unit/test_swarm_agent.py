@@ -258,6 +258,7 @@ def test_a_state_from_the_future_is_dropped_and_the_real_stream_goes_on():
 
 def test_a_state_farther_than_an_airship_flies_is_dropped():
     agent = _clocked_agent(100.0)
+    assert agent.receive_state(_state(2, t_s=98.9, n=0.0), 0.0)
     assert agent.receive_state(_state(2, t_s=99.0, n=0.0), 0.0)
     assert not agent.receive_state(_state(2, t_s=99.1, n=400.0), 0.05)  # 400 m in 0.1 s
     assert agent.stats.dropped_implausible == 1
@@ -302,3 +303,26 @@ def test_an_upload_after_a_mission_of_version_2_64_minus_1_wraps_and_replicates(
         fleet.step()
     assert {(a.mission.version, a.mission.origin_sysid) for a in fleet.agents.values()} == {(0, 2)}
     assert all(len(ap.mission) == 2 for ap in fleet.aps.values())
+
+
+def test_a_members_only_state_is_replaced_by_a_next_one_far_from_it():
+    """A forger who speaks first for a member that just joined is not believed for good: with one
+    state heard, the next far from it replaces it, and the third (near the second) confirms."""
+    agent = _clocked_agent(100.0)
+    assert agent.receive_state(_state(2, t_s=99.9, n=400.0), 0.0)  # forged, heard first
+    assert agent.receive_state(_state(2, t_s=99.9, n=0.0), 0.01)  # the real one
+    assert agent.stats.unconfirmed_replaced == 1
+    assert agent.receive_state(_state(2, t_s=100.0, n=0.2), 0.1)
+    assert not agent.receive_state(_state(2, t_s=100.0, n=400.0), 0.11)  # now a history holds it
+    assert [s.p_ned_m[0] for s in agent.others(0.2)] == [0.2]
+
+
+def test_a_target_report_from_the_future_is_dropped_and_the_estimate_goes_on():
+    agent = SwarmAgent(2, AgentConfig())
+    agent.advance_clock(10.0)
+    agent.receive_target(SwarmGoal(0.0, 0.0, 1.0, 0.0), 0.0, report_t_s=9.9)
+    agent.receive_target(SwarmGoal(0.0, 0.0, 1.0, 0.0), 0.05, report_t_s=1.0e15)
+    assert agent.stats.dropped_future_targets == 1
+    agent.receive_target(SwarmGoal(0.0, 0.0, 2.0, 0.0), 0.1, report_t_s=10.0)
+    assert agent.target(0.1).v_north_mps == 2.0
+    assert agent.target(0.1).a_north_mps2 > 0.0  # the estimate moved on
