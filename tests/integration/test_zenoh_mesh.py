@@ -568,3 +568,49 @@ def test_partition_across_namespaces_is_noticed_and_heals(lab, agents):
         f"[zenoh mesh] partition healed: a's token back {dt_back:.2f} s after the link came up, "
         f"messages flowing {dt_msg:.2f} s later"
     )
+
+
+@pytest.mark.slow
+def test_own_keys_only_across_namespaces_holds_a_member_that_tries(lab, agents, tmp_path):
+    """The per-member ACL across machines: the router in the hub with passwords and
+    ``own_keys_only``; the world, airship 1 and airship 2 each in a spoke namespace of their own,
+    clients of the router. Airship 2 tries to speak for airship 1 and for the world."""
+    users = {"world": "w-secret", "airship-1": "one-secret", "airship-2": "two-secret"}
+    dictionary = write_credentials_file(tmp_path / "mesh-users.txt", users)
+    policy = SwarmAccessPolicy(member_usernames=tuple(users), own_keys_only=True)
+    security = MeshSecurity(dictionary_file=str(dictionary), access=policy)
+    router = agents(
+        "router", router_options(["tcp/0.0.0.0:7447"], security=security), netns=lab.hub
+    )
+    router.wait_for("ready", 10)
+    nodes = {}
+    for i, name in enumerate(users, start=1):
+        opts = MeshOptions(MeshMode.CLIENT, connect=(f"tcp/{lab.hub_addr(i)}:7447",),
+                           security=MeshSecurity(credentials=UserPassword(name, users[name])))  # fmt: skip
+        nodes[name] = agents(name, opts, netns=lab.spokes[i - 1], subscribe="airswarm/**",
+                             watch="airswarm/**")  # fmt: skip
+    for node in nodes.values():
+        node.wait_for("ready", 10)
+    two = nodes["airship-2"]
+    two.send(cmd="token", key="airswarm/lab/swarm/alive/1")  # airship 1's
+    two.send(cmd="token", key="airswarm/lab/swarm/alive/2")  # its own
+    forged = {"airswarm/lab/swarm/state/1": "forged-state", "airswarm/lab/actuators/1":
+              "forged-actuators", "airswarm/lab/sensors/1": "forged-sensors"}  # fmt: skip
+    own = {("airship-2", "airswarm/lab/swarm/state/2"): "two-state",
+           ("airship-1", "airswarm/lab/actuators/1"): "one-actuators",
+           ("world", "airswarm/lab/sensors/1"): "world-sensors"}  # fmt: skip
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < ARRIVAL_WINDOW_S:
+        for key, payload in forged.items():
+            two.send(cmd="put", key=key, payload=payload)
+        for (name, key), payload in own.items():
+            nodes[name].send(cmd="put", key=key, payload=payload)
+        time.sleep(0.05)
+    nodes["world"].wait_for("alive", 5, key="airswarm/lab/swarm/alive/2")
+    heard = {n: {e["payload"] for e in nodes[n].find("sample")} for n in ("world", "airship-1")}
+    print(f"\n[zenoh mesh] own keys only, across namespaces: heard {heard}")
+    assert {"two-state", "one-actuators"} <= heard["world"]
+    assert {"two-state", "world-sensors"} <= heard["airship-1"]
+    assert all(h.isdisjoint(forged.values()) for h in heard.values())
+    for n in ("world", "airship-1"):
+        assert not nodes[n].find("alive", key="airswarm/lab/swarm/alive/1")

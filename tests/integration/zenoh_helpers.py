@@ -54,7 +54,9 @@ def options_from_json(text: str) -> MeshOptions:
             credentials=UserPassword(**creds) if creds else None,
             dictionary_file=sec["dictionary_file"],
             tls=TlsFiles(**tls) if tls else None,
-            access=SwarmAccessPolicy(**{k: tuple(v) for k, v in access.items()})
+            access=SwarmAccessPolicy(
+                **{k: tuple(v) if isinstance(v, list) else v for k, v in access.items()}
+            )
             if access
             else None,
         )
