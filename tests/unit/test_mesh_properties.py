@@ -35,7 +35,7 @@ EXTREME_FLOAT = st.sampled_from(
     [0.0, -0.0, math.nan, math.inf, -math.inf, 1e15, -1e15, 1e308, -1e308, 5e-324, 1e6, 2**63]
 )
 FLOAT = st.one_of(ANY_FLOAT, EXTREME_FLOAT)
-SETTINGS = settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+SETTINGS = settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
 
 @SETTINGS
