@@ -9,7 +9,9 @@ Cutting the radio mid-mission, each side must report the other side's members lo
 MAVLink) within SWM_STALE plus a margin, and fly on as a swarm of its own, in formation, B under
 its lowest id; restoring it, the sides must merge again under one leader. Every process and
 namespace is removed at teardown, also when the test fails; without namespaces the test is skipped
-with the reason. Detection and merge times are printed (run with ``-s``).
+with the reason. Detection and merge times are printed (run with ``-s``). How long the swarm
+flies between the steps is waited for on the world's sim time (its status lines), so a loaded
+machine slows the test down instead of failing it.
 """
 
 from __future__ import annotations
@@ -22,7 +24,13 @@ from pathlib import Path
 
 import pytest
 from mavlink_tap import Tap
-from zenoh_helpers import NetnsLab, log_rows, netns_unusable_reason
+from zenoh_helpers import (
+    NetnsLab,
+    WorldClock,
+    logged_between,
+    netns_unusable_reason,
+    wait_logged,
+)
 
 from airswarm.up import stop_processes
 
@@ -36,6 +44,10 @@ SWM_STALE_S = 1.5  # the issue's limit for noticing a lost member (SWM_STALE, sw
 LOSS_MARGIN_S = 1.5  # 2 shared cores: scheduling and the 1 s lease's keep-alive phase
 MERGE_LIMIT_S = 10.0  # reconnect (1 s at most), handshake, gossip, liveliness: ~1 s; generous
 SPACING_M = 30.0  # SWM_SPACING's default
+TOGETHER_S = 40.0  # sim seconds the formation flies together before the cut
+REFORM_S = 30.0  # sim seconds for the slots to re-form after the cut and after the merge
+WINDOW_S = 40.0  # sim seconds over which each side's formation is checked
+SIM_GUARD_S = 60.0  # wall-clock guard of one wait on sim time (10x: 10 wall s at pace)
 
 SCENARIO = """\
 [scenario]
@@ -118,7 +130,8 @@ def partition(tmp_path):
         lab.close()
 
 
-@pytest.mark.slow
+@pytest.mark.live
+@pytest.mark.netns
 def test_a_cut_radio_splits_the_swarm_in_two_that_fly_on_and_merge_again(partition, tmp_path):
     scenario = tmp_path / "partition.toml"
     airships = "".join(
@@ -154,7 +167,8 @@ def test_a_cut_radio_splits_the_swarm_in_two_that_fly_on_and_merge_again(partiti
     tap[1].send(cmd="start", sysid=1)
     for k in (2, 3, 4):
         tap[k].wait_for("text", 30, sysid=k, text="task started by airship 1")
-    time.sleep(4.0)  # let the formation fly together for 40 s of sim time
+    world = WorldClock(tmp_path / "world.log")
+    world.wait_until(world.now_s() + TOGETHER_S, SIM_GUARD_S, "the formation flying together")
 
     t_cut = time.monotonic()
     partition.set_radio(up=False)
@@ -173,10 +187,11 @@ def test_a_cut_radio_splits_the_swarm_in_two_that_fly_on_and_merge_again(partiti
     tap[4].wait_for("text", 5, after=t_cut, sysid=4, text="airship 3 leads")
     print(f"[partition] airship 3 took the lead of side B {lead['t'] - t_cut:.2f} s after the cut")
 
-    time.sleep(3.0)  # the slots re-form for each side's members (30 s of sim time)
-    settled = {k: len(log_rows(logs[k])) for k in logs}
-    time.sleep(4.0)
-    split = {k: log_rows(logs[k], settled[k]) for k in logs}
+    t_split = world.now_s()  # the slots re-form for each side's members, then the window
+    t0, t1 = t_split + REFORM_S, t_split + REFORM_S + WINDOW_S
+    world.wait_until(t1, SIM_GUARD_S * 2, "the split swarm's window")
+    wait_logged(logs.values(), t1, SIM_GUARD_S)
+    split = {k: logged_between(logs[k], t0, t1) for k in logs}
     for k, leader in ((1, 1), (2, 1), (3, 3), (4, 3)):
         rows = split[k]
         assert rows, f"airship {k} logged nothing while the radio was cut"
@@ -216,10 +231,10 @@ def test_a_cut_radio_splits_the_swarm_in_two_that_fly_on_and_merge_again(partiti
     )
     assert max(joined.values()) < MERGE_LIMIT_S, joined
 
-    time.sleep(1.5)  # the log is flushed once a second
-    merged_at = {k: len(log_rows(logs[k])) for k in logs}
-    time.sleep(2.5)
+    t_merged = world.now_s()
+    t0, t1 = t_merged + REFORM_S / 2, t_merged + REFORM_S / 2 + WINDOW_S / 2
+    wait_logged(logs.values(), t1, SIM_GUARD_S * 2)
     for k in logs:
-        rows = log_rows(logs[k], merged_at[k])
+        rows = logged_between(logs[k], t0, t1)
         assert rows and {r["leader"] for r in rows} == {"1"}, (k, {r["leader"] for r in rows})
         assert {r["role"] for r in rows} == {"leader" if k == 1 else "follower"}

@@ -31,7 +31,16 @@ from pathlib import Path
 
 import pytest
 from mavlink_tap import Tap
-from zenoh_helpers import Agent, NetnsLab, free_port, log_rows, netns_unusable_reason
+from zenoh_helpers import (
+    Agent,
+    NetnsLab,
+    WorldClock,
+    free_port,
+    log_rows,
+    logged_between,
+    netns_unusable_reason,
+    wait_logged,
+)
 
 from airswarm.live import autopilot_mesh_options, build_parser
 from airswarm.up import stop_processes
@@ -54,6 +63,10 @@ KILL_MARGIN_S = 0.4  # 2 shared cores running 11 processes: scheduling, the agen
 TAKEOVER_LIMIT_S = 3.0  # the issue's limit for a successor to take the lead
 FORM_LIMIT_S = 40.0  # wall time for the followers to reach their slots (400 s of sim time)
 SPACING_M = 30.0  # SWM_SPACING's default
+FORMED_S = 30.0  # sim seconds the formation is checked once formed
+REFORM_S = 30.0  # sim seconds for the survivors' slots to re-form after the kill
+WINDOW_S = 40.0  # sim seconds over which the survivors are checked
+SIM_GUARD_S = 60.0  # wall-clock guard of one wait on sim time (10x: 10 wall s at pace)
 ALIVE_KEY = "airswarm/default/swarm/alive"
 
 SCENARIO = """\
@@ -250,7 +263,8 @@ def _texts(tap: Tap, sysid: int, contains: str, after: float = 0.0) -> list[str]
             and contains in e["text"] and e["t"] >= after]  # fmt: skip
 
 
-@pytest.mark.slow
+@pytest.mark.live
+@pytest.mark.netns
 def test_three_machines_joined_by_routers_fly_as_one_swarm_and_survive_the_leader(
     routers, tmp_path
 ):
@@ -314,9 +328,10 @@ def test_three_machines_joined_by_routers_fly_as_one_swarm_and_survive_the_leade
         time.sleep(0.5)
     t_formed = time.monotonic()
     assert formed, f"no formation under leader 1 within {FORM_LIMIT_S} s: {last}"
-    marks = {k: len(log_rows(logs[k])) for k in AIRSHIPS}
-    time.sleep(3.0)  # 30 s of sim time in formation
-    window = {k: log_rows(logs[k], marks[k]) for k in AIRSHIPS}
+    world = WorldClock(tmp_path / "world.log")
+    t0 = world.now_s()
+    wait_logged(logs.values(), t0 + FORMED_S, SIM_GUARD_S)
+    window = {k: logged_between(logs[k], t0, t0 + FORMED_S) for k in AIRSHIPS}
     for k in AIRSHIPS:
         assert window[k], f"airship {k} logged nothing in formation"
         assert {r["leader"] for r in window[k]} == {"1"}, (k, {r["leader"] for r in window[k]})
@@ -360,10 +375,10 @@ def test_three_machines_joined_by_routers_fly_as_one_swarm_and_survive_the_leade
     assert max(took.values()) < TAKEOVER_LIMIT_S, took
 
     # the survivors fly on in formation under airship 2
-    time.sleep(3.0)  # the slots re-form for the survivors (30 s of sim time)
-    marks = {k: len(log_rows(logs[k])) for k in (2, 3)}
-    time.sleep(4.0)
-    after = {k: log_rows(logs[k], marks[k]) for k in (2, 3)}
+    t_lead = world.now_s()  # the slots re-form for the survivors, then the window
+    t0, t1 = t_lead + REFORM_S, t_lead + REFORM_S + WINDOW_S
+    wait_logged([logs[2], logs[3]], t1, SIM_GUARD_S * 2)
+    after = {k: logged_between(logs[k], t0, t1) for k in (2, 3)}
     for k in (2, 3):
         assert after[k], f"airship {k} logged nothing after the kill"
         assert {r["leader"] for r in after[k]} == {"2"}, (k, {r["leader"] for r in after[k]})
@@ -371,7 +386,8 @@ def test_three_machines_joined_by_routers_fly_as_one_swarm_and_survive_the_leade
     north = float(after[2][-1]["north_m"]) - float(after[2][0]["north_m"])
     e3 = [float(r["error_m"]) for r in after[3]]
     print(
-        f"[routers] survivors: leader 2 flew {north:.0f} m north in 4 s; airship 3's slot error "
+        f"[routers] survivors: leader 2 flew {north:.0f} m north in {WINDOW_S:.0f} s of sim time; "
+        f"airship 3's slot error "
         f"max {max(e3):.1f} last {e3[-1]:.1f} m; test wall time {time.monotonic() - t_begin:.1f} s"
     )
     assert north > 100.0, f"the new leader did not fly the mission on: {north:.0f} m"

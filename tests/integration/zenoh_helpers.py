@@ -16,10 +16,10 @@ import contextlib
 import csv
 import dataclasses
 import json
+import math
 import os
 import queue
 import shutil
-import socket
 import subprocess
 import sys
 import threading
@@ -37,6 +37,7 @@ from sim_bridge.zenoh_config import (  # noqa: E402
     TlsFiles,
     UserPassword,
 )
+from tests.ports import free_port  # noqa: E402, F401  (the tests import it from here too)
 
 # --- options across a process boundary -------------------------------------------------------
 
@@ -61,12 +62,6 @@ def options_from_json(text: str) -> MeshOptions:
     return MeshOptions(
         **{k: tuple(v) if isinstance(v, list) else v for k, v in d.items()}, security=sec
     )
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 # --- the agent (runs in the child process) --------------------------------------------------
@@ -248,6 +243,72 @@ def log_rows(path: Path, start: int = 0) -> list[dict]:
     with path.open(encoding="utf-8") as f:
         rows = list(csv.DictReader(f))
     return rows[start:-1]  # the last line may be half written
+
+
+def logged_between(path: Path, t0_s: float, t1_s: float = math.inf) -> list[dict]:
+    """A swarm log's complete rows whose sim time ``t_s`` lies in [t0_s, t1_s]."""
+    return [r for r in log_rows(path) if t0_s <= float(r["t_s"]) <= t1_s]
+
+
+def wait_logged(paths, t_s: float, timeout_s: float) -> None:
+    """Until every swarm log holds a complete row at sim time ``t_s`` or later (the agents flush
+    once a wall second); ``timeout_s`` of wall time is only a guard."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        last = {}
+        for path in paths:
+            rows = log_rows(path) if path.exists() else []
+            last[path.name] = float(rows[-1]["t_s"]) if rows else None
+        if all(v is not None and v >= t_s for v in last.values()):
+            return
+        if time.monotonic() > deadline:
+            raise AssertionError(
+                f"swarm logs not at {t_s} s of sim time within {timeout_s} s: {last}"
+            )
+        time.sleep(0.2)
+
+
+class WorldClock:
+    """The sim time a world process reports: its stdout, in a log file, carries one JSON status
+    line (``{"world": {"t_s": ...}}``) per wall second. Tests wait on it, so a loaded machine makes
+    them slower instead of failing them; the wall-clock timeouts are only guards."""
+
+    def __init__(self, log_path: Path) -> None:
+        self.path = log_path
+
+    def last_s(self) -> float | None:
+        """The sim time of the last status line, or None before the first."""
+        last = None
+        try:
+            text = self.path.read_text(encoding="utf-8", errors="replace")
+        except FileNotFoundError:
+            return None
+        for line in text.splitlines():
+            if line.startswith('{"world"'):
+                with contextlib.suppress(ValueError, KeyError, TypeError):
+                    last = float(json.loads(line)["world"]["t_s"])
+        return last
+
+    def now_s(self, timeout_s: float = 15.0) -> float:
+        """The sim time of the first status line printed after this call: at least the sim time
+        at the call (the last line already printed may be one status period old)."""
+        before = self.last_s()
+        return self.wait_until(-math.inf if before is None else math.nextafter(before, math.inf),
+                               timeout_s, "a new world status line")  # fmt: skip
+
+    def wait_until(self, t_s: float, timeout_s: float, what: str = "") -> float:
+        """Until the world's sim time reaches ``t_s``; the time it reads then."""
+        deadline = time.monotonic() + timeout_s
+        while True:
+            now = self.last_s()
+            if now is not None and now >= t_s:
+                return now
+            if time.monotonic() > deadline:
+                raise AssertionError(
+                    f"{what or 'sim time'}: the world at {now} s, not {t_s:.1f} s, after {timeout_s} s "
+                    f"of wall time; log tail {self.path.read_text(errors='replace')[-1500:]!r}"
+                )
+            time.sleep(0.1)
 
 
 class NetnsLab:
