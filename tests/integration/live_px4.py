@@ -14,16 +14,11 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from autopilot.mavlink.geo import Home, geodetic_to_ned, ned_to_geodetic
+from tests.ports import free_port
 
 ROOT = Path(__file__).resolve().parents[2]
 HOME = (-22.8184, -47.0647, 600.0)  # the default world's home (DESIGN.md)
 START_HEIGHT_M = 150.0  # the default world starts its airships 150 m above home
-
-
-def free_port(kind: int = socket.SOCK_STREAM) -> int:
-    with socket.socket(socket.AF_INET, kind) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 @dataclass

@@ -1,8 +1,13 @@
-"""A live airship's MAVLink endpoint, spoken to by real ground tools: pymavlink and MAVSDK 4.x."""
+"""A live airship's MAVLink endpoint, spoken to by real ground tools: pymavlink and MAVSDK 4.x.
+
+The tests that only talk to the airship and change its flight mode fly the session's shared airship
+(``shared_airship``, tests/integration/conftest.py: 20x, each test starting in HOLD); those that stop
+or restart its processes, persist parameters or sign the link start their own."""
 
 from __future__ import annotations
 
 import asyncio
+import math
 import socket
 import subprocess
 import sys
@@ -10,15 +15,12 @@ import time
 from pathlib import Path
 
 import pytest
+from live_px4 import first, ne_of
 from pymavlink import mavutil
 
+from tests.ports import free_port
+
 ROOT = Path(__file__).resolve().parents[2]
-
-
-def _free_port(kind=socket.SOCK_STREAM) -> int:
-    with socket.socket(socket.AF_INET, kind) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def _autopilot(world_port: int, api_port: int, *extra: str) -> subprocess.Popen:
@@ -33,8 +35,8 @@ def _autopilot(world_port: int, api_port: int, *extra: str) -> subprocess.Popen:
 def airship(request, tmp_path):
     """One world and one autopilot process (sysid 1), MAVLink to a free API port; always stopped."""
     speedup = getattr(request, "param", 1.0)
-    world_port = _free_port()
-    api_port = _free_port(socket.SOCK_DGRAM)
+    world_port = free_port()
+    api_port = free_port(socket.SOCK_DGRAM)
     params_file = tmp_path / "params.json"
     procs = [
         subprocess.Popen([sys.executable, "-m", "airswarm.live", "world", "--airships", "1", "--speedup",
@@ -96,12 +98,12 @@ def test_pymavlink_sees_an_airship_with_its_streams_and_gets_every_command_answe
     assert [p.wait(timeout=15) for p in procs] == [0, 0]
 
 
-def test_mavsdk_connects_and_reads_position_and_flight_mode(airship):
+def test_mavsdk_connects_and_reads_position_and_flight_mode(shared_airship):
     from mavsdk.asyncio import Configuration, Mavsdk
     from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
     from mavsdk.component_type import ComponentType
 
-    api_port, _, _ = airship
+    api_port = shared_airship.api_port
 
     async def run():
         config = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
@@ -161,14 +163,13 @@ def test_parameters_list_set_refuse_and_persist_across_a_restart(airship):
         gcs.close()
 
 
-@pytest.mark.parametrize("airship", [10.0], indirect=True)
-def test_mavsdk_uploads_downloads_and_flies_a_mission(airship):
+def test_mavsdk_uploads_downloads_and_flies_a_mission(shared_airship):
     from mavsdk.asyncio import Configuration, Mavsdk
     from mavsdk.asyncio.plugins.mission import MissionAsync
     from mavsdk.component_type import ComponentType
     from mavsdk.plugins.mission import MissionItem, MissionPlan
 
-    api_port, _, _ = airship
+    api_port = shared_airship.api_port
 
     def item(north_m: float) -> MissionItem:
         return MissionItem(latitude_deg=-22.8184 + north_m / 110_700.0, longitude_deg=-47.0647,
@@ -199,8 +200,8 @@ def test_mavsdk_uploads_downloads_and_flies_a_mission(airship):
 def test_with_signing_unsigned_commands_are_refused_and_telemetry_is_signed(tmp_path):
     import hashlib
 
-    world_port = _free_port()
-    api_port = _free_port(socket.SOCK_DGRAM)
+    world_port = free_port()
+    api_port = free_port(socket.SOCK_DGRAM)
     procs = [
         subprocess.Popen([sys.executable, "-m", "airswarm.live", "world", "--airships", "1", "--listen",
                           f"tcp/127.0.0.1:{world_port}"], cwd=ROOT, stdout=subprocess.DEVNULL,
@@ -229,9 +230,9 @@ def test_with_signing_unsigned_commands_are_refused_and_telemetry_is_signed(tmp_
             p.wait(timeout=10)
 
 
-def test_qgroundcontrol_connection_sequence_replayed(airship):
+def test_qgroundcontrol_connection_sequence_replayed(shared_airship):
     """What QGroundControl's PX4 plugin sends on connecting, and then for RTL, Land and Hold."""
-    api_port, _, _ = airship
+    api_port = shared_airship.api_port
     M = mavutil.mavlink
     qgc = mavutil.mavlink_connection(
         f"udpin:127.0.0.1:{api_port}", source_system=255, source_component=190
@@ -298,14 +299,19 @@ def test_qgroundcontrol_connection_sequence_replayed(airship):
         qgc.close()
 
 
-@pytest.mark.parametrize("airship", [10.0], indirect=True)
-def test_mavsdk_actions_arm_goto_return_land_hold_change_the_flight_mode(airship):
+def test_mavsdk_actions_arm_goto_return_land_hold_change_the_flight_mode(shared_airship):
     from mavsdk.asyncio import Configuration, Mavsdk
     from mavsdk.asyncio.plugins.action import ActionAsync
     from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
     from mavsdk.component_type import ComponentType
 
-    api_port, _, _ = airship
+    api_port = shared_airship.api_port
+    goto_lat, goto_lon = -22.8170, -47.0647  # 155 m north of home
+    goto_ne = ne_of(goto_lat, goto_lon)
+
+    def to_goto(p) -> float:
+        n, e = ne_of(p.latitude_deg, p.longitude_deg)
+        return math.hypot(n - goto_ne[0], e - goto_ne[1])
 
     async def mode_becomes(telemetry, name: str) -> None:
         async for mode in telemetry.subscribe_flight_mode():
@@ -319,10 +325,14 @@ def test_mavsdk_actions_arm_goto_return_land_hold_change_the_flight_mode(airship
             system = await sdk.first_autopilot(timeout_s=60.0)
             action, telemetry = ActionAsync(system), TelemetryAsync(system)
             await action.arm()
-            await action.goto_location(
-                -22.8170, -47.0647, 760.0, 0.0
-            )  # GUIDED shows as Hold in PX4 terms
+            here = await first(telemetry.subscribe_position(), lambda p: True, "a position")
+            await action.goto_location(goto_lat, goto_lon, 760.0, 0.0)  # GUIDED: Hold in PX4 terms
             await asyncio.wait_for(mode_becomes(telemetry, "HOLD"), 10)
+            # the goto is flown: the airship closes on the point (from wherever it is now)
+            before = to_goto(here)
+            nearer = min(40.0, 0.5 * before)
+            await first(telemetry.subscribe_position(), lambda p: to_goto(p) < before - nearer,
+                        f"{nearer:.0f} m nearer the goto point", 60.0)  # fmt: skip
             await action.return_to_launch()
             await asyncio.wait_for(mode_becomes(telemetry, "RETURN_TO_LAUNCH"), 10)
             await action.land()

@@ -1,8 +1,8 @@
 """Ground stations drive a live airship (PX4 to them) at a 20x speed-up: MAVSDK 4.x's offboard plugin
 (a velocity setpoint stream, OFFBOARD, the stream's loss and the failsafe to HOLD), its follow_me
 plugin (a walking target approached and tracked), and a pymavlink mission upload whose replies are
-slower than the upload timeout is in sim time. One airship serves the three tests in turn (its
-start-up is most of the time on a loaded machine); each starts from what telemetry shows. Waits are
+slower than the upload timeout is in sim time. The session's shared airship (tests/integration/
+conftest.py) serves the three tests in turn; each starts in HOLD from what telemetry shows. Waits are
 on what telemetry shows, each with a wall-clock guard; the measured numbers are printed (pytest -s
 shows them)."""
 
@@ -13,16 +13,13 @@ import math
 import time
 
 import pytest
-from live_px4 import first, lat_lon_of, live_airship, mavsdk_system, ne_of
-
-SPEEDUP = 20.0
+from live_px4 import first, lat_lon_of, mavsdk_system, ne_of
 
 
-@pytest.fixture(scope="module")
-def airship(tmp_path_factory):
-    """One live airship for the module; both processes stopped at its end, whatever happened."""
-    with live_airship(tmp_path_factory.mktemp("live"), SPEEDUP) as airship:
-        yield airship
+@pytest.fixture
+def airship(shared_airship):
+    """The session's shared live airship (tests/integration/conftest.py), in HOLD."""
+    return shared_airship
 
 
 def _run(airship, coroutine_fn, guard_s: float = 90.0) -> None:

@@ -1,7 +1,8 @@
 """MAVSDK 4.x (the native binding) flies a live airship that identifies as PX4: the action plugin
 (takeoff altitude, arm, takeoff, goto, return, land), watched in telemetry, and the mission_raw
-plugin (upload, download, start, progress to the end, clear). The world runs 20 times faster than
-the wall clock; every wait is on what telemetry shows, with a wall-clock timeout only as a guard."""
+plugin (upload, download, start, progress to the end, clear). Both fly the session's shared airship
+(tests/integration/conftest.py), which runs 20 times faster than the wall clock and starts each test
+in HOLD; every wait is on what telemetry shows, with a wall-clock timeout only as a guard."""
 
 from __future__ import annotations
 
@@ -9,10 +10,8 @@ import asyncio
 import math
 
 import pytest
-from live_px4 import START_HEIGHT_M, lat_lon_of, live_airship, mavsdk_system, ne_of
+from live_px4 import START_HEIGHT_M, lat_lon_of, mavsdk_system, ne_of
 from live_px4 import first as _first  # guards every wait with 30 s of wall time
-
-SPEEDUP = 20.0
 
 
 async def _polled(getter, every_s: float = 0.05):
@@ -22,7 +21,7 @@ async def _polled(getter, every_s: float = 0.05):
         await asyncio.sleep(every_s)
 
 
-def test_mavsdk_actions_fly_the_airship(tmp_path):
+def test_mavsdk_actions_fly_the_airship(shared_airship):
     from mavsdk.asyncio.plugins.action import ActionAsync
     from mavsdk.asyncio.plugins.param import ParamAsync
     from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
@@ -40,13 +39,16 @@ def test_mavsdk_actions_fly_the_airship(tmp_path):
 
             # the takeoff altitude is PX4's MIS_TAKEOFF_ALT, which is the autopilot's TKO_ALT
             assert await action.get_takeoff_altitude() == pytest.approx(50.0)
-            await action.set_takeoff_altitude(START_HEIGHT_M + 15.0)
-            assert await action.get_takeoff_altitude() == pytest.approx(165.0)
-            assert await param.get_param_float("TKO_ALT") == pytest.approx(165.0)
+            rtl_alt_m = await param.get_param_float("RTL_ALT")  # both put back at the end: the
+            # airship is shared with other tests
+            start = await _first(position(), lambda p: True, "a position")
+            takeoff_m = round(start.relative_altitude_m) + 15.0  # 15 m up from here
+            await action.set_takeoff_altitude(takeoff_m)
+            assert await action.get_takeoff_altitude() == pytest.approx(takeoff_m)
+            assert await param.get_param_float("TKO_ALT") == pytest.approx(takeoff_m)
             await action.set_return_to_launch_altitude(140.0)  # RTL_RETURN_ALT is RTL_ALT
             assert await param.get_param_float("RTL_ALT") == pytest.approx(140.0)
 
-            start = await _first(position(), lambda p: True, "a position")
             await action.arm()
             await action.takeoff()  # to MIS_TAKEOFF_ALT above home: 15 m up from here
             await _first(position(), lambda p: p.relative_altitude_m > start.relative_altitude_m + 8.0,
@@ -77,17 +79,19 @@ def test_mavsdk_actions_fly_the_airship(tmp_path):
             top = await _first(position(), lambda p: True, "a position")
             await _first(position(), lambda p: p.relative_altitude_m < top.relative_altitude_m - 3.0,
                          "a descent of 3 m while landing")  # fmt: skip
+            await action.set_takeoff_altitude(50.0)
+            await action.set_return_to_launch_altitude(rtl_alt_m)
 
-    with live_airship(tmp_path, SPEEDUP) as airship:
-        try:
-            asyncio.run(asyncio.wait_for(run(airship.api_port), 150))
-        except BaseException:
-            print(airship.logs())
-            raise
-        assert airship.alive()
+    airship = shared_airship
+    try:
+        asyncio.run(asyncio.wait_for(run(airship.api_port), 150))
+    except BaseException:
+        print(airship.logs())
+        raise
+    assert airship.alive()
 
 
-def test_mavsdk_mission_raw_upload_download_fly_to_the_end_and_clear(tmp_path):
+def test_mavsdk_mission_raw_upload_download_fly_to_the_end_and_clear(shared_airship):
     from mavsdk.asyncio.plugins.mission_raw import MissionRawAsync
     from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
     from mavsdk.plugins.mission_raw import MissionItem
@@ -123,10 +127,10 @@ def test_mavsdk_mission_raw_upload_download_fly_to_the_end_and_clear(tmp_path):
             await mission_raw.clear_mission()
             assert list(await mission_raw.download_mission()) == []
 
-    with live_airship(tmp_path, SPEEDUP) as airship:
-        try:
-            asyncio.run(asyncio.wait_for(run(airship.api_port), 150))
-        except BaseException:
-            print(airship.logs())
-            raise
-        assert airship.alive()
+    airship = shared_airship
+    try:
+        asyncio.run(asyncio.wait_for(run(airship.api_port), 150))
+    except BaseException:
+        print(airship.logs())
+        raise
+    assert airship.alive()

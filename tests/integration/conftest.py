@@ -1,0 +1,94 @@
+"""One live airship that the MAVLink ground-tool tests share (tests/integration/live_px4.py).
+
+Starting a world and an autopilot process is most of a short MAVLink test's time on a loaded
+machine, so the tests that only talk to an airship and fly it (modes, missions, offboard, follow
+me) share one, at 20 times the wall clock. Sharing is sound because each of them starts from what
+telemetry shows, never from where the airship was at start-up, and the ``shared_airship`` fixture
+gives it to every test in HOLD (AUTO.LOITER in PX4 terms), alive, with no mission stored and no
+longer climbing or sinking: it sends DO_SET_MODE and MISSION_CLEAR_ALL as QGroundControl would and
+waits for the heartbeat, the MISSION_ACK and the vertical speed to show it. Tests that change what
+the next test would see (parameters that persist, a fence, failures, restarts, signing) start
+their own processes. The shared processes are stopped at the end of the session, also when a test
+fails.
+"""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+from live_px4 import LiveAirship, live_airship
+
+SHARED_SPEEDUP = 20.0
+HOLD_MAIN, HOLD_SUB = 4, 3  # PX4's AUTO main mode and its LOITER sub mode (HOLD)
+SETTLED_VZ_MPS = 0.25  # settled: climbing or sinking slower than this ...
+SETTLED_S = 20.0  # ... for this long in sim time (time_boot_ms), 1 s of wall time at 20x
+
+
+@pytest.fixture(scope="session")
+def _shared_airship_processes(tmp_path_factory) -> LiveAirship:
+    with live_airship(tmp_path_factory.mktemp("shared-airship"), SHARED_SPEEDUP) as airship:
+        yield airship
+
+
+def _reset(airship: LiveAirship, timeout_s: float = 60.0) -> None:
+    """HOLD, no mission stored, and settled: climbing or sinking under SETTLED_VZ_MPS for SETTLED_S
+    of sim time (an airship keeps its vertical momentum for tens of seconds, which the next test
+    would read as its own doing)."""
+    from pymavlink import mavutil
+
+    M = mavutil.mavlink
+    gcs = mavutil.mavlink_connection(f"udpin:127.0.0.1:{airship.api_port}", source_system=254)
+
+    def from_airship(kind: str):
+        msg = gcs.recv_match(type=kind, blocking=True, timeout=1.0)
+        while msg is not None and msg.get_srcSystem() != 1:
+            msg = gcs.recv_match(type=kind, blocking=True, timeout=1.0)
+        return msg
+
+    try:
+        deadline = time.monotonic() + timeout_s
+        assert gcs.wait_heartbeat(timeout=timeout_s) is not None, airship.logs()
+        in_hold = cleared = False
+        while time.monotonic() < deadline and not in_hold:
+            gcs.mav.command_long_send(1, 1, M.MAV_CMD_DO_SET_MODE, 0,
+                                      M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, HOLD_MAIN, HOLD_SUB,
+                                      0, 0, 0, 0)  # fmt: skip
+            hb = from_airship("HEARTBEAT")
+            in_hold = hb is not None and ((hb.custom_mode >> 16) & 0xFF, hb.custom_mode >> 24) == (
+                HOLD_MAIN,
+                HOLD_SUB,
+            )
+        while time.monotonic() < deadline and not cleared:
+            gcs.mav.mission_clear_all_send(1, 1, M.MAV_MISSION_TYPE_MISSION)
+            ack = from_airship("MISSION_ACK")
+            cleared = ack is not None and ack.type == M.MAV_MISSION_ACCEPTED
+        settled, calm_since_ms = False, None  # calm: |vz| under the limit for SETTLED_S of sim time
+        while time.monotonic() < deadline and not settled:
+            p = from_airship("LOCAL_POSITION_NED")
+            if p is None:
+                continue
+            if abs(p.vz) >= SETTLED_VZ_MPS:
+                calm_since_ms = None
+            elif calm_since_ms is None:
+                calm_since_ms = p.time_boot_ms
+            settled = (
+                calm_since_ms is not None and p.time_boot_ms - calm_since_ms >= SETTLED_S * 1e3
+            )
+        assert in_hold and cleared and settled, (
+            f"the shared airship: HOLD {in_hold}, mission cleared {cleared}, settled {settled} "
+            f"within {timeout_s} s: {airship.logs()}"
+        )
+    finally:
+        gcs.close()
+
+
+@pytest.fixture
+def shared_airship(_shared_airship_processes: LiveAirship) -> LiveAirship:
+    """The session's shared live airship (sysid 1, 20x), alive, in HOLD, settled, no mission."""
+    airship = _shared_airship_processes
+    assert airship.alive(), airship.logs()
+    _reset(airship)
+    yield airship
+    assert airship.alive(), airship.logs()
+    _reset(airship)  # it waits for the next test in HOLD, not descending in LAND
