@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import csv
 import json
+import math
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -69,8 +71,26 @@ def test_a_broken_scenario_gets_one_clear_line_and_exit_code_2(tmp_path):
     assert not (tmp_path / "out").exists()
 
 
-def test_bench_json_prints_the_world_figures():
+def _documented_figures() -> set[str]:
+    """The figure names of the README's benchmark table (its first column)."""
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    table = text.split("## Benchmarks", 1)[1].split("\n## ", 1)[0]
+    return set(re.findall(r"(?m)^\| `([a-z0-9_]+)` \|", table))
+
+
+@pytest.mark.live
+@pytest.mark.slow  # every benchmark, live fleet included: about 100 s on two loaded cores
+def test_bench_json_prints_every_documented_figure_and_they_are_sane():
     r = airswarm("bench", "--json", "--quick")
     assert r.returncode == 0, r.stderr
     figures = json.loads(r.stdout)
-    assert figures["world_rtf_6dof_7"] > 0 and figures["world_rtf_6dof_100"] > 0
+    # --quick leaves out only the fleet sweep; every other figure is the README's, and vice versa
+    assert set(figures) == _documented_figures() - {"max_airships_realtime"}, figures
+    assert all(math.isfinite(v) and v > 0.0 for v in figures.values()), figures
+    # a world of 100 airships costs more per sim second than one of 7 (on at most two cores)
+    assert figures["world_rtf_6dof_100"] < figures["world_rtf_6dof_7"] / 2.0, figures
+    # Balch's exact entropy is the faster of the two algorithms on 100 members
+    assert figures["entropy_speedup_vs_paper_n100"] > 1.0, figures
+    # an autopilot at real time uses a fraction of one core, and answers a command in under 1 s
+    assert figures["autopilot_cpu_pct_realtime"] < 100.0, figures
+    assert figures["command_rtt_ms"] < 1000.0, figures

@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import csv
 import io
 import json
 import re
 
+import numpy as np
 import pytest
 
 from airswarm.paper import (
@@ -34,13 +36,32 @@ def test_the_paper_table_has_every_experiment_beside_the_papers_numbers(tmp_path
         assert set(table[c]) == set(tasks) == {"waypoint", "target"}
         for t, roles in tasks.items():
             assert set(roles) <= set(table[c][t]), (c, t)  # every role the paper reports
-            for stats in table[c][t].values():
-                assert set(stats) == {"mean", "std"} and stats["mean"] >= 0.0
+            run = tmp_path / "out" / f"{c}_{t}"
+            metrics = json.loads((run / "metrics.json").read_text())
+            assert metrics["controller"] == c and metrics["task"] == t
+            assert metrics["duration_s"] == 8.0  # the shortened copy was flown, not the original
+            for role, stats in table[c][t].items():
+                # one seed: the table is that run's own figures, not numbers made up beside it
+                assert stats == {k: metrics["errors_m"][role][k] for k in ("mean", "std")}, role
+                if role == "swarm_centre":
+                    continue  # a swarm figure, not a column of per-airship rows
+                # and those are the mean and std of the airships' logged errors in that role
+                errors = _logged_errors(run / "telemetry.csv", role.removesuffix("s"))
+                assert stats["mean"] == pytest.approx(float(np.mean(errors)), rel=1e-4, abs=1e-4)
+                assert stats["std"] == pytest.approx(float(np.std(errors)), rel=1e-3, abs=1e-3)
     md = (tmp_path / "out" / "paper_table.md").read_text()
     assert "| formation | waypoint | followers | 3 | 6dof |" in md
     assert "| 3.05 | 3.26 |" in md and "| 18.72 | 7.34 |" in md  # the paper's, beside ours
     assert (tmp_path / "out" / "rpso_target" / "telemetry.csv").is_file()
     assert "[6/6]" in log.getvalue()
+
+
+def _logged_errors(path, role: str) -> list[float]:
+    """error_m of every telemetry row of airships in ``role`` (empty cells are not errors)."""
+    with path.open(encoding="utf-8") as f:
+        return [
+            float(r["error_m"]) for r in csv.DictReader(f) if r["role"] == role and r["error_m"]
+        ]
 
 
 def test_missing_scenarios_are_named(tmp_path):
