@@ -4,7 +4,9 @@ A mission is uploaded to one airship only, and every airship must hold it and fl
 (3 in V, 7 in a hexagon), Boids and RPSO with 4 and 7 airships; the formation leader is SIGKILLed
 mid-mission and the survivors must finish it under a new leader; a swarm brought up with a mesh
 password flies, and a session without it is refused. Every process a test starts is stopped when it
-ends, also when it fails. Mission errors from the agents' logs are printed (run with ``-s``).
+ends, also when it fails. The mission's mean error from the agents' logs is held to a limit and
+printed (run with ``-s``). The default set flies the 3-in-V formation; the other setups, the kill,
+the password, target following and the radio failure are the full set's (marked slow).
 """
 
 from __future__ import annotations
@@ -13,7 +15,6 @@ import csv
 import json
 import math
 import os
-import random
 import signal
 import subprocess
 import sys
@@ -34,6 +35,7 @@ from sim_bridge.zenoh_config import (
     peer_options,
     write_credentials_file,
 )
+from tests.ports import free_udp_range
 
 ROOT = Path(__file__).resolve().parents[2]
 HOME = (-22.8184, -47.0647, 600.0)
@@ -76,7 +78,7 @@ def swarm_up(tmp_path):
     started: list[subprocess.Popen] = []
 
     def start(n: int, controller: str, speedup: float = 10.0, extra: tuple[str, ...] = ()) -> Swarm:
-        base = random.randrange(21000, 39000, 100)
+        base = free_udp_range(n)
         state = tmp_path / "state"
         p = subprocess.Popen(
             [sys.executable, "-m", "airswarm.cli", "up", "--airships", str(n), "--controller", controller,
@@ -122,8 +124,8 @@ def _scenario(path: Path, n: int, shape: int, model: str = "6dof") -> Path:
     return path
 
 
-def _mission_errors(state: Path, n: int, controller: str) -> str:
-    """The agents' own error over the flight (swarm/mesh.py's log, error_m), as a line to print.
+def _mission_errors(state: Path, n: int, controller: str) -> tuple[float, str]:
+    """The agents' own mean error over the flight (swarm/mesh.py's log, error_m), and a line to print.
 
     Formation: each follower's distance to its slot; Boids and RPSO: the swarm centre's distance
     off the leg (every member computes it from its view; airship 1's is shown).
@@ -135,11 +137,23 @@ def _mission_errors(state: Path, n: int, controller: str) -> str:
             rows = [r for r in csv.DictReader(f) if r["role"] in ("follower", "member")]
         errors += [float(r["error_m"]) for r in rows if not math.isnan(float(r["error_m"]))]
     if not errors:
-        return "no error logged"
+        return math.nan, "no error logged"
     mean = sum(errors) / len(errors)
     std = math.sqrt(sum((e - mean) ** 2 for e in errors) / len(errors))
     who = "followers' slot" if controller == "formation" else "swarm centre's cross-track"
-    return f"{who} error {mean:.2f} +- {std:.2f} m (max {max(errors):.1f} m, {len(errors)} rows)"
+    return (
+        mean,
+        f"{who} error {mean:.2f} +- {std:.2f} m (max {max(errors):.1f} m, {len(errors)} rows)",
+    )
+
+
+# The largest mean error a live flight of the route below may show, in metres. Formation: the
+# followers close about 40 m onto their slots in the first 30 s, which on this short route weighs
+# much more than on the main job's (README: means 3.6-8.7 m); measured 10.9 m (max 95 m) in one run
+# on a loaded machine. The limit is below the slot spacing (30 m): followers that do not follow drift
+# hundreds of metres off. Boids and RPSO: the swarm centre's distance off the leg, against the
+# paper's batch means (Boids 2.95 m, RPSO 22.05 m) with room for the live corner of the route.
+MEAN_ERROR_LIMIT_M = {"formation": 20.0, "boids": 25.0, "rpso": 50.0}
 
 
 # (controller, airships, SWM_SHAPE, model): the paper's setups, formation 3 in V and 7 in a hexagon,
@@ -150,10 +164,13 @@ SETUPS = [("formation", 3, 0, "6dof"), ("formation", 7, 4, "6dof"), ("boids", 4,
           ("rpso", 4, 0, "kinematic")]  # fmt: skip
 
 
-@pytest.mark.slow
+@pytest.mark.live
 @pytest.mark.parametrize(
-    ("controller", "n", "shape", "model"), SETUPS, ids=[f"{c}-{n}-{m}" for c, n, _, m in SETUPS]
-)
+    ("controller", "n", "shape", "model"),
+    [pytest.param(*setup, marks=() if setup[:2] == ("formation", 3) else pytest.mark.slow)
+     for setup in SETUPS],
+    ids=[f"{c}-{n}-{m}" for c, n, _, m in SETUPS],
+)  # fmt: skip
 def test_a_mission_uploaded_by_mavsdk_to_one_airship_is_flown_by_the_swarm(
     swarm_up, tmp_path, controller, n, shape, model
 ):
@@ -168,8 +185,9 @@ def test_a_mission_uploaded_by_mavsdk_to_one_airship_is_flown_by_the_swarm(
     assert done.returncode == 0, out[-3000:]
     assert "mission finished on every airship" in out
     finished = [line for line in out.splitlines() if "mission finished" in line]
-    print(f"\n[live {controller} x{n} {model}] {finished[-1].split('] ')[-1]}; "
-          f"{_mission_errors(swarm.state, n, controller)}")  # fmt: skip
+    mean_m, summary = _mission_errors(swarm.state, n, controller)
+    print(f"\n[live {controller} x{n} {model}] {finished[-1].split('] ')[-1]}; {summary}")  # fmt: skip
+    assert mean_m < MEAN_ERROR_LIMIT_M[controller], summary  # NaN (nothing logged) fails too
 
 
 def _param(swarm: Swarm, sysid: int, name: str) -> float:
@@ -189,8 +207,11 @@ def _param(swarm: Swarm, sysid: int, name: str) -> float:
 ARRIVAL_WINDOW_S = 1.5  # how long a refused session is given to hear the swarm anyway
 
 
+@pytest.mark.live
 @pytest.mark.slow
-def test_a_swarm_with_a_mesh_password_flies_and_a_session_without_it_is_refused(swarm_up, tmp_path):
+def test_a_swarm_with_a_mesh_password_flies_and_a_session_without_it_is_refused(
+    swarm_up, tmp_path, free_port
+):
     users = {"world": "pw-world", "ground": "pw-ground"} | {
         f"airship-{k}": f"pw-{k}" for k in (1, 2, 3)
     }
@@ -199,7 +220,7 @@ def test_a_swarm_with_a_mesh_password_flies_and_a_session_without_it_is_refused(
     mesh.write_text(
         json.dumps({"dictionary_file": "mesh-users.txt", "credentials": {"user": "{name}"}})
     )
-    world = f"tcp/127.0.0.1:{_free_tcp_port()}"
+    world = f"tcp/127.0.0.1:{free_port()}"
     swarm = swarm_up(3, "formation", speedup=20.0, extra=(
         "--mesh-config", str(mesh), "--world-port", world.rsplit(":", 1)[1], "--swarm-port", "0"))  # fmt: skip
     plan = _plan(tmp_path / "route.plan", [(250.0, 0.0), (250.0, 250.0)])
@@ -242,14 +263,6 @@ def test_a_swarm_with_a_mesh_password_flies_and_a_session_without_it_is_refused(
     print(f"\n[live security] flew with passwords; in {ARRIVAL_WINDOW_S} s the member session heard "
           f"{heard['ground']} samples, the outsider {heard['outsider']}; clients without the password "
           "refused at open")  # fmt: skip
-
-
-def _free_tcp_port() -> int:
-    import socket
-
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def _statustexts_until(conn, predicate, timeout_s: float) -> tuple[str | None, list[str]]:
@@ -296,6 +309,7 @@ def _upload(conn, points_ne_m, target: int) -> None:
     assert ack is not None and ack.type == 0
 
 
+@pytest.mark.live
 @pytest.mark.slow
 def test_the_formation_leader_killed_mid_mission_the_next_takes_the_lead_and_the_rest_finish(
     swarm_up,
@@ -351,6 +365,8 @@ def _target_scenario(path: Path) -> Path:
     return path
 
 
+@pytest.mark.live
+@pytest.mark.slow
 def test_follow_target_set_on_one_airship_tracks_the_mesh_target_with_the_formation(
     swarm_up, tmp_path
 ):
@@ -443,6 +459,7 @@ RADIO_HOLD_S = 6.0  # wall seconds the radio stays failed (60 s of sim time)
 LOSS_LIMIT_S = 1.5 + 1.5  # SWM_STALE / the swarm lease, plus 2 loaded cores' scheduling
 
 
+@pytest.mark.live
 @pytest.mark.slow
 def test_a_radio_failed_by_the_ground_script_is_lost_by_the_swarm_and_rejoins_it(swarm_up):
     """gcs_scripts/inject_fault.py (MAVSDK's failure plugin) cuts airship 2's swarm radio mid-mission:
