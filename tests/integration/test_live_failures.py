@@ -15,6 +15,8 @@ import time
 import pytest
 from live_px4 import first, lat_lon_of, live_airship, mavsdk_system
 
+pytestmark = pytest.mark.live  # real world and autopilot processes
+
 SPEEDUP = 20.0
 CRUISE_MPS = 6.0  # GDN_CRUISE_SPD's default: a goto is flown at this airspeed
 NO_THRUST_MPS = 1.0  # with no thrust the airship is carried by the wind, at about 0 airspeed

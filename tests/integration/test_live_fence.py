@@ -7,8 +7,11 @@ from __future__ import annotations
 import math
 import time
 
+import pytest
 from live_px4 import lat_lon_of, live_airship
 from pymavlink import mavutil
+
+pytestmark = pytest.mark.live  # real world and autopilot processes
 
 M = mavutil.mavlink  # for constants only: messages are built by the connection (gcs.mav)
 SPEEDUP = 20.0

@@ -8,7 +8,6 @@ from __future__ import annotations
 import json
 import os
 import signal
-import socket
 import subprocess
 import sys
 import threading
@@ -17,21 +16,17 @@ from pathlib import Path
 
 import pytest
 
+from tests.ports import free_port
+
 ROOT = Path(__file__).resolve().parents[2]
 SPEEDUP = 20.0
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 class Live:
     """The processes of one live world, with the world's status lines collected as they come."""
 
     def __init__(self, n: int) -> None:
-        self.endpoint = f"tcp/127.0.0.1:{_free_port()}"
+        self.endpoint = f"tcp/127.0.0.1:{free_port()}"
         self.procs: dict[str, subprocess.Popen] = {}
         self.status: list[dict] = []
         self._start(
@@ -94,6 +89,7 @@ def live():
         w.close()
 
 
+@pytest.mark.live
 def test_world_and_autopilots_step_in_lockstep_and_a_killed_autopilot_leaves_its_airship_drifting(
     live,
 ):

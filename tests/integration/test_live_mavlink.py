@@ -20,6 +20,8 @@ from pymavlink import mavutil
 
 from tests.ports import free_port
 
+pytestmark = pytest.mark.live  # real world and autopilot processes
+
 ROOT = Path(__file__).resolve().parents[2]
 
 

@@ -15,6 +15,8 @@ import time
 import pytest
 from live_px4 import first, lat_lon_of, mavsdk_system, ne_of
 
+pytestmark = pytest.mark.live  # real world and autopilot processes
+
 
 @pytest.fixture
 def airship(shared_airship):

@@ -13,6 +13,8 @@ import pytest
 from live_px4 import START_HEIGHT_M, lat_lon_of, mavsdk_system, ne_of
 from live_px4 import first as _first  # guards every wait with 30 s of wall time
 
+pytestmark = pytest.mark.live  # real world and autopilot processes
+
 
 async def _polled(getter, every_s: float = 0.05):
     """A stream of ``await getter()``, polled (for state MAVSDK keeps rather than streams)."""

@@ -5,33 +5,17 @@ from __future__ import annotations
 import json
 import os
 import signal
-import socket
 import subprocess
 import sys
 import time
 from pathlib import Path
 
+import pytest
 from pymavlink import mavutil
 
+from tests.ports import free_udp_range
+
 ROOT = Path(__file__).resolve().parents[2]
-
-
-def _free_udp_ports(n: int) -> list[int]:
-    """n consecutive free UDP ports (the API ports are base + k - 1)."""
-    for base in range(20000, 60000, 97):
-        socks = []
-        try:
-            for k in range(n):
-                s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-                s.bind(("127.0.0.1", base + k))
-                socks.append(s)
-            return [base + k for k in range(n)]
-        except OSError:
-            continue
-        finally:
-            for s in socks:
-                s.close()
-    raise RuntimeError("no free port range")
 
 
 def _alive(pid: int) -> bool:
@@ -42,9 +26,11 @@ def _alive(pid: int) -> bool:
     return True
 
 
+@pytest.mark.live
 def test_up_starts_three_distinct_vehicles_and_stops_every_child(tmp_path):
-    *api_ports, gcs_port = _free_udp_ports(4)
-    tcp_base = _free_udp_ports(1)[0]  # airships 1..3 serve TCP on tcp_base, +10, +20
+    base = free_udp_range(4)
+    *api_ports, gcs_port = range(base, base + 4)
+    tcp_base = free_udp_range(1, start=base + 4)  # airships 1..3 serve TCP on tcp_base, +10, +20
     gcs = mavutil.mavlink_connection(f"udpin:127.0.0.1:{gcs_port}", source_system=255)
     up = subprocess.Popen(
         [sys.executable, "-m", "airswarm.cli", "up", "--airships", "3", "--json", "--api-base-port",

@@ -16,7 +16,6 @@ from autopilot.trim import (
     TrimTable,
     cache_path,
     clear_trim_memo,
-    compute_trim_table,
     coupling_norm,
     default_cache_dir,
     euler_state_derivative,
@@ -39,13 +38,16 @@ NO_WIND = np.zeros(3)
 
 
 @pytest.fixture(scope="module")
-def neutral_table() -> TrimTable:
-    return compute_trim_table(P)
+def neutral_table(neutral_trim_table) -> TrimTable:
+    """Computed for real, once per session (tests/conftest.py)."""
+    assert neutral_trim_table.params_key == trim_table_key(P)
+    return neutral_trim_table
 
 
 @pytest.fixture(scope="module")
-def heavy_table() -> TrimTable:
-    return compute_trim_table(P_HEAVY)
+def heavy_table(heavy_trim_table) -> TrimTable:
+    assert heavy_trim_table.params_key == trim_table_key(P_HEAVY)
+    return heavy_trim_table
 
 
 def _drag_n(p, airspeed_mps: float) -> float:
