@@ -429,7 +429,7 @@ def lab():
         lab.close()
 
 
-@pytest.mark.slow
+@pytest.mark.netns
 def test_partition_across_namespaces_is_noticed_and_heals(lab, agents):
     router = agents("router", router_options(["tcp/0.0.0.0:7447"]), netns=lab.hub)
     router.wait_for("ready", 10)
