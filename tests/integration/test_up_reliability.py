@@ -32,7 +32,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 from test_mavlink_hostile import MESSAGE_IDS, _field_offsets, frame  # noqa: E402
 
 M = mavutil.mavlink
-pytestmark = pytest.mark.live
+pytestmark = [pytest.mark.live, pytest.mark.slow]  # the full set (CI); minutes each
 SAFETY_S = 300.0  # wall-clock safety nets: a loaded machine slows these down, it must not fail them
 
 
