@@ -164,7 +164,8 @@ def test_commands_for_one_airship_on_another_airships_key_are_not_flown(live, ho
                 peer.session.put(forged_key, lockstep.encode_actuators(2, frame, climb))
                 last_frame, sent = frame, sent + 1
         time.sleep(0.002)
-    after = w.status[-1][1]
+    stopped_t_s = w.status[-1][1]["t_s"]  # a status line lags up to 1 s: wait for a later one
+    after = w.wait_for(lambda s: s["t_s"] > stopped_t_s + 2.0 * SPEEDUP, 30.0, "a status after")
     down0, down1 = first["positions_ned_m"][1][2], after["positions_ned_m"][1][2]
     print(f"forged {sent}, wrong_key {after['wrong_key']}, airship 2 height change "
           f"{down0 - down1:+.2f} m, timeouts {after['timeouts'] - first['timeouts']}")  # fmt: skip
