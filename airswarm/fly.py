@@ -158,20 +158,28 @@ def _plots(logs, out: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(7, 7))
+    colour = {k: f"C{(k - 1) % 10}" for k in logs}  # one colour per airship in both plots
+    fig, ax = plt.subplots(figsize=(8, 8))
     for k, log in logs.items():
-        ax.plot(log["east_m"], log["north_m"], lw=1, label=f"airship {k}")
-        ax.plot(log["east_m"][-1], log["north_m"][-1], "o", ms=4)
+        roles = ", ".join(sorted(set(log["role"].tolist()) - {""}))
+        ax.plot(
+            log["east_m"], log["north_m"], lw=1, color=colour[k], label=f"airship {k} ({roles})"
+        )
+        ax.plot(log["east_m"][0], log["north_m"][0], "^", ms=6, color=colour[k])
+        ax.plot(log["east_m"][-1], log["north_m"][-1], "o", ms=6, color=colour[k])
+    ax.plot([], [], "^", color="grey", label="start")
+    ax.plot([], [], "o", color="grey", label="end")
     ax.set(xlabel="east [m]", ylabel="north [m]", title="live swarm: trajectories", aspect="equal")
-    ax.legend()
+    ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0))  # beside the route, never on it
     ax.grid(alpha=0.3)
     fig.savefig(out / "trajectories.png", dpi=110, bbox_inches="tight")
     plt.close(fig)
     fig, ax = plt.subplots(figsize=(9, 4))
     for k, log in logs.items():
         if np.isfinite(log["error_m"]).any():
-            ax.plot(log["t_s"], log["error_m"], lw=1, label=f"airship {k}")
-    ax.set(xlabel="sim time [s]", ylabel="distance to slot [m]", title="formation error")
+            ax.plot(log["t_s"], log["error_m"], lw=1, color=colour[k], label=f"airship {k}")
+    ax.set(xlabel="sim time [s]", ylabel="distance to slot [m]",
+           title="formation error of the followers (the leader flies the route: no slot)")  # fmt: skip
     ax.legend()
     ax.grid(alpha=0.3)
     fig.savefig(out / "errors.png", dpi=110, bbox_inches="tight")
