@@ -1,8 +1,16 @@
-"""The ``airswarm`` command as a user runs it: real processes, real files."""
+"""The ``airswarm`` command as a user runs it: real files, and real processes where the process is
+what is tested (the exit code and the one-line error of a broken scenario, the benchmarks).
+
+The scenario runs call the command's own entry point, ``airswarm.cli.main``, in the test process:
+the same argument parsing, batch run and outputs, without paying for a fresh interpreter, numba's
+kernel cache and matplotlib at each of the nine runs (about half of their CPU time).
+"""
 
 from __future__ import annotations
 
+import contextlib
 import csv
+import io
 import json
 import math
 import re
@@ -12,11 +20,21 @@ from pathlib import Path
 
 import pytest
 
+from airswarm.cli import main
+
 ROOT = Path(__file__).resolve().parents[2]
 REQUIRED_COLUMNS = {
     "t_s", "sysid", "role", "north_m", "east_m", "down_m", "yaw_rad", "airspeed_mps",
     "wind_north_mps", "wind_east_mps", "wind_down_mps", "error_m",
 }  # fmt: skip
+
+
+def airswarm_main(*args) -> tuple[int, str, str]:
+    """``airswarm ARGS`` through its entry point in this process: exit code, stdout, stderr."""
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = main([str(a) for a in args])
+    return code, out.getvalue(), err.getvalue()
 
 
 def airswarm(*args, timeout=600):
@@ -34,9 +52,9 @@ def airswarm(*args, timeout=600):
 )
 def test_run_writes_telemetry_metrics_report_and_plots(tmp_path, scenario):
     out = tmp_path / "out"
-    r = airswarm("run", str(scenario), "--out", str(out), "--quiet")
-    assert r.returncode == 0, r.stderr
-    assert "real time" in r.stdout
+    code, stdout, stderr = airswarm_main("run", scenario, "--out", out, "--quiet")
+    assert code == 0, stderr
+    assert "real time" in stdout
     with (out / "telemetry.csv").open() as f:
         rows = list(csv.DictReader(f))
     assert set(rows[0]) >= REQUIRED_COLUMNS
@@ -55,8 +73,9 @@ def test_same_seed_same_telemetry_and_seed_option_changes_it(tmp_path):
     scenario = str(ROOT / "scenarios" / "open_loop_cruise.toml")
     outs = []
     for name, seed in (("a", "11"), ("b", "11"), ("c", "12")):
-        r = airswarm("run", scenario, "--out", str(tmp_path / name), "--seed", seed, "--quiet")
-        assert r.returncode == 0, r.stderr
+        code, _, stderr = airswarm_main("run", scenario, "--out", tmp_path / name, "--seed", seed,
+                                        "--quiet")  # fmt: skip
+        assert code == 0, stderr
         outs.append((tmp_path / name / "telemetry.csv").read_text())
     assert outs[0] == outs[1] and outs[0] != outs[2]
 
