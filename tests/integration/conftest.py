@@ -8,12 +8,13 @@ gives it to every test in HOLD (AUTO.LOITER in PX4 terms), alive, with no missio
 longer climbing or sinking: it sends DO_SET_MODE and MISSION_CLEAR_ALL as QGroundControl would and
 waits for the heartbeat, the MISSION_ACK and the vertical speed to show it. Tests that change what
 the next test would see (parameters that persist, a fence, failures, restarts, signing) start
-their own processes. The shared processes are stopped at the end of the session, also when a test
-fails.
+their own processes. The shared processes are stopped once the next test does not use them, and at
+the end of the session, also when a test fails.
 """
 
 from __future__ import annotations
 
+import contextlib
 import time
 
 import pytest
@@ -25,10 +26,47 @@ SETTLED_VZ_MPS = 0.25  # settled: climbing or sinking slower than this ...
 SETTLED_S = 20.0  # ... for this long in sim time (time_boot_ms), 1 s of wall time at 20x
 
 
+class _Shared:
+    """The shared airship's processes, started when a test first asks for them and stopped as
+    soon as the next test does not (the tests that share it run one after another; a world at 20x
+    left running would take CPU from every test after them). Asked for again, they start anew."""
+
+    def __init__(self, tmp_path_factory) -> None:
+        self._tmp = tmp_path_factory
+        self._stack: contextlib.ExitStack | None = None
+        self.airship: LiveAirship | None = None
+
+    def get(self) -> LiveAirship:
+        if self.airship is None:
+            self._stack = contextlib.ExitStack()
+            log_dir = self._tmp.mktemp("shared-airship")
+            self.airship = self._stack.enter_context(live_airship(log_dir, SHARED_SPEEDUP))
+        return self.airship
+
+    def stop(self) -> None:
+        if self._stack is not None:
+            stack, self._stack, self.airship = self._stack, None, None
+            stack.close()  # live_airship stops both processes (terminate, then kill)
+
+
+_SHARED_KEY = pytest.StashKey[_Shared]()
+
+
 @pytest.fixture(scope="session")
-def _shared_airship_processes(tmp_path_factory) -> LiveAirship:
-    with live_airship(tmp_path_factory.mktemp("shared-airship"), SHARED_SPEEDUP) as airship:
-        yield airship
+def _shared_airship_processes(request, tmp_path_factory) -> _Shared:
+    shared = _Shared(tmp_path_factory)
+    request.config.stash[_SHARED_KEY] = shared
+    try:
+        yield shared
+    finally:
+        shared.stop()
+
+
+@pytest.hookimpl(trylast=True)  # after the test's own fixtures (the reset) are torn down
+def pytest_runtest_teardown(item: pytest.Item, nextitem: pytest.Item | None) -> None:
+    shared = item.config.stash.get(_SHARED_KEY, None)
+    if shared is not None and (nextitem is None or "shared_airship" not in nextitem.fixturenames):
+        shared.stop()
 
 
 def _reset(airship: LiveAirship, timeout_s: float = 60.0) -> None:
@@ -84,9 +122,9 @@ def _reset(airship: LiveAirship, timeout_s: float = 60.0) -> None:
 
 
 @pytest.fixture
-def shared_airship(_shared_airship_processes: LiveAirship) -> LiveAirship:
-    """The session's shared live airship (sysid 1, 20x), alive, in HOLD, settled, no mission."""
-    airship = _shared_airship_processes
+def shared_airship(_shared_airship_processes: _Shared) -> LiveAirship:
+    """The shared live airship (sysid 1, 20x), alive, in HOLD, settled, no mission stored."""
+    airship = _shared_airship_processes.get()
     assert airship.alive(), airship.logs()
     _reset(airship)
     yield airship
