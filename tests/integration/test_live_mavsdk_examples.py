@@ -18,9 +18,12 @@ from __future__ import annotations
 import asyncio
 import math
 
+import pytest
 from live_px4 import first, live_airship, mavsdk_system
 
 from autopilot.mavlink.geo import Home, geodetic_to_ned
+
+pytestmark = pytest.mark.live
 
 SPEEDUP = 20.0
 PX4_SITL_HOME = (47.397742, 8.545594, 488.0)  # PX4_HOME_LAT / _LON / _ALT of PX4's SITL

@@ -27,6 +27,8 @@ import zenoh
 
 from sim_bridge import lockstep
 
+pytestmark = pytest.mark.live
+
 ROOT = Path(__file__).resolve().parents[2]
 SPEEDUP = 10.0
 

@@ -32,6 +32,8 @@ import pytest
 from mavlink_tap import Tap
 from pymavlink import mavutil
 
+pytestmark = [pytest.mark.live, pytest.mark.slow]  # fleets of up: the full set
+
 ROOT = Path(__file__).resolve().parents[2]
 HOME = (-22.8184, -47.0647, 600.0)
 M = mavutil.mavlink
