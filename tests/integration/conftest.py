@@ -129,4 +129,3 @@ def shared_airship(_shared_airship_processes: _Shared) -> LiveAirship:
     _reset(airship)
     yield airship
     assert airship.alive(), airship.logs()
-    _reset(airship)  # it waits for the next test in HOLD, not descending in LAND
