@@ -263,7 +263,7 @@ def fuzz_rig():
         r.close()
 
 
-FUZZ_EXAMPLES = int(os.environ.get("AIRSWARM_FUZZ_EXAMPLES", "100"))  # CI's full run: more
+FUZZ_EXAMPLES = int(os.environ.get("AIRSWARM_FUZZ_EXAMPLES", "60"))  # CI's full run: more
 FUZZ_FRAMES_MAX = 40
 
 

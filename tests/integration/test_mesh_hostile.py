@@ -27,7 +27,7 @@ import zenoh
 
 from sim_bridge import lockstep
 
-pytestmark = pytest.mark.live
+pytestmark = [pytest.mark.live, pytest.mark.slow]  # processes on real Zenoh: the full set
 
 ROOT = Path(__file__).resolve().parents[2]
 SPEEDUP = 10.0

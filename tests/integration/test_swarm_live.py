@@ -175,7 +175,10 @@ def test_a_mission_uploaded_by_mavsdk_to_one_airship_is_flown_by_the_swarm(
     swarm_up, tmp_path, controller, n, shape, model
 ):
     scenario = _scenario(tmp_path / "live.toml", n, shape, model)
-    swarm = swarm_up(n, controller, speedup=20.0, extra=(str(scenario),))
+    # Seven autopilots at 20x would need 1400 control steps a wall second from two cores: the world
+    # then flies on without late answers and the error measures the machine, not the swarm.
+    speedup = 20.0 if n <= 4 else 5.0
+    swarm = swarm_up(n, controller, speedup=speedup, extra=(str(scenario),))
     if shape:  # the scenario's [autopilot] table reaches the live parameters (and the GCS)
         assert _param(swarm, n, "SWM_SHAPE") == shape
     plan = _plan(tmp_path / "route.plan", [(250.0, 0.0), (250.0, 250.0)])
