@@ -23,7 +23,7 @@ from live_px4 import first, live_airship, mavsdk_system
 
 from autopilot.mavlink.geo import Home, geodetic_to_ned
 
-pytestmark = pytest.mark.live
+pytestmark = [pytest.mark.live, pytest.mark.slow]  # the full set
 
 SPEEDUP = 20.0
 PX4_SITL_HOME = (47.397742, 8.545594, 488.0)  # PX4_HOME_LAT / _LON / _ALT of PX4's SITL
