@@ -325,7 +325,7 @@ def _fill_nose_into_wind(data: dict[str, np.ndarray], t_s: np.ndarray) -> None:
 
 
 def _fill_errors(scenario: Scenario, data: dict[str, np.ndarray], target_ned: np.ndarray) -> None:
-    """error_m per the task (DESIGN.md): metres, Euclidean, against the task's reference."""
+    """error_m per the task (docs/contracts.md): metres, Euclidean, against the task's reference."""
     task = scenario.task
     if task is Task.WAYPOINT:
         data["error_m"] = np.abs(data["xtrack_m"])

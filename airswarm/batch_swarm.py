@@ -11,7 +11,7 @@ are the autopilot's injected failures (the batch host applies them to the comman
 ``radio_off`` airship sends and hears nothing, and after the swarm lease (``RADIO_LEASE_S``) it and
 the others take each other as lost, as a live radio does (swarm/mesh.py); cleared, they join again.
 
-The errors are the DESIGN.md ones, measured on the world's truth, not on the agents' views:
+The errors are those of docs/contracts.md, measured on the world's truth, not on the agents' views:
 a follower's distance to its formation slot (kept on the truth of the member ahead of it), the
 leader's distance to the target (target task) or off its leg (waypoint task), and for Boids and
 RPSO the distance of the swarm centre (mean position of the members flying the task) to the path

@@ -345,7 +345,7 @@ def _swarm_node(args: argparse.Namespace, session, autopilot):
 
 def scenario_home(scenario: Scenario | None) -> tuple[float, float, float]:
     if scenario is None:
-        return (-22.8184, -47.0647, 600.0)  # DESIGN.md's default home, near Campinas
+        return (-22.8184, -47.0647, 600.0)  # the default home of docs/contracts.md, near Campinas
     h = scenario.home
     return (h.lat_deg, h.lon_deg, h.alt_amsl_m)
 

@@ -35,7 +35,7 @@ def _paper_scenarios() -> Path:
 PAPER_SCENARIOS = _paper_scenarios()
 BEYOND_SCENARIOS = PAPER_SCENARIOS.parent / "beyond"
 
-# Table I (mean) and Table II (standard deviation) of the paper, metres (DESIGN.md).
+# Table I (mean) and Table II (standard deviation) of the paper, metres (docs/contracts.md).
 PAPER_TABLE: dict[str, dict[str, dict[str, dict[str, float]]]] = {
     "formation": {
         "waypoint": {"followers": {"mean": 3.05, "std": 3.26}},
@@ -206,7 +206,7 @@ def _markdown(table: dict, metrics: dict, seed: int | None, seeds: tuple[int, ..
     lines = [
         "# The paper's experiments, flown by airswarm",
         "",
-        "Errors in metres, Euclidean (DESIGN.md): a follower's distance to its formation slot, the",
+        "Errors in metres, Euclidean (docs/contracts.md): a follower's distance to its formation slot, the",
         "formation leader's distance to the target (target task) or off its leg (waypoint task), the",
         "swarm centre's distance off the route or to the target (Boids, RPSO). Paper: Table I (mean)",
         f"and Table II (std) of Artaxo et al. Ours: {runs}",

@@ -62,7 +62,7 @@ def _stats(values: np.ndarray) -> dict[str, float] | None:
 
 
 def compute_metrics(result: RunResult) -> dict:
-    """The DESIGN.md metrics, plus the run's facts."""
+    """The metrics of docs/contracts.md, plus the run's facts."""
     errors = result.data["error_m"]
     roles = np.array(result.roles)
     errors_m: dict[str, dict[str, float]] = {}

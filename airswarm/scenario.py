@@ -39,7 +39,7 @@ class Controller(enum.Enum):
 
 
 class Task(enum.Enum):
-    """What a run's error_m measures (DESIGN.md: metres, Euclidean)."""
+    """What a run's error_m measures (docs/contracts.md: metres, Euclidean)."""
 
     NONE = "none"
     SPEED_STEPS = "speed_steps"  # airspeed minus its reference, m/s (reported in error_m)

@@ -276,7 +276,7 @@ def decode_actuators(payload: bytes) -> ActuatorFrame:
 def zenoh_peer_config(listen: list[str], connect: list[str]):
     """A Zenoh peer on loopback without multicast: listen where told, connect to seeds, gossip on.
 
-    DESIGN.md: on one machine peers find each other through a seed and gossip; the greater-zid
+    docs/contracts.md: on one machine peers find each other through a seed and gossip; the greater-zid
     autoconnect strategy avoids duplicate links that outlive a short lease. Built by
     ``sim_bridge.zenoh_config``; the lease and reconnect timing stay Zenoh's defaults here.
     """

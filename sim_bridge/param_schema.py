@@ -1,6 +1,6 @@
 """Parameters as frozen dataclasses whose fields carry their schema: bounds, unit and meaning.
 
-STYLE.md's "one declarative schema per module": each field is declared with
+"One declarative schema per module" (docs/contracts.md): each field is declared with
 ``field(default=..., metadata=spec(min, max, unit, description))`` and the dataclass's
 ``__post_init__`` calls `check_bounds`, which names the first field outside its bounds. The guidance,
 kinematic-model, Boids and RPSO parameter records all use it.

@@ -21,7 +21,7 @@ The shaping filters have ``|H(j omega)|^2 = Phi(omega)``::
 Driven by white noise xi of two-sided intensity q (E[xi(t) xi(t')] = q delta(t - t')) a filter's
 output variance is (q / 2 pi) integral_-inf^inf |H|^2 d omega = (q / pi) integral_0^inf Phi
 d omega = q sigma^2 / pi. So these filters need q = pi to give sigma^2; with unit-intensity noise
-the sigmas come out low by sqrt(pi) (the trap in DESIGN.md). Below, the factor sqrt(pi) is folded
+the sigmas come out low by sqrt(pi) (a trap: docs/contracts.md). Below, the factor sqrt(pi) is folded
 into the filters and the noise has unit intensity.
 
 Normalised states (the 5 numbers of ``state``)

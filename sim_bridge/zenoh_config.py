@@ -1,6 +1,6 @@
 """Every ``zenoh.Config`` the project opens, built in one place from frozen options.
 
-Why these keys (DESIGN.md, "Known traps", measured with eclipse-zenoh 1.10):
+Why these keys (docs/contracts.md, "Known traps", measured with eclipse-zenoh 1.10):
 
 - ``mode``: ``peer`` for swarm members that mesh directly, ``client`` for members that reach the
   mesh only through a router, ``router`` for the hub (a Python session in router mode serves in

@@ -43,7 +43,7 @@ INT32_MAX = 2**31 - 1  # MAVLink's "not set" for int32 coordinates in COMMAND_IN
 class Home:
     """Where local NED starts: the home's ground, WGS-84 latitude/longitude and altitude AMSL."""
 
-    lat_deg: float = -22.8184  # default near Campinas (DESIGN.md)
+    lat_deg: float = -22.8184  # default near Campinas (docs/contracts.md)
     lon_deg: float = -47.0647
     alt_amsl_m: float = 600.0
 

@@ -17,7 +17,7 @@ from autopilot.mavlink.geo import Home, geodetic_to_ned, ned_to_geodetic
 from tests.ports import free_port
 
 ROOT = Path(__file__).resolve().parents[2]
-HOME = (-22.8184, -47.0647, 600.0)  # the default world's home (DESIGN.md)
+HOME = (-22.8184, -47.0647, 600.0)  # the default world's home (docs/contracts.md)
 START_HEIGHT_M = 150.0  # the default world starts its airships 150 m above home
 
 
