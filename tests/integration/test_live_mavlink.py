@@ -232,9 +232,13 @@ def test_with_signing_unsigned_commands_are_refused_and_telemetry_is_signed(tmp_
             p.wait(timeout=10)
 
 
-def test_qgroundcontrol_connection_sequence_replayed(shared_airship):
-    """What QGroundControl's PX4 plugin sends on connecting, and then for RTL, Land and Hold."""
-    api_port = shared_airship.api_port
+def test_qgroundcontrol_connection_sequence_replayed(airship):
+    """What QGroundControl's PX4 plugin sends on connecting, and then for RTL, Land and Hold.
+
+    On an airship of its own: on the shared one, after the MAVSDK mission test, its MISSION_COUNT
+    went missing in two full-set runs (never when run alone); an airship nobody else has spoken to
+    is what QGroundControl meets when it connects."""
+    api_port = airship[0]
     M = mavutil.mavlink
     qgc = mavutil.mavlink_connection(
         f"udpin:127.0.0.1:{api_port}", source_system=255, source_component=190
