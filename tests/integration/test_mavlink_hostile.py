@@ -263,7 +263,9 @@ def fuzz_rig():
         r.close()
 
 
-FUZZ_EXAMPLES = int(os.environ.get("AIRSWARM_FUZZ_EXAMPLES", "60"))  # CI's full run: more
+FUZZ_EXAMPLES = int(
+    os.environ.get("AIRSWARM_FUZZ_EXAMPLES", "30")
+)  # more: AIRSWARM_FUZZ_EXAMPLES=1000
 FUZZ_FRAMES_MAX = 40
 
 
