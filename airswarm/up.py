@@ -142,6 +142,7 @@ class _Fleet:
         self.args = args
         self.stop = threading.Event()
         self.children: list[Child] = []
+        self._swarm_seed_port: int | None = None
 
     def run(self) -> int:
         args = self.args
@@ -250,7 +251,7 @@ class _Fleet:
         return [sys.executable, "-m", "airswarm.live", "autopilot", *options]
 
     def _swarm_port(self) -> int:
-        if not hasattr(self, "_swarm_seed_port"):
+        if self._swarm_seed_port is None:  # one seed for every airship of the fleet
             self._swarm_seed_port = free_tcp_port()
         return self._swarm_seed_port
 

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import socket
 
+from airswarm.live import API_LOCAL_OFFSET
+
 
 def free_port(kind: int = socket.SOCK_STREAM) -> int:
     """A free port on 127.0.0.1 for a TCP (default) or UDP (``socket.SOCK_DGRAM``) socket."""
@@ -17,15 +19,18 @@ def free_port(kind: int = socket.SOCK_STREAM) -> int:
         return s.getsockname()[1]
 
 
-def free_udp_range(n: int, start: int = 20000, stop: int = 60000, step: int = 97) -> int:
-    """The first port of ``n`` consecutive free UDP ports (API ports are base + sysid - 1)."""
-    for base in range(start, stop - n, step):
+def free_udp_range(n: int, start: int = 20000, stop: int = 60000, step: int = 97,
+                   offsets: tuple[int, ...] = (0, API_LOCAL_OFFSET)) -> int:  # fmt: skip
+    """The first port of ``n`` consecutive free UDP ports (API ports are base + sysid - 1) whose
+    twins at each of ``offsets`` are free too: by default the autopilots' own ends of their API
+    links, which the live autopilot binds at API port + 40 (PX4's 14580 + k - 1)."""
+    for base in range(start, stop - n - max(offsets), step):
         socks = []
         try:
-            for k in range(n):
+            for port in (base + off + k for off in offsets for k in range(n)):
                 s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
                 socks.append(s)
-                s.bind(("127.0.0.1", base + k))
+                s.bind(("127.0.0.1", port))
             return base
         except OSError:
             continue

@@ -25,6 +25,7 @@ from hypothesis import strategies as st
 from pymavlink.generator.mavcrc import x25crc
 
 from autopilot.core import Autopilot, Measurement
+from autopilot.mavlink.effects import Outcome
 from autopilot.mavlink.endpoint import LIST_BURST, MavlinkEndpoint
 from autopilot.mavlink.messages import mavlink
 from autopilot.trim import load_trim_table
@@ -167,7 +168,7 @@ def test_a_handler_that_fails_is_answered_with_the_protocol_error_and_told_once(
 def test_a_message_that_cannot_be_packed_is_counted_not_raised(rig):
     bad = M.MAVLink_statustext_message(M.MAV_SEVERITY_INFO, b"x")
     bad.severity = 999  # not a uint8: packing it raises struct.error
-    rig.endpoint._send_all(type("O", (), {"messages": (bad,)})())
+    rig.endpoint._send_all(Outcome((bad,)))
     assert rig.endpoint.faults.total == 1
     assert kinds(rig.settle(), "HEARTBEAT")
 

@@ -26,6 +26,7 @@ from pymavlink import mavutil
 
 from airswarm.up import stop_processes
 from autopilot.mavlink.messages import mavlink as COMMON  # noqa: N812  (the common dialect)
+from tests.ports import free_port, free_udp_range
 
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(Path(__file__).parent))
@@ -36,38 +37,14 @@ pytestmark = [pytest.mark.live, pytest.mark.slow]  # the full set (CI); minutes 
 SAFETY_S = 300.0  # wall-clock safety nets: a loaded machine slows these down, it must not fail them
 
 
-def _free_ports(n: int, kind: int = socket.SOCK_DGRAM, also: int = 0) -> int:
-    """A base port whose n consecutive ports (and base + also + k) are free on loopback."""
-    rnd = random.Random(os.getpid() + time.monotonic_ns())
-    for _ in range(200):
-        base = rnd.randrange(20000, 50000)
-        wanted = [base + k for k in range(n)] + (
-            [base + also + k for k in range(n)] if also else []
-        )
-        socks = []
-        try:
-            for port in wanted:
-                s = socket.socket(socket.AF_INET, kind)
-                socks.append(s)
-                s.bind(("127.0.0.1", port))
-            return base
-        except OSError:
-            continue
-        finally:
-            for s in socks:
-                s.close()
-    raise RuntimeError("no free ports")
-
-
 class Fleet:
     """``airswarm up`` in the background: its JSON lines in ``lines``, its stderr in ``err``."""
 
     def __init__(self, tmp_path: Path, n: int, *extra: str, env: dict | None = None,
                  state_dir: Path | None = None, api_base: int | None = None) -> None:  # fmt: skip
         self.n = n
-        self.api_base = api_base or _free_ports(n, also=40)
-        self.gcs_port = _free_ports(1)
-        self.tcp_base = _free_ports(1, socket.SOCK_STREAM)
+        self.api_base = api_base or free_udp_range(n)
+        self.gcs_port = free_port(socket.SOCK_DGRAM)
         self.state_dir = state_dir or tmp_path / "state"
         self.cmd = [sys.executable, "-m", "airswarm.cli", "up", "--airships", str(n), "--json",
                     "--api-base-port", str(self.api_base), "--gcs-port", str(self.gcs_port),
@@ -183,7 +160,7 @@ def test_a_negative_home_flies_and_sigkill_of_up_takes_every_child_with_it(tmp_p
 
 # --- 4: a second fleet on the same ports, a second autopilot for a flying airship ----------------
 def test_a_second_fleet_on_the_same_ports_and_a_second_autopilot_are_refused(tmp_path):
-    world_port = _free_ports(1, socket.SOCK_STREAM)
+    world_port = free_port()
     with fleet(tmp_path / "a", 2, "--speedup", "2", "--world-port", str(world_port)) as first:
         first.wait_up()
         second = subprocess.run(
@@ -196,7 +173,7 @@ def test_a_second_fleet_on_the_same_ports_and_a_second_autopilot_are_refused(tmp
         # the same airship on its own ports: only the mesh can tell, and it does
         dup = subprocess.run(
             [sys.executable, "-m", "airswarm.live", "autopilot", "--sysid", "2", "--connect",
-             f"tcp/127.0.0.1:{world_port}", "--api-port", str(_free_ports(1)), "--api-local-port", "0",
+             f"tcp/127.0.0.1:{world_port}", "--api-port", str(free_port(socket.SOCK_DGRAM)), "--api-local-port", "0",
              "--gcs-port", "0"],
             cwd=ROOT, capture_output=True, text=True, timeout=SAFETY_S,
         )  # fmt: skip
@@ -391,11 +368,11 @@ def test_a_state_directory_that_fills_in_flight_stops_the_logs_not_the_airships(
 def test_the_main_job_flies_the_paper_plan_to_the_end(tmp_path):
     """``airswarm fly`` as the README runs it (main.sh), on free ports, into a temporary folder."""
     out = tmp_path / "fly"
-    api_base = _free_ports(3, also=40)
+    api_base = free_udp_range(3)
     done = subprocess.run(
         [sys.executable, "-m", "airswarm.cli", "fly", "scenarios/paper/formation_waypoint.toml", "--plan",
          "scenarios/paper_waypoints.plan", "--out", str(out), "--api-base-port", str(api_base),
-         "--gcs-port", str(_free_ports(1))],
+         "--gcs-port", str(free_port(socket.SOCK_DGRAM))],
         cwd=ROOT, capture_output=True, text=True, timeout=900,
     )  # fmt: skip
     assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
