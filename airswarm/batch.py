@@ -16,18 +16,10 @@ import numpy as np
 
 from airswarm.batch_swarm import SwarmFleet
 from airswarm.scenario import Controller, Scenario, Task
-from autopilot import failures as fi
-from autopilot.core import (
-    Autopilot,
-    AutopilotOutput,
-    CruiseSetpoint,
-    FlightMode,
-    InnerLoop,
-    Measurement,
-    TargetSetpoint,
-)
+from autopilot.core import Autopilot, AutopilotOutput, InnerLoop, Measurement, TargetSetpoint
 from autopilot.guidance import nose_into_wind_error_rad
 from autopilot.params import AutopilotParams
+from autopilot.stack import AirshipStack
 from autopilot.trim import load_trim_table
 from sim_bridge.frames import quat_to_euler
 from sim_bridge.world import AirshipModel, World
@@ -123,9 +115,10 @@ def run_scenario(scenario: Scenario, seed: int | None = None, progress: bool = T
     modes = np.full((len(samples), n), "", dtype=object)
     target_ned = np.zeros((len(samples), len(scenario.targets), 3))
     if scenario.controller is Controller.AUTOPILOT or scenario.controller.is_swarm:
-        pilot = _AutopilotFleet(scenario, world)
         if scenario.controller.is_swarm:
-            pilot = SwarmFleet(scenario, world, pilot)
+            pilot = SwarmFleet(scenario, world, _AutopilotFleet)
+        else:
+            pilot = _AutopilotFleet(scenario, world)
         control_every = max(1, round(1.0 / (scenario.control_rate_hz * dt)))
         control_frames = set(range(0, end_frame + 1, control_every))
     else:
@@ -192,97 +185,66 @@ class _OpenLoopFleet:
 
 
 class _AutopilotFleet:
-    """One autopilot per airship, each updated at the control rate from its own sensors."""
+    """One airship stack (autopilot/stack.py) per airship, stepped at the control rate from its
+    own sensors; the world's target truth is the target as reported."""
 
-    def __init__(self, scenario: Scenario, world: World) -> None:
+    def __init__(self, scenario: Scenario, world: World, swarm_ports=None) -> None:
         self.scenario = scenario
         self.world = world
         self.dt_control = 1.0 / scenario.control_rate_hz
         params = AutopilotParams.from_values(dict(scenario.autopilot_params))
         table = load_trim_table(world.params)
         inner = InnerLoop.SMC if world.model is AirshipModel.SIX_DOF else InnerLoop.KINEMATIC
-        self.autopilots = [Autopilot(world.params, table, params, inner) for _ in scenario.airships]
-        self.outputs: list[AutopilotOutput | None] = [None] * len(scenario.airships)
         self.event_log: list[str] = []
-        # [[fault]] failures (autopilot/failures.py), each airship's own, applied to its commands
-        self.failures = [fi.HEALTHY] * len(scenario.airships)
-        self._schedules = [scenario.failure_schedule(a.sysid) for a in scenario.airships]
-        self._held: list[dict[int, float]] = [{} for _ in scenario.airships]
-        self._kinematic = inner is InnerLoop.KINEMATIC
-        for ap, spec in zip(self.autopilots, scenario.airships, strict=True):
-            self._start(ap, spec)
-
-    def _start(self, ap: Autopilot, spec) -> None:
-        mode = spec.mode
-        if self.scenario.controller.is_swarm:
-            ap.set_mode(FlightMode.HOLD)  # the swarm agents take it from here
-        elif mode == "mission":
-            ap.set_mission(self.scenario.mission)
-            ap.set_mode(FlightMode.MISSION)
-        elif mode == "target":
-            ap.set_mode(FlightMode.TARGET, self._target_setpoint())
-        elif mode == "cruise":
-            first = spec.setpoints[0]
-            ap.set_mode(
-                FlightMode.CRUISE,
-                CruiseSetpoint(first.airspeed_mps, first.heading_rad, first.down_m),
+        self.stacks: list[AirshipStack] = []
+        for spec in scenario.airships:
+            ap = Autopilot(world.params, table, params, inner)
+            swarm = swarm_ports(spec.sysid, ap) if swarm_ports is not None else None
+            self.stacks.append(
+                AirshipStack(
+                    spec.sysid,
+                    ap,
+                    scenario.stack_plan(spec.sysid),
+                    swarm=swarm,
+                    targets=self._target_setpoint,
+                    dt_first_s=self.dt_control,
+                )
             )
-        elif mode == "return":
-            ap.set_mode(FlightMode.RETURN)
-        elif mode == "land":
-            ap.set_mode(FlightMode.LAND)
-        else:
-            ap.set_mode(FlightMode.HOLD)
+        self.autopilots = [s.autopilot for s in self.stacks]
 
-    def _target_setpoint(self) -> TargetSetpoint:
+    @property
+    def outputs(self) -> list[AutopilotOutput | None]:
+        return [s.last_output for s in self.stacks]
+
+    @property
+    def failures(self):
+        return [s.failures for s in self.stacks]
+
+    def _target_setpoint(self, t_s: float) -> TargetSetpoint | None:
+        if not self.world.targets:
+            return None
         t = self.world.targets[0]
         return TargetSetpoint(
             float(t.p_ned_m[0]), float(t.p_ned_m[1]), float(t.v_ned_mps[0]), float(t.v_ned_mps[1])
         )
 
-    def update_failures(self, t_s: float) -> None:
-        """The [[fault]] failures due by ``t_s``, each change in the event log."""
-        for i, (schedule, spec) in enumerate(
-            zip(self._schedules, self.scenario.airships, strict=True)
-        ):
-            if not schedule:
-                continue
-            now = schedule.due(t_s, self.failures[i], kinematic=self._kinematic)
-            if now != self.failures[i]:
-                self.failures[i] = now
-                self.event_log.append(
-                    f"t = {t_s:7.1f} s  airship {spec.sysid}: failure injection: {now.describe()}"
-                )
-
     def control(self, frame: int) -> None:
-        t_s = frame * self.world.dt_s
-        self.update_failures(t_s)
-        for i, (ap, spec) in enumerate(zip(self.autopilots, self.scenario.airships, strict=True)):
-            if ap.mode is FlightMode.TARGET:
-                ap.update_setpoint(self._target_setpoint())
-            elif ap.mode is FlightMode.CRUISE and spec.setpoints:
-                active = [sp for sp in spec.setpoints if sp.t_s <= t_s + 1e-9][-1]
-                ap.update_setpoint(
-                    CruiseSetpoint(active.airspeed_mps, active.heading_rad, active.down_m)
-                )
-            out = ap.update(Measurement.from_sensors(self.world.sensors(i)), self.dt_control)
-            self.apply(i, out, t_s, spec.sysid)
-
-    def apply(self, i: int, out: AutopilotOutput, t_s: float, sysid: int) -> None:
-        """Airship i's autopilot answered: its command to the world, its events to the log."""
-        self.outputs[i] = out
-        for ev in out.events:
-            self.event_log.append(f"t = {t_s:7.1f} s  airship {sysid}: {ev.text}")
-        failures = self.failures[i]
-        if out.command is not None:
-            self.world.command(i, failures.apply_actuators(out.command.to_array(), self._held[i]))
-        else:
-            self.world.command(i, np.asarray(failures.apply_kinematic(out.kinematic_command)))
+        for i, stack in enumerate(self.stacks):
+            out = stack.step(Measurement.from_sensors(self.world.sensors(i)))
+            t_s = self.world.t_s
+            for ev in out.events:
+                self.event_log.append(f"t = {t_s:7.1f} s  airship {stack.sysid}: {ev.text}")
+            if out.command is None:  # killed: uncontrolled, as the world leaves such an airship
+                self.world.command(i, np.zeros(self.world.U_cmd.shape[1]))
+            else:
+                self.world.command(i, out.command)
 
     def record(self, data, modes, k) -> None:
-        for i, (ap, out) in enumerate(zip(self.autopilots, self.outputs, strict=True)):
-            modes[k, i] = ap.mode.value
-            if out is None:
+        mean_wind = self.scenario.mean_wind_ned_mps[:2]  # "into the wind": the mean wind
+        for i, stack in enumerate(self.stacks):
+            modes[k, i] = "KILLED" if stack.killed else stack.autopilot.mode.value
+            out = stack.last_output
+            if out is None or stack.killed:
                 continue
             data["ref_airspeed_mps"][k, i] = out.reference.airspeed_mps
             data["ref_yaw_rate_radps"][k, i] = out.reference.yaw_rate_radps
@@ -292,9 +254,6 @@ class _AutopilotFleet:
             data["mission_seq"][k, i] = (
                 out.status.mission_seq if out.status.mission_seq >= 0 else np.nan
             )
-            mean_wind = self.scenario.mean_wind_ned_mps[
-                :2
-            ]  # "into the wind": the mean wind, not its gusts
             data["nose_wind_err_rad"][k, i] = nose_into_wind_error_rad(
                 data["yaw_rad"][k, i], mean_wind
             )

@@ -24,138 +24,64 @@ import math
 
 import numpy as np
 
-from airswarm.scenario import Controller, Fault, Scenario, Task
-from autopilot.core import FlightMode, Measurement, TargetSetpoint
+from airswarm.scenario import Controller, Scenario, Task
 from autopilot.guidance import cross_track_error_m, slot_position
+from autopilot.stack import GROUND_START_STEP
 from sim_bridge.frames import quat_to_euler
 from sim_bridge.world import World
 from swarm.agent import AgentConfig, AgentOutput, SwarmAgent, SwarmController
 from swarm.entropy import hierarchic_social_entropy
 from swarm.formation import formation_slots
-from swarm.mesh import RADIO_LEASE_S
+from swarm.mesh import LocalMesh, SwarmNode
 from swarm.types import SwarmGoal
-
-GROUND_START_FRAME = 1  # control frame at which the ground station uploads and starts the task
 
 
 class SwarmFleet:
-    """N airships, each with its autopilot and its swarm agent, on an in-process mesh."""
+    """N airship stacks (autopilot/stack.py), each with its autopilot and swarm agent, on an
+    in-process mesh (swarm/mesh.py's `LocalMesh`)."""
 
-    def __init__(self, scenario: Scenario, world: World, fleet) -> None:
+    def __init__(self, scenario: Scenario, world: World, fleet_class) -> None:
         self.scenario = scenario
         self.world = world
-        self.fleet = fleet  # the batch host's autopilot fleet: autopilots, outputs, event log
-        self.dt_control = fleet.dt_control
-        controller = SwarmController(scenario.controller.value)
-        params = fleet.autopilots[0].params
-        self.config = AgentConfig.from_params(controller, params)
         self.sysids = [a.sysid for a in scenario.airships]
-        self.agents = {
-            k: SwarmAgent(k, self.config, np.random.default_rng([scenario.seed, k]))
-            for k in self.sysids
-        }
-        for agent in self.agents.values():
+        self.mesh = LocalMesh(self.sysids)
+        controller = SwarmController(scenario.controller.value)
+        self.config: AgentConfig | None = None
+
+        def swarm_port(sysid: int, autopilot) -> SwarmNode:
+            if self.config is None:
+                self.config = AgentConfig.from_params(controller, autopilot.params)
+            agent = SwarmAgent(sysid, self.config, np.random.default_rng([scenario.seed, sysid]))
             for j in self.sysids:
                 agent.member_alive(j)
-        self.killed: set[int] = set()
-        self._radio_off_s: dict[int, float] = {}  # radios failed, until their lease runs out
-        self._silent: set[int] = set()  # radios failed for longer than the lease
-        self._faults: list[Fault] = list(scenario.faults)
-        self._inbox: dict[int, list] = {k: [] for k in self.sysids}
-        self.last: dict[int, AgentOutput] = {}
-        self._control_count = 0
+            return SwarmNode(self.mesh.port(sysid), agent)
+
+        # the batch host's autopilot fleet: the stacks, their event log
+        self.fleet = fleet_class(scenario, world, swarm_ports=swarm_port)
+        self.dt_control = self.fleet.dt_control
         self._started = False
         self._start_centre: tuple[float, float] | None = None
 
+    @property
+    def killed(self) -> set[int]:
+        return {s.sysid for s in self.fleet.stacks if s.killed}
+
+    @property
+    def last(self) -> dict[int, AgentOutput]:
+        return {s.sysid: s.last_agent for s in self.fleet.stacks
+                if s.last_agent is not None and not s.killed}  # fmt: skip
+
     # --- the control frame -------------------------------------------------------------------------
     def control(self, frame: int) -> None:
-        t_s = frame * self.world.dt_s
-        self._apply_faults(t_s)
-        self.fleet.update_failures(t_s)
-        self._radios(t_s)
-        deaf = {k for i, k in enumerate(self.sysids) if self.fleet.failures[i].radio_off}
         target = self._target()
-        outs: dict[int, AgentOutput] = {}
-        for i, k in enumerate(self.sysids):
-            if k in self.killed:
-                self.world.command(i, np.zeros(self.world.U_cmd.shape[1]))
-                continue
-            agent, ap = self.agents[k], self.fleet.autopilots[i]
-            for kind, value in self._inbox[k]:
-                if kind == "state":
-                    agent.receive_state(value, t_s)
-                else:
-                    agent.receive_mission(value)
-            self._inbox[k].clear()
-            if target is not None and k not in deaf:  # the target's reports come by radio too
-                agent.receive_target(target, t_s)
-            m = Measurement.from_sensors(self.world.sensors(i))
-            out = agent.step(ap, m, t_s, self.dt_control)
-            outs[k] = out
-            for text in out.texts:
-                self.fleet.event_log.append(f"t = {t_s:7.1f} s  airship {k}: {text}")
-            self.fleet.apply(i, ap.update(m, self.dt_control), t_s, k)
-        for k, out in outs.items():
-            if k in deaf:
-                continue
-            for j in self.sysids:
-                if j != k and j not in self.killed and j not in deaf:
-                    self._inbox[j].append(("state", out.state))
-                    if out.mission is not None:
-                        self._inbox[j].append(("mission", out.mission))
-        self.last = outs
-        self._control_count += 1
-        if self._control_count == GROUND_START_FRAME:
-            self._ground_start()
-
-    def _ground_start(self) -> None:
-        """The ground station's part: upload to airship 1, start the task there."""
-        ap = self.fleet.autopilots[0]
-        ap.set_mission(self.scenario.mission)
-        if self.scenario.task is Task.TARGET:
-            t = self._target()
-            ap.set_mode(
-                FlightMode.TARGET, TargetSetpoint(t.north_m, t.east_m, t.v_north_mps, t.v_east_mps)
-            )
-        else:
-            ap.set_mode(FlightMode.MISSION)
-        self._started = True
-        self._start_centre = tuple(np.mean(self.world.positions_ned_m()[:, :2], axis=0).tolist())
-
-    def _apply_faults(self, t_s: float) -> None:
-        while self._faults and self._faults[0].t_s <= t_s + 1e-9:
-            fault = self._faults.pop(0)
-            if fault.kind == "kill" and fault.sysid not in self.killed:
-                self.killed.add(fault.sysid)
-                self.fleet.event_log.append(f"t = {t_s:7.1f} s  airship {fault.sysid}: killed")
-                for k, agent in self.agents.items():
-                    if k not in self.killed:
-                        agent.member_lost(fault.sysid)
-
-    def _radios(self, t_s: float) -> None:
-        """Failed radios: given up by both ends after the lease; joined again when cleared."""
-        for i, k in enumerate(self.sysids):
-            if k in self.killed:
-                continue
-            if self.fleet.failures[i].radio_off:
-                since = self._radio_off_s.setdefault(k, t_s) if k not in self._silent else None
-                if since is not None and t_s - since >= RADIO_LEASE_S - 1e-9:
-                    del self._radio_off_s[k]
-                    self._silent.add(k)
-                    for j in self._reachable(k):
-                        self.agents[j].member_lost(k)
-                        self.agents[k].member_lost(j)
-                continue
-            self._radio_off_s.pop(k, None)
-            if k in self._silent:
-                self._silent.discard(k)
-                for j in self._reachable(k):
-                    self.agents[j].member_alive(k)
-                    self.agents[k].member_alive(j)
-
-    def _reachable(self, k: int) -> list[int]:
-        """The members other than k whose radios are up (or not yet given up)."""
-        return [j for j in self.sysids if j != k and j not in self.killed and j not in self._silent]
+        if target is not None:  # the target's reports come by radio: this frame's, heard now
+            self.mesh.report_target(self.world.t_s, target)
+        if not self._started and self.fleet.stacks[0].steps == GROUND_START_STEP:
+            self._started = True  # the ground station starts the task now (airship 1's stack)
+            positions = self.world.positions_ned_m()[:, :2]
+            self._start_centre = tuple(np.mean(positions, axis=0).tolist())
+        self.fleet.control(frame)
+        self.mesh.end_frame()
 
     def _target(self) -> SwarmGoal | None:
         if not self.world.targets:

@@ -79,6 +79,12 @@ def world_main(args: argparse.Namespace) -> int:
         server = WorldServer(world, session, args.world_id, args.speedup, args.control_rate_hz,
                              args.answer_timeout_s, status=print_status)  # fmt: skip
         _stop_on_signals(server.stop)
+        if args.wait_for_autopilots_s > 0 and not server.wait_for_autopilots(
+            args.wait_for_autopilots_s
+        ):
+            missing = sorted(set(server.sysids) - server.alive())
+            print(f"airswarm world: no autopilot for airships {missing} after "
+                  f"{args.wait_for_autopilots_s:g} s; starting without them", file=sys.stderr)  # fmt: skip
         server.run()
     return 0
 
@@ -86,9 +92,10 @@ def world_main(args: argparse.Namespace) -> int:
 def autopilot_main(args: argparse.Namespace) -> int:
     import zenoh
 
-    from autopilot.core import Autopilot, FlightMode, InnerLoop
-    from autopilot.node import AutopilotNode
+    from autopilot.core import Autopilot, InnerLoop
+    from autopilot.node import AutopilotNode, TargetFeed, kill_this_process
     from autopilot.params import AutopilotParams
+    from autopilot.stack import AirshipStack
     from autopilot.trim import load_trim_table
     from sim_bridge.noamay import noamay_params
     from sim_bridge.world import AirshipModel
@@ -99,18 +106,12 @@ def autopilot_main(args: argparse.Namespace) -> int:
     security = _mesh_security(args.mesh_config, airship_node(args.sysid))
     world_link, radio = _checked(lambda: autopilot_mesh_options(args, security))
     scenario = _load(args.scenario)
+    plan = _stack_plan(args, scenario)
     params = noamay_params()
     ap_params = AutopilotParams.from_values(dict(scenario.autopilot_params)) if scenario else None
     kinematic = scenario is not None and scenario.model is AirshipModel.KINEMATIC
     inner = InnerLoop.KINEMATIC if kinematic else InnerLoop.SMC  # as the world flies the airship
     autopilot = Autopilot(params, load_trim_table(params), ap_params, inner)
-    if (
-        scenario and scenario.mission and not scenario.controller.is_swarm
-    ):  # a swarm's comes by MAVLink
-        autopilot.set_mission(scenario.mission)
-        spec = next((a for a in scenario.airships if a.sysid == args.sysid), None)
-        if spec is not None and spec.mode == "mission":
-            autopilot.set_mode(FlightMode.MISSION)
     from autopilot.mavlink.endpoint import EndpointError, MavlinkEndpoint, signing_key
     from autopilot.mavlink.geo import Home
 
@@ -141,8 +142,6 @@ def autopilot_main(args: argparse.Namespace) -> int:
         if store[pname] == PARAM_DEFS[pname].default:
             store.set(pname, value)
     autopilot.set_params(store.params)
-    if scenario and scenario.mission and not scenario.controller.is_swarm:
-        endpoint.missions.load_mission(scenario.mission)
     try:
         with contextlib.ExitStack() as sessions:
             session = sessions.enter_context(zenoh.open(build_config(world_link)))
@@ -161,18 +160,24 @@ def autopilot_main(args: argparse.Namespace) -> int:
                     print(f"{name}: the swarm radio cannot open: {e}", file=sys.stderr)
                     return 1
             swarm = (
-                _swarm_node(args, swarm_session, autopilot) if args.controller != "none" else None
+                _swarm_node(args, swarm_session, autopilot, scenario)
+                if args.controller != "none"
+                else None
             )
-            if (
-                swarm is not None
-            ):  # FOLLOW_TARGET from the ground tracks the target the mesh reports
-                endpoint.target_source = swarm.target_setpoint
-            node = AutopilotNode(
-                autopilot, session, args.sysid, args.world_id, mavlink=endpoint, swarm=swarm,
-                schedule=scenario.failure_schedule(args.sysid) if scenario else None,
-                kill_at_s=scenario.kill_time_s(args.sysid) if scenario else None,
-                on_ready=lambda: _say_ready(args.sysid, endpoint),
-            )  # fmt: skip
+            targets = TargetFeed(session, args.world_id)
+            stack = AirshipStack(args.sysid, autopilot, plan, swarm=swarm, failures=endpoint,
+                                 targets=targets, on_kill=kill_this_process,
+                                 dt_first_s=1.0 / (scenario.control_rate_hz if scenario else 10.0))  # fmt: skip
+            if autopilot.mission:  # the scenario's: downloadable from the start
+                endpoint.missions.load_mission(autopilot.mission)
+            # FOLLOW_TARGET from the ground tracks the target as the mesh (or the world) reports it
+            endpoint.target_source = (
+                swarm.target_setpoint
+                if swarm is not None
+                else lambda: targets(stack.last_t_s if stack.last_t_s is not None else 0.0)
+            )
+            node = AutopilotNode(stack, session, args.world_id, mavlink=endpoint,
+                                 on_ready=lambda: _say_ready(args.sysid, endpoint))  # fmt: skip
             _stop_on_signals(node.stop)
             worker = threading.Thread(target=node.run, name=f"autopilot-{args.sysid}", daemon=True)
             worker.start()
@@ -332,15 +337,49 @@ def _checked(build):
         raise SystemExit(2) from None
 
 
-def _swarm_node(args: argparse.Namespace, session, autopilot):
+def _swarm_node(args: argparse.Namespace, session, autopilot, scenario: Scenario | None):
     import numpy as np
 
     from swarm.agent import AgentConfig, SwarmAgent, SwarmController
     from swarm.mesh import SwarmNode
 
     config = AgentConfig.from_params(SwarmController(args.controller), autopilot.params)
-    agent = SwarmAgent(args.sysid, config, np.random.default_rng([args.seed or 0, args.sysid]))
-    return SwarmNode(session, agent, args.world_id, log_path=args.swarm_log)
+    seed = args.seed if args.seed is not None else (scenario.seed if scenario else 0)
+    agent = SwarmAgent(args.sysid, config, np.random.default_rng([seed, args.sysid]))
+    members = [a.sysid for a in scenario.airships] if args.lockstep_swarm and scenario else None
+    return SwarmNode.on_zenoh(session, agent, args.world_id, log_path=args.swarm_log,
+                              lockstep_members=members)  # fmt: skip
+
+
+def _stack_plan(args: argparse.Namespace, scenario: Scenario | None):
+    """What the scenario tells this airship's stack; exit 2 where the options contradict it."""
+    from autopilot.stack import Plan
+
+    if scenario is None:
+        if args.ground_start or args.lockstep_swarm:
+            _refuse("--ground-start and --lockstep-swarm need a --scenario")
+        return Plan()
+    if scenario.controller.is_swarm and args.controller not in ("none", scenario.controller.value):
+        _refuse(f"the scenario's swarm flies {scenario.controller.value}, not --controller "
+                f"{args.controller}")  # fmt: skip
+    if scenario.controller.is_swarm and args.controller == "none":
+        _refuse(f"the scenario is a {scenario.controller.value} swarm: give --controller "
+                f"{scenario.controller.value}")  # fmt: skip
+    spec = next((a for a in scenario.airships if a.sysid == args.sysid), None)
+    if spec is not None and spec.commands:
+        _refuse(f"airship {args.sysid} of the scenario flies open-loop command schedules, which "
+                f"only the batch host plays (airswarm run); an autopilot cannot")  # fmt: skip
+    if args.lockstep_swarm and not scenario.controller.is_swarm:
+        _refuse("--lockstep-swarm needs a swarm scenario")
+    try:
+        return scenario.stack_plan(args.sysid, ground_start=args.ground_start)
+    except ScenarioError as e:
+        _refuse(str(e))
+
+
+def _refuse(text: str):
+    print(f"airswarm: {text}", file=sys.stderr)
+    raise SystemExit(2)
 
 
 def scenario_home(scenario: Scenario | None) -> tuple[float, float, float]:
@@ -386,6 +425,11 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--world-id", default=DEFAULT_WORLD_ID,
                    help=f"the world's name in its Zenoh keys (default {DEFAULT_WORLD_ID})")  # fmt: skip
     w.add_argument("--mesh-config", default=None, help=MESH_CONFIG_HELP)
+    w.add_argument(
+        "--wait-for-autopilots-s", type=float, default=0.0, metavar="S",
+        help="before the first frame, wait up to S wall seconds for every airship's autopilot "
+        "(lockstep from frame 0, as PX4's SIH waits for its autopilot; default 0: start at once)",
+    )  # fmt: skip
     w.set_defaults(func=world_main)
     a = sub.add_parser("autopilot", help="one airship's autopilot")
     a.add_argument(
@@ -454,6 +498,16 @@ def build_parser() -> argparse.ArgumentParser:
         "--seed", type=int, default=None, help="seed of the agent's random numbers (RPSO)"
     )
     a.add_argument("--swarm-log", default=None, help="CSV log of the swarm agent's view")
+    a.add_argument(
+        "--ground-start", action="store_true",
+        help="play the scenario's ground station here, as the batch host does: airship 1 of a "
+        "swarm scenario loads its mission and starts the task at the second control step",
+    )  # fmt: skip
+    a.add_argument(
+        "--lockstep-swarm", action="store_true",
+        help="hear the swarm exactly as the batch host does: each step waits (2 s of wall time at "
+        "most) for every member's state of the frame before, the first for every member's token",
+    )  # fmt: skip
     a.set_defaults(func=autopilot_main)
     r = sub.add_parser("router", help="a Zenoh router joining the swarm radios of many machines")
     r.add_argument(

@@ -306,6 +306,33 @@ class Scenario:
             (f.t_s for f in self.faults if f.sysid == sysid and f.kind == "kill"), default=None
         )
 
+    def stack_plan(self, sysid: int, ground_start: bool = True):
+        """What this scenario tells airship sysid's stack (autopilot/stack.py), in every host.
+
+        ``ground_start``: for a swarm, airship 1 also gets the ground station's part (the mission
+        loaded and the task started at the second control step); the batch host always plays it,
+        a live airship only when told (``--ground-start``), as a MAVSDK script plays it otherwise."""
+        from autopilot.stack import CruiseStep, Plan, SwarmStart
+
+        spec = next((a for a in self.airships if a.sysid == sysid), None)
+        if spec is None:
+            raise ScenarioError(f"{self.path}: no airship {sysid} (it has {len(self.airships)})")
+        swarm_start = None
+        if self.controller.is_swarm and ground_start and sysid == self.airships[0].sysid:
+            task = "target" if self.task is Task.TARGET else "mission"
+            swarm_start = SwarmStart(task, self.mission)
+        swarm = self.controller.is_swarm
+        return Plan(
+            start_mode="hold" if swarm else spec.mode,
+            mission=() if swarm else self.mission,
+            cruise=tuple(
+                CruiseStep(c.t_s, c.airspeed_mps, c.heading_rad, c.down_m) for c in spec.setpoints
+            ),
+            schedule=self.failure_schedule(sysid),
+            kill_at_s=self.kill_time_s(sysid),
+            swarm_start=swarm_start,
+        )
+
     def world_config(self, seed: int | None = None) -> WorldConfig:
         return WorldConfig(
             starts=tuple(a.start for a in self.airships),
@@ -404,6 +431,12 @@ def _parse(raw: dict[str, Any], path: str) -> Scenario:
     controller = Controller(sc["controller"])
     task = Task(sc["task"])
     faults = _parse_faults(raw.get("fault", []), len(airships), model is AirshipModel.KINEMATIC)
+    if faults and controller is Controller.OPEN_LOOP:
+        raise SchemaError(
+            "fault",
+            "a [[fault]] needs an autopilot to fail or kill: scenario.controller "
+            "autopilot or a swarm (open_loop airships fly their command schedules)",
+        )
     if controller.is_swarm:
         _check_swarm(controller, task, mission, targets)
         airships = [replace(a, role=_swarm_role(controller, a.sysid)) for a in airships]

@@ -1,11 +1,11 @@
 """The world as a process: steps in lockstep with the autopilot processes over Zenoh.
 
-Each control frame: publish every airship's sensors stamped with the frame, wait until every live
-autopilot has answered that frame (or the wait times out), apply the commands, step the physics to
-the next control frame, and hold the pace of sim time to ``speedup`` times the wall clock. The world
-learns who is alive from the autopilots' liveliness tokens. An airship whose autopilot is gone is
-uncontrolled (thrust off, surfaces neutral) and drifts; one whose autopilot is alive but late keeps
-its last command. The world never hangs on a missing answer.
+Each control frame: publish the targets' reports and every airship's sensors stamped with the
+frame, wait until every live autopilot has answered that frame (or the wait times out), apply the
+commands, step the physics to the next control frame, and hold the pace of sim time to
+``speedup`` times the wall clock. The world learns who is alive from the autopilots' liveliness
+tokens. An airship whose autopilot is gone is uncontrolled (thrust off, surfaces neutral) and
+drifts; one whose autopilot is alive but late keeps its last command. The world never hangs on a missing answer.
 
 Every sensor frame carries this world's epoch, drawn at random when the server starts, so an
 autopilot that outlives a world follows the next one, whose frames count from 0 again. A command
@@ -125,6 +125,19 @@ class WorldServer:
         with self._cond:
             self._cond.notify_all()
 
+    def wait_for_autopilots(self, timeout_s: float) -> bool:
+        """Before the first frame: wait (wall time) until every airship's autopilot holds its
+        token, as a lockstep simulator waits for its autopilots; False if some did not come."""
+        with self._cond:
+            return self._cond.wait_for(
+                lambda: self._stop.is_set() or set(self.sysids) <= self._alive, timeout_s
+            )
+
+    def alive(self) -> set[int]:
+        """The airships whose autopilot holds its token now."""
+        with self._cond:
+            return set(self._alive)
+
     def run(self, max_frames: int | None = None) -> None:
         world = self.world
         wall0 = time.monotonic()
@@ -134,14 +147,15 @@ class WorldServer:
             if max_frames is not None and world.frame >= max_frames:
                 break
             frame = world.frame
-            for sysid in self.sysids:
-                self._publishers[sysid].put(
-                    lockstep.encode_sensors(sysid, world.sensors(sysid - 1), self.epoch)
-                )
+            # the targets first: an autopilot that has a frame's sensors has its target reports
             for j, (pub, target) in enumerate(zip(self._target_pubs, world.targets, strict=True)):
                 report = lockstep.TargetReport(j, frame, world.t_s, tuple(map(float, target.p_ned_m)),
                                                tuple(map(float, target.v_ned_mps)))  # fmt: skip
                 pub.put(lockstep.encode_target(report))
+            for sysid in self.sysids:
+                self._publishers[sysid].put(
+                    lockstep.encode_sensors(sysid, world.sensors(sysid - 1), self.epoch)
+                )
             self._wait_for_answers(frame)
             with self._cond:
                 answers, self._answers = self._answers, {}

@@ -1,25 +1,35 @@
-"""The swarm agent's I/O shell: the Zenoh mesh in, the agent's step, the mesh out.
+"""One airship's swarm agent on a mesh: what it hears, what it says, its radio, its log.
 
-Zenoh's callbacks run on Zenoh's threads; they only decode and queue. The autopilot's control thread
-calls `SwarmNode.step` once per control frame: it drains the queue into the agent (liveliness
-first, so a state from a member whose token just arrived is not taken for a foreign one), steps the
-agent with the monotonic wall clock for staleness (a frozen peer is silent in wall time, whatever
-the sim does), and publishes this airship's state and, when due, the swarm mission. A payload that
-does not decode is counted in `MeshStats` and dropped; nothing a peer sends can raise in the control
-thread. A log of the agent's view (role, leader, item, error) is kept as CSV when asked for.
+`SwarmNode` is the same in every host (the live autopilot process, the fast batch host): it hands
+the mesh's news to the agent, steps it, and publishes what the agent says. It reads no clock: its
+time is the sim time of the frame it is stepped with, so staleness (``SWM_STALE``), the radio's
+lease and the agent's timers mean the same number of sim seconds at any speed-up. The transport is
+given to it as a port:
 
-The radio can be failed on purpose (`set_radio`, from MAV_CMD_INJECT_FAILURE): the airship then
-publishes nothing and hears nothing, and after the swarm lease (`RADIO_LEASE_S`) it gives up its
-liveliness token and takes every member as lost, as Zenoh does on both ends of a link that went
-silent; so the others notice it when they would notice a cut link, and it flies on alone. When the
-radio comes back the token is declared again (the others see it join) and the members the mesh
-still knows alive join this agent again.
+* `ZenohPort`: a real Zenoh session (the live processes). Zenoh's callbacks run on Zenoh's
+  threads; they only decode and queue. A payload that does not decode is counted in `MeshStats`
+  and dropped; nothing a peer sends can raise in the control thread.
+* `LocalMesh.port`: in-process inboxes (the batch host), for a whole fleet stepped frame by frame.
+
+Both deliver with the same timing: what a member publishes at one control frame reaches the others
+at the next (a message stamped with this frame's time or later, up to ``HOLD_AHEAD_S``, is held for
+the next step), and a world's target report at the frame it was made. `ZenohPort` with
+``lockstep_members`` also waits (a bounded time) at each step for the previous frame's state of
+every member on the mesh, and at the first step for every member's token, so that a live swarm in
+lockstep hears exactly what the batch host's agents hear (the determinism the lockstep tests hold).
+
+The radio can be failed on purpose (`set_radio`, from MAV_CMD_INJECT_FAILURE or a scenario's
+fault): the airship then publishes nothing and hears nothing, and after the swarm lease
+(`RADIO_LEASE_S`, sim time) it gives up its liveliness token and takes every member as lost, as
+Zenoh does on both ends of a link that went silent; so the others notice it when they would notice
+a cut link, and it flies on alone. When the radio comes back the token is declared again (the
+others see it join) and the members the mesh still shows alive join this agent again.
 """
 
 from __future__ import annotations
 
-import queue
-import time
+import math
+import threading
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -27,13 +37,18 @@ from autopilot.core import Autopilot, Measurement, TargetSetpoint
 from sim_bridge import lockstep
 from sim_bridge.zenoh_config import DEFAULT_LEASE_S
 from swarm import wire
-from swarm.agent import AgentOutput, SwarmAgent
-from swarm.types import SwarmGoal
+from swarm.agent import AgentOutput, SwarmAgent, SwarmMission
+from swarm.types import MemberState, SwarmGoal
 
-LOG_FLUSH_S = 1.0
+LOG_FLUSH_S = 1.0  # the agent's CSV log is flushed this often (sim seconds)
 TRACKED_TARGET = 0  # the world's target the TARGET task tracks (the first one)
 LOG_COLUMNS = "t_s,sysid,role,leader,mission_seq,north_m,east_m,down_m,error_m\n"
 RADIO_LEASE_S = DEFAULT_LEASE_S  # a silent radio's link is given up after the swarm's lease
+SAME_FRAME_S = 1e-6  # stamps closer than this are one frame's (frames are 0.1 s apart)
+HOLD_AHEAD_S = 1.0  # a message stamped up to this far ahead is held to its frame; further, handed
+#                     over at once for the agent to judge (a restarted world, a hostile stamp)
+MAX_HELD = 4096  # messages held for later frames, at most (beyond: dropped and counted)
+LOCKSTEP_WAIT_S = 2.0  # wall seconds a lockstep step waits for the previous frame's states
 
 
 @dataclass
@@ -43,103 +58,271 @@ class MeshStats:
     targets: int = 0
     malformed: int = 0  # did not decode: wrong size, magic, NaN or absurd value, id off its key
     unheard: int = 0  # arrived while the radio was failed: dropped
+    overflow: int = 0  # held for a later frame beyond MAX_HELD: dropped
+    lockstep_waits: int = 0  # lockstep steps that ran out of LOCKSTEP_WAIT_S
     last_error: str = ""
 
 
-class SwarmNode:
-    """One airship's swarm agent on the mesh; `step` from the control thread."""
+def _stamp(kind: str, value) -> float:
+    """The sim time a message was made at (NaN: none; liveliness and errors are news at once)."""
+    if kind == "state":
+        return value.t_s
+    if kind in ("mission", "target"):
+        return value[0]
+    return math.nan
 
-    def __init__(self, session, agent: SwarmAgent, world_id: str = "default",
-                 log_path: str | Path | None = None, clock=time.monotonic) -> None:  # fmt: skip
-        self.agent = agent
+
+def _due(kind: str, t_s: float, now_s: float) -> bool:
+    """Whether a message stamped ``t_s`` is heard at the step of ``now_s`` (see the docstring)."""
+    if math.isnan(t_s) or not now_s - SAME_FRAME_S <= t_s <= now_s + HOLD_AHEAD_S:
+        return True
+    if kind == "target":  # the world's report of this frame is this frame's truth
+        return t_s <= now_s + SAME_FRAME_S
+    return False
+
+
+class _Held:
+    """Messages in order of arrival, handed over when due (`_due`)."""
+
+    def __init__(self) -> None:
+        self.items: list[tuple[str, object]] = []
+
+    def add(self, stats: MeshStats, kind: str, value) -> None:
+        if len(self.items) >= MAX_HELD:
+            stats.overflow += 1
+            return
+        self.items.append((kind, value))
+
+    def take(self, now_s: float) -> list[tuple[str, object]]:
+        due, later = [], []
+        for kind, value in self.items:
+            (due if _due(kind, _stamp(kind, value), now_s) else later).append((kind, value))
+        self.items = later
+        return due
+
+
+class ZenohPort:
+    """One airship's swarm radio on a Zenoh session: subscribers in, publishers out."""
+
+    def __init__(self, session, sysid: int, world_id: str = "default",
+                 range_m: float = wire.MAX_RANGE_M, lockstep_members=None) -> None:  # fmt: skip
+        self.sysid = sysid
         self.world_id = world_id
+        self.range_m = range_m
         self.stats = MeshStats()
-        self._clock = clock
-        self._inbox: queue.SimpleQueue = queue.SimpleQueue()
-        sysid = agent.sysid
+        self.lockstep_members = frozenset(lockstep_members or ()) - {sysid}
+        self._cond = threading.Condition()
+        self._held = _Held()
+        self._latest_state_s: dict[int, float] = {}  # the newest state each member sent
+        self._mesh_alive: set[int] = set()  # the tokens the mesh shows
+        self._started = False
         self._state_pub = session.declare_publisher(wire.state_key(world_id, sysid))
         self._mission_pub = session.declare_publisher(wire.mission_key(world_id))
-        liveliness = session.liveliness()
-        self._liveliness = liveliness
-        self._token = liveliness.declare_token(wire.alive_key(world_id, sysid))  # keep a reference
-        self._mesh_alive: set[int] = set()  # the tokens the mesh shows, heard or not
-        self._radio_on = True
-        self._radio_off_s: float | None = None  # when the radio failed, until its lease ran out
-        self._alive_sub = liveliness.declare_subscriber(
-            wire.alive_key(world_id), self._on_alive, history=True
-        )
-        self._state_sub = session.declare_subscriber(wire.state_key(world_id), self._on_state)
-        self._mission_sub = session.declare_subscriber(wire.mission_key(world_id), self._on_mission)
-        self._target_sub = session.declare_subscriber(
-            lockstep.target_key(world_id, TRACKED_TARGET), self._on_target
-        )
-        self._log = None
-        self._log_flushed = 0.0
-        if log_path is not None:
-            path = Path(log_path)
-            path.parent.mkdir(parents=True, exist_ok=True)
-            self._log = path.open("w", encoding="utf-8")
-            self._log.write(LOG_COLUMNS)
+        self._liveliness = session.liveliness()
+        self._token = self._liveliness.declare_token(wire.alive_key(world_id, sysid))
+        self._subs = [
+            self._liveliness.declare_subscriber(wire.alive_key(world_id), self._on_alive, history=True),
+            session.declare_subscriber(wire.state_key(world_id), self._on_state),
+            session.declare_subscriber(wire.mission_key(world_id), self._on_mission),
+            session.declare_subscriber(lockstep.target_key(world_id, TRACKED_TARGET), self._on_target),
+        ]  # fmt: skip
 
     # --- Zenoh's threads --------------------------------------------------------------------------
+    def _put(self, kind: str, value) -> None:
+        with self._cond:
+            if kind == "alive":
+                self._mesh_alive.add(value)
+            elif kind == "lost":
+                self._mesh_alive.discard(value)
+            elif kind == "state":
+                self._latest_state_s[value.sysid] = value.t_s
+            self._held.add(self.stats, kind, value)
+            self._cond.notify_all()
+
     def _on_alive(self, sample) -> None:
         import zenoh
 
         try:
             sysid = wire.sysid_of_key(str(sample.key_expr))
         except wire.WireError as e:
-            self._inbox.put(("bad", str(e)))
+            self._put("bad", str(e))
             return
-        self._inbox.put(("alive" if sample.kind == zenoh.SampleKind.PUT else "lost", sysid))
+        if sysid != self.sysid:
+            self._put("alive" if sample.kind == zenoh.SampleKind.PUT else "lost", sysid)
 
     def _on_state(self, sample) -> None:
         try:
             key_sysid = wire.sysid_of_key(str(sample.key_expr))
-            state = wire.decode_state(
-                bytes(sample.payload.to_bytes()), key_sysid, self.agent.config.range_m
-            )
-            self._inbox.put(("state", state))
+            state = wire.decode_state(bytes(sample.payload.to_bytes()), key_sysid, self.range_m)
         except wire.WireError as e:
-            self._inbox.put(("bad", str(e)))
+            self._put("bad", str(e))
+            return
+        if state.sysid != self.sysid:
+            self._put("state", state)
 
     def _on_mission(self, sample) -> None:
         try:
-            mission = wire.decode_mission(
-                bytes(sample.payload.to_bytes()), self.agent.config.range_m
+            t_s, mission = wire.decode_stamped_mission(
+                bytes(sample.payload.to_bytes()), self.range_m
             )
-            self._inbox.put(("mission", mission))
         except wire.WireError as e:
-            self._inbox.put(("bad", str(e)))
+            self._put("bad", str(e))
+            return
+        self._put("mission", (t_s, mission))
 
     def _on_target(self, sample) -> None:
         try:
             r = lockstep.decode_target(bytes(sample.payload.to_bytes()))
         except lockstep.WireError as e:
-            self._inbox.put(("bad", str(e)))
+            self._put("bad", str(e))
             return
-        if max(map(abs, r.p_ned_m)) > self.agent.config.range_m:
-            self._inbox.put(("bad", f"target report {r.p_ned_m} outside the operating area"))
+        if max(map(abs, r.p_ned_m)) > self.range_m:
+            self._put("bad", f"target report {r.p_ned_m} outside the operating area")
             return
         goal = SwarmGoal(r.p_ned_m[0], r.p_ned_m[1], r.v_ned_mps[0], r.v_ned_mps[1])
-        self._inbox.put(("target", (goal, r.t_s)))
+        self._put("target", (r.t_s, goal))
 
     # --- the control thread -----------------------------------------------------------------------
+    def mesh_alive(self) -> set[int]:
+        with self._cond:
+            return set(self._mesh_alive)
+
+    def pending(self) -> int:
+        with self._cond:
+            return len(self._held.items)
+
+    def take(self, now_s: float, previous_s: float | None, listening: bool) -> list:
+        """What is heard at the step of ``now_s``; in lockstep, first wait for the frame before."""
+        with self._cond:
+            if listening and self.lockstep_members:
+                self._lockstep_wait(previous_s)
+            return self._held.take(now_s)
+
+    def _lockstep_wait(self, previous_s: float | None) -> None:
+        def ready() -> bool:
+            if not self._started:
+                return self.lockstep_members <= self._mesh_alive
+            return all(self._latest_state_s.get(k, -math.inf) >= previous_s - SAME_FRAME_S
+                       for k in self._mesh_alive)  # fmt: skip
+
+        if previous_s is None and self._started:
+            return
+        if not self._cond.wait_for(ready, LOCKSTEP_WAIT_S):
+            self.stats.lockstep_waits += 1
+        self._started = True
+
+    def publish(self, t_s: float, state: MemberState, mission: SwarmMission | None) -> None:
+        if mission is not None:  # before the state: a receiver that has the state has the mission
+            self._mission_pub.put(wire.encode_mission(mission, t_s))
+        self._state_pub.put(wire.encode_state(state))
+
+    def set_token(self, on: bool) -> None:
+        if on and self._token is None:
+            self._token = self._liveliness.declare_token(wire.alive_key(self.world_id, self.sysid))
+        elif not on and self._token is not None:
+            self._token.undeclare()
+            self._token = None
+
+    def close(self) -> None:
+        pass  # the session closes its publishers, subscribers and token
+
+
+class LocalMesh:
+    """In-process inboxes for a fleet stepped frame by frame (the batch host).
+
+    What a port publishes or a token change during a frame is heard by the other ports from the
+    next frame on (`end_frame`), as `ZenohPort` delivers it; a target report is heard at once.
+    """
+
+    def __init__(self, sysids) -> None:
+        self.sysids = list(sysids)
+        self.alive = set(self.sysids)  # the tokens the mesh shows
+        self._ports = {k: _LocalPort(self, k) for k in self.sysids}
+        self._sent: list[tuple[int, str, object]] = []  # this frame's, heard from the next
+
+    def port(self, sysid: int) -> _LocalPort:
+        return self._ports[sysid]
+
+    def report_target(self, t_s: float, goal: SwarmGoal) -> None:
+        for port in self._ports.values():
+            port.inbox.append(("target", (t_s, goal)))
+
+    def _send(self, sender: int, kind: str, value) -> None:
+        self._sent.append((sender, kind, value))
+
+    def end_frame(self) -> None:
+        for sender, kind, value in self._sent:
+            for k, port in self._ports.items():
+                if k != sender:
+                    port.inbox.append((kind, value))
+        self._sent.clear()
+
+
+class _LocalPort:
+    def __init__(self, mesh: LocalMesh, sysid: int) -> None:
+        self.mesh = mesh
+        self.sysid = sysid
+        self.stats = MeshStats()
+        self.inbox: list[tuple[str, object]] = []
+
+    def mesh_alive(self) -> set[int]:
+        return self.mesh.alive - {self.sysid}
+
+    def pending(self) -> int:
+        return len(self.inbox)
+
+    def take(self, now_s: float, previous_s: float | None, listening: bool) -> list:
+        out, self.inbox = self.inbox, []
+        return out
+
+    def publish(self, t_s: float, state: MemberState, mission: SwarmMission | None) -> None:
+        if mission is not None:
+            self.mesh._send(self.sysid, "mission", (t_s, mission))
+        self.mesh._send(self.sysid, "state", state)
+
+    def set_token(self, on: bool) -> None:
+        if on == (self.sysid in self.mesh.alive):
+            return
+        (self.mesh.alive.add if on else self.mesh.alive.discard)(self.sysid)
+        self.mesh._send(self.sysid, "alive" if on else "lost", self.sysid)
+
+    def close(self) -> None:
+        self.set_token(False)
+
+
+class SwarmNode:
+    """One airship's swarm agent on a mesh port; `step` from the control thread, on sim time."""
+
+    def __init__(self, port, agent: SwarmAgent, log_path: str | Path | None = None) -> None:
+        self.port = port
+        self.agent = agent
+        self.stats = port.stats
+        self._radio_on = True
+        self._radio_off_s: float | None = None  # when the radio failed, until its lease ran out
+        self._token_given_up = False
+        self._previous_s: float | None = None
+        self._now_s = -math.inf  # the sim time of the last step
+        self._log = None
+        self._log_flushed_s = -math.inf
+        if log_path is not None:
+            path = Path(log_path)
+            path.parent.mkdir(parents=True, exist_ok=True)
+            self._log = path.open("w", encoding="utf-8")
+            self._log.write(LOG_COLUMNS)
+
+    @classmethod
+    def on_zenoh(cls, session, agent: SwarmAgent, world_id: str = "default",
+                 log_path: str | Path | None = None, lockstep_members=None) -> SwarmNode:  # fmt: skip
+        port = ZenohPort(session, agent.sysid, world_id, agent.config.range_m, lockstep_members)
+        return cls(port, agent, log_path)
+
     def deliver(self, now_s: float) -> None:
-        """Hand everything that arrived to the agent, in order of arrival."""
+        """Hand what is heard at ``now_s`` to the agent, in order of arrival."""
         agent = self.agent
-        while True:
-            try:
-                kind, value = self._inbox.get_nowait()
-            except queue.Empty:
-                return
-            if kind == "alive":
-                self._mesh_alive.add(value)
-            elif kind == "lost":
-                self._mesh_alive.discard(value)
+        for kind, value in self.port.take(now_s, self._previous_s, self._radio_on):
             if not self._radio_on:
                 self.stats.unheard += 1
-                continue
-            if kind == "alive":
+            elif kind == "alive":
                 agent.member_alive(value)
             elif kind == "lost":
                 agent.member_lost(value)
@@ -148,71 +331,70 @@ class SwarmNode:
                 agent.receive_state(value, now_s)
             elif kind == "target":
                 self.stats.targets += 1
-                goal, report_t_s = value
+                report_t_s, goal = value
                 agent.receive_target(goal, now_s, report_t_s)
             elif kind == "mission":
                 self.stats.missions += 1
-                agent.receive_mission(value)
+                agent.receive_mission(value[1])
             else:
                 self.stats.malformed += 1
                 self.stats.last_error = value
 
-    def set_radio(self, on: bool) -> None:
+    def set_radio(self, on: bool, now_s: float) -> None:
         """Switch the radio on or off (a failure injected on purpose); see the module docstring."""
         if on == self._radio_on:
             return
         self._radio_on = on
         if not on:
-            self._radio_off_s = self._clock()
+            self._radio_off_s = now_s
             return
         self._radio_off_s = None
-        if self._token is None:
-            self._token = self._liveliness.declare_token(
-                wire.alive_key(self.world_id, self.agent.sysid)
-            )
-        for sysid in sorted(self._mesh_alive):
+        if self._token_given_up:
+            self._token_given_up = False
+            self.port.set_token(True)
+        for sysid in sorted(self.port.mesh_alive()):
             self.agent.member_alive(sysid)
 
-    def _radio_lease(self, now: float) -> None:
+    def _radio_lease(self, now_s: float) -> None:
         """The failed radio's lease ran out: the token goes, and every member with it."""
-        if self._radio_off_s is None or now - self._radio_off_s < RADIO_LEASE_S:
+        if self._radio_off_s is None or now_s - self._radio_off_s < RADIO_LEASE_S - SAME_FRAME_S:
             return
         self._radio_off_s = None
-        if self._token is not None:
-            self._token.undeclare()
-            self._token = None
+        self._token_given_up = True
+        self.port.set_token(False)
         for sysid in sorted(self.agent.members):
             self.agent.member_lost(sysid)
 
     def step(self, autopilot: Autopilot, m: Measurement, dt_s: float) -> AgentOutput:
-        now = self._clock()
-        self.agent.advance_clock(m.t_s)  # the states delivered are judged against this frame's time
+        now = m.t_s
+        self._now_s = now
+        self.agent.advance_clock(now)  # the states delivered are judged against this frame's time
         self.deliver(now)
+        self._previous_s = now
         if not self._radio_on:
             self._radio_lease(now)
         out = self.agent.step(autopilot, m, now, dt_s)
         if self._radio_on:
-            self._state_pub.put(wire.encode_state(out.state))
-            if out.mission is not None:
-                self._mission_pub.put(wire.encode_mission(out.mission))
+            self.port.publish(now, out.state, out.mission)
         if self._log is not None:
             p = m.p_ned_m
             row = (f"{m.t_s:.2f},{self.agent.sysid},{out.role.value},{out.leader_sysid},"
                    f"{out.state.mission_seq},{p[0]:.2f},{p[1]:.2f},{p[2]:.2f},{out.error_m:.3f}\n")  # fmt: skip
             self._log.write(row)
-            if now - self._log_flushed >= LOG_FLUSH_S:
+            if not now - self._log_flushed_s < LOG_FLUSH_S:
                 self._log.flush()
-                self._log_flushed = now
+                self._log_flushed_s = now
         return out
 
     def target_setpoint(self) -> TargetSetpoint | None:
         """The target as the mesh last reported it (None: none within SWM_STALE), for FOLLOW_TARGET."""
-        t = self.agent.target(self._clock())
+        t = self.agent.target(self._now_s)
         return (
             None if t is None else TargetSetpoint(t.north_m, t.east_m, t.v_north_mps, t.v_east_mps)
         )
 
     def close(self) -> None:
+        self.port.close()
         if self._log is not None:
             self._log.close()
             self._log = None

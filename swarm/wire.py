@@ -4,8 +4,9 @@ Keys, under a world id (``default`` unless told), documented in docs/swarm.md:
 
 * ``airswarm/{world}/swarm/state/{sysid}``: a member's `MemberState`, every control frame (10 Hz
   of sim time), 100 bytes;
-* ``airswarm/{world}/swarm/mission``: the swarm mission (`SwarmMission`), when it changes and once
-  a second after that, so a member that joins late or comes back gets it;
+* ``airswarm/{world}/swarm/mission``: the swarm mission (`SwarmMission`) stamped with the sim time
+  it was sent at, when it changes and once a second after that, so a member that joins late or
+  comes back gets it;
 * ``airswarm/{world}/swarm/alive/{sysid}``: a liveliness token per member.
 
 Encoding: little-endian ``struct`` with a 4-byte magic and format version first. A decoder takes
@@ -27,13 +28,13 @@ from swarm.agent import LEFT, MAX_SYSID, SwarmMission, SwarmTask
 from swarm.types import MemberState
 
 MAGIC_STATE = b"ASM1"  # airswarm member state, format 1
-MAGIC_MISSION = b"ASW1"  # airswarm swarm mission, format 1
+MAGIC_MISSION = b"ASW2"  # airswarm swarm mission, format 2 (format 1 had no sim time)
 MAX_RANGE_M = 1.0e6  # the widest operating area SWM_RANGE may set
 MAX_SPEED_MPS = 100.0  # an airship does 15 m/s; 100 m/s is a broken or hostile sender
 MAX_ITEMS = 1000
 
 _STATE = struct.Struct("<4sId3d3ddi3d")  # magic, sysid, t_s, p_ned, v_ned, yaw, seq, best n/e/f
-_MISSION = struct.Struct("<4sQIBiH")  # magic, version, origin, flags, start_seq, count
+_MISSION = struct.Struct("<4sdQIBiH")  # magic, t_s, version, origin, flags, start_seq, count
 FLAG_ACTIVE = 1  # the task is running
 FLAG_TARGET = 2  # the task is target tracking (else the mission's items)
 _ITEM = struct.Struct("<B8dii")  # command, n, e, d, acc, hold, hover, speed, turns, jump, repeat
@@ -97,11 +98,14 @@ def decode_state(
     return MemberState(sysid, t_s, (pn, pe, pd), (vn, ve, vd), yaw, seq, bn, be, bf)
 
 
-def encode_mission(m: SwarmMission) -> bytes:
+def encode_mission(m: SwarmMission, t_s: float = 0.0) -> bytes:
+    """The mission as a member publishes it at sim time ``t_s`` (the frame it was sent in)."""
     if len(m.items) > MAX_ITEMS:
         raise WireError(f"a swarm mission has at most {MAX_ITEMS} items, got {len(m.items)}")
     flags = (FLAG_ACTIVE if m.active else 0) | (FLAG_TARGET if m.task is SwarmTask.TARGET else 0)
-    head = _MISSION.pack(MAGIC_MISSION, m.version, m.origin_sysid, flags, m.start_seq, len(m.items))
+    head = _MISSION.pack(
+        MAGIC_MISSION, t_s, m.version, m.origin_sysid, flags, m.start_seq, len(m.items)
+    )
     body = b"".join(
         _ITEM.pack(_COMMANDS.index(i.command), i.north_m, i.east_m, i.down_m, i.acceptance_radius_m, i.hold_s,
                    i.hover_radius_m, i.speed_mps, i.turns, i.jump_to, i.repeat)
@@ -111,11 +115,19 @@ def encode_mission(m: SwarmMission) -> bytes:
 
 
 def decode_mission(payload: bytes, range_m: float = MAX_RANGE_M) -> SwarmMission:
+    return decode_stamped_mission(payload, range_m)[1]
+
+
+def decode_stamped_mission(
+    payload: bytes, range_m: float = MAX_RANGE_M
+) -> tuple[float, SwarmMission]:
+    """(the sim time it was sent at, the mission); WireError for anything else."""
     if len(payload) < _MISSION.size:
         raise WireError(f"swarm mission of {len(payload)} bytes is shorter than its header")
-    magic, version, origin, flags, start, count = _MISSION.unpack_from(payload)
+    magic, t_s, version, origin, flags, start, count = _MISSION.unpack_from(payload)
     if magic != MAGIC_MISSION:
         raise WireError(f"not an airswarm swarm mission (magic {magic!r})")
+    _finite("mission time", t_s, 0.0, math.inf)
     if len(payload) != _MISSION.size + count * _ITEM.size:
         raise WireError(f"swarm mission of {count} items in {len(payload)} bytes")
     if not 1 <= origin <= MAX_SYSID or not 0 <= start <= max(count - 1, 0):
@@ -143,7 +155,7 @@ def decode_mission(payload: bytes, range_m: float = MAX_RANGE_M) -> SwarmMission
             MissionItem(_COMMANDS[c], n, e, d, acc, hold, hover, speed, jump, repeat, turns)
         )
     task = SwarmTask.TARGET if flags & FLAG_TARGET else SwarmTask.MISSION
-    return SwarmMission(version, origin, tuple(items), bool(flags & FLAG_ACTIVE), start, task)
+    return t_s, SwarmMission(version, origin, tuple(items), bool(flags & FLAG_ACTIVE), start, task)
 
 
 def _finite(name: str, v: float, lo: float, hi: float) -> None:

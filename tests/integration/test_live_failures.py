@@ -92,6 +92,7 @@ SCENARIO_FAULTS = """\
 [scenario]
 name = "faults"
 duration_s = 3600.0
+controller = "autopilot"
 
 [[airship]]
 alt_m = 150.0

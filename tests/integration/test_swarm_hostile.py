@@ -61,7 +61,7 @@ class MeshFleet:
             session = stack.enter_context(
                 zenoh.open(zenoh_peer_config(listen, [] if k == 1 else [seed]))
             )
-            node = SwarmNode(session, SwarmAgent(k, AgentConfig()), WORLD, clock=lambda: self.t)
+            node = SwarmNode.on_zenoh(session, SwarmAgent(k, AgentConfig()), WORLD)
             stack.callback(node.close)
             self.nodes[k] = node
         self.hostile = stack.enter_context(
@@ -104,7 +104,7 @@ class MeshFleet:
             self.history.append(outs)
 
     def _received(self, k: int) -> int:
-        return self.nodes[k]._inbox.qsize() + self._delivered(k)
+        return self.nodes[k].port.pending() + self._delivered(k)
 
     def _delivered(self, k: int) -> int:
         s = self.nodes[k].stats

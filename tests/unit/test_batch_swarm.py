@@ -155,11 +155,13 @@ def test_a_radio_failed_for_a_while_is_lost_after_the_lease_both_ways_and_joins_
     result = run_scenario(_scenario(tmp_path, "formation", 3, extra=radio, duration_s=200.0),
                           progress=False)  # fmt: skip
     assert _events(result, "t =    40.0 s  airship 2: failure injection: swarm radio off")
-    for who, whom in ((1, 2), (3, 2), (2, 1), (2, 3)):  # the swarm lease, 1 s, both ends
-        assert _events(result, f"t =    41.0 s  airship {who}: swarm: lost airship {whom}"), who
+    # the swarm lease, 1 s, both ends: the airship gives its token up, the others hear it go at
+    # their next frame, as the mesh delivers everything (swarm/mesh.py)
+    for who, whom, t in ((2, 1, "41.0"), (2, 3, "41.0"), (1, 2, "41.1"), (3, 2, "41.1")):
+        assert _events(result, f"t =    {t} s  airship {who}: swarm: lost airship {whom}"), who
     assert _events(result, "airship 2: swarm: this airship leads")  # alone, it flies on
-    for who, whom in ((1, 2), (2, 1)):
-        assert _events(result, f"t =    70.0 s  airship {who}: swarm: airship {whom} joined")
+    for who, whom, t in ((2, 1, "70.0"), (1, 2, "70.1")):
+        assert _events(result, f"t =    {t} s  airship {who}: swarm: airship {whom} joined")
     assert len(_events(result, "swarm: mission finished")) == 3, result.notes
 
 

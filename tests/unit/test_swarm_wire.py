@@ -109,8 +109,18 @@ def test_a_target_tracking_mission_keeps_its_task_across_the_wire():
     m = SwarmMission(4, 2, (), active=True, task=SwarmTask.TARGET)
     back = wire.decode_mission(wire.encode_mission(m))
     assert back == m and back.task is SwarmTask.TARGET
-    flags_at = 4 + 8 + 4  # magic, version, origin
+    flags_at = 4 + 8 + 8 + 4  # magic, sim time, version, origin
     bad = bytearray(wire.encode_mission(m))
     bad[flags_at] = 0x04  # a flag this format does not know
     with pytest.raises(wire.WireError, match="unknown flags 0x04"):
+        wire.decode_mission(bytes(bad))
+
+
+def test_a_mission_carries_the_sim_time_it_was_sent_at_and_a_bad_one_is_refused():
+    m = SwarmMission(7, 1, (), active=True)
+    t_s, back = wire.decode_stamped_mission(wire.encode_mission(m, 12.3))
+    assert (t_s, back) == (12.3, m)
+    bad = bytearray(wire.encode_mission(m, 12.3))
+    bad[4:12] = struct.pack("<d", math.nan)
+    with pytest.raises(wire.WireError, match="mission time"):
         wire.decode_mission(bytes(bad))
