@@ -75,9 +75,16 @@ def world_main(args: argparse.Namespace) -> int:
         else _default_world(args.airships, args.seed or 0)
     )
     world = World(config)
-    with zenoh.open(build_config(options)) as session:
+    try:
+        trace = open(args.trace, "w", encoding="utf-8") if args.trace else None  # noqa: SIM115
+    except OSError as e:
+        print(f"airswarm world: cannot write the trace: {e}", file=sys.stderr)
+        return 2
+    with zenoh.open(build_config(options)) as session, contextlib.ExitStack() as files:
+        if trace is not None:
+            files.enter_context(trace)
         server = WorldServer(world, session, args.world_id, args.speedup, args.control_rate_hz,
-                             args.answer_timeout_s, status=print_status)  # fmt: skip
+                             args.answer_timeout_s, status=print_status, trace=trace)  # fmt: skip
         _stop_on_signals(server.stop)
         if args.wait_for_autopilots_s > 0 and not server.wait_for_autopilots(
             args.wait_for_autopilots_s
@@ -429,6 +436,10 @@ def build_parser() -> argparse.ArgumentParser:
         "--wait-for-autopilots-s", type=float, default=0.0, metavar="S",
         help="before the first frame, wait up to S wall seconds for every airship's autopilot "
         "(lockstep from frame 0, as PX4's SIH waits for its autopilot; default 0: start at once)",
+    )  # fmt: skip
+    w.add_argument(
+        "--trace", default=None, metavar="FILE",
+        help="write every airship's truth at every control frame to FILE (CSV, every digit)",
     )  # fmt: skip
     w.set_defaults(func=world_main)
     a = sub.add_parser("autopilot", help="one airship's autopilot")

@@ -31,6 +31,9 @@ import numpy as np
 from sim_bridge import lockstep
 from sim_bridge.world import World
 
+TRACE_COLUMNS = (
+    "frame,t_s,sysid,north_m,east_m,down_m,v_north_mps,v_east_mps,v_down_mps,qw,qx,qy,qz\n"
+)
 PACE_SLACK_S = 0.25  # wall time the world may fall behind its pace and still make it up
 
 
@@ -53,7 +56,8 @@ class WorldServer:
 
     def __init__(self, world: World, session, world_id: str = "default", speedup: float = 1.0,
                  control_rate_hz: float = 10.0, answer_timeout_s: float = 0.5,
-                 status: Callable[[dict], None] | None = None, status_every_s: float = 1.0) -> None:  # fmt: skip
+                 status: Callable[[dict], None] | None = None, status_every_s: float = 1.0,
+                 trace=None) -> None:  # fmt: skip
         if not speedup > 0.0:
             raise ValueError(f"speedup must be > 0, got {speedup}")
         self.world = world
@@ -64,6 +68,9 @@ class WorldServer:
         self.answer_timeout_s = answer_timeout_s
         self.status = status
         self.status_every_s = status_every_s
+        self.trace = trace  # a text file: every airship's truth at every control frame (CSV)
+        if trace is not None:
+            trace.write(TRACE_COLUMNS)
         self.sysids = list(range(1, world.n_airships + 1))
         self.epoch = secrets.randbits(64)  # this world's run: frames count from 0 in each
         self.stats = WorldServerStats()
@@ -147,6 +154,8 @@ class WorldServer:
             if max_frames is not None and world.frame >= max_frames:
                 break
             frame = world.frame
+            if self.trace is not None:
+                self._trace(frame)
             # the targets first: an autopilot that has a frame's sensors has its target reports
             for j, (pub, target) in enumerate(zip(self._target_pubs, world.targets, strict=True)):
                 report = lockstep.TargetReport(j, frame, world.t_s, tuple(map(float, target.p_ned_m)),
@@ -184,6 +193,16 @@ class WorldServer:
             if self.status is not None and world.t_s >= next_status:
                 next_status = world.t_s + self.status_every_s * self.speedup
                 self.status(self.snapshot())
+
+    def _trace(self, frame: int) -> None:
+        """Every airship's truth at this frame, every digit kept (repr): what a lockstep run can be
+        compared with, number for number (tests/integration/test_lockstep_determinism.py)."""
+        rows = []
+        for sysid in self.sysids:
+            s = self.world.sensors(sysid - 1)
+            values = (*s.p_ned_m, *s.v_ned_mps, *s.q_wxyz)
+            rows.append(f"{frame},{s.t_s!r},{sysid}," + ",".join(repr(float(v)) for v in values))
+        self.trace.write("\n".join(rows) + "\n")
 
     def _wait_for_answers(self, frame: int) -> None:
         deadline = time.monotonic() + self.answer_timeout_s
