@@ -561,7 +561,10 @@ def autopilot_argv(**options) -> list[str]:
         if value is None:
             continue
         flag = "--" + dest.replace("_", "-")
-        if dest == "home":
+        if isinstance(value, bool):  # a switch: given or not
+            if value:
+                argv.append(flag)
+        elif dest == "home":
             argv.append(f"{flag}={','.join(repr(float(v)) for v in value)}")
         elif isinstance(value, list | tuple):
             argv += [f"{flag}={v}" for v in value]

@@ -137,6 +137,26 @@ def run_up(args) -> int:
         return 2
 
 
+def scenario_controller(scenario: str | None, asked: str | None) -> str:
+    """The swarm controller the fleet runs: the one asked for, else the scenario's (none for a
+    scenario without a swarm), else formation; UpError where the two disagree, since the batch
+    host would fly the scenario's."""
+    if scenario is None:
+        return asked or "formation"
+    from airswarm.scenario import ScenarioError, load_scenario
+
+    try:
+        controller = load_scenario(scenario).controller
+    except ScenarioError as e:
+        raise UpError(str(e)) from None
+    own = controller.value if controller.is_swarm else "none"
+    if asked is not None and asked != own:
+        what = f"a {own} swarm" if controller.is_swarm else "airships without a swarm"
+        raise UpError(f"{scenario} flies {what}; --controller {asked} would fly something else "
+                      f"than airswarm run does (leave --controller out, or give {own})")  # fmt: skip
+    return own
+
+
 class _Fleet:
     def __init__(self, args) -> None:
         self.args = args
@@ -146,6 +166,9 @@ class _Fleet:
 
     def run(self) -> int:
         args = self.args
+        args.controller = scenario_controller(args.scenario, args.controller)
+        if args.ground_start and not args.scenario:
+            raise UpError("--ground-start plays a scenario's ground station: give a scenario")
         proto, mesh_args = self._mesh()
         if args.swarm_port is not None and args.controller == "none":
             raise UpError("--swarm-port needs a swarm --controller")
@@ -246,6 +269,7 @@ class _Fleet:
             scenario=a.scenario, home=a.home, swarm_listen=swarm_listen, swarm_connect=swarm_connect,
             tcp_port=a.tcp_base_port + 10 * (k - 1) if a.tcp_base_port else None,
             signing_key=a.signing_key, mavlink_host=a.mavlink_host,
+            ground_start=a.ground_start,
             mesh_config=str(Path(a.mesh_config).absolute()) if a.mesh_config else None,
         )  # fmt: skip
         return [sys.executable, "-m", "airswarm.live", "autopilot", *options]
@@ -384,9 +408,13 @@ def add_parser(sub) -> None:
     up.add_argument("scenario", nargs="?", default=None, help="scenario file (default: the embedded "
                     "world, N airships 60 m apart at 150 m, 3 m/s wind from the west)")  # fmt: skip
     up.add_argument("--airships", type=int, default=3, help="how many airships (default 3)")
-    up.add_argument("--controller", choices=("formation", "boids", "rpso", "none"), default="formation",
+    up.add_argument("--controller", choices=("formation", "boids", "rpso", "none"), default=None,
                     help="the swarm controller every airship's agent runs (none: no swarm layer; "
-                    "default formation)")  # fmt: skip
+                    "default: the scenario's, none for a scenario without a swarm, formation "
+                    "without a scenario)")  # fmt: skip
+    up.add_argument("--ground-start", action="store_true",
+                    help="play a swarm scenario's ground station as airswarm run does: airship 1 "
+                    "loads the scenario's mission and starts the task at the second control step")  # fmt: skip
     up.add_argument("--speedup", type=float, default=1.0,
                     help="sim seconds per wall second (default 1: real time)")  # fmt: skip
     up.add_argument("--home", type=parse_home, default=None,
