@@ -63,7 +63,7 @@ def world_main(args: argparse.Namespace) -> int:
 
     from sim_bridge.world import World
     from sim_bridge.world_server import WorldServer, print_status
-    from sim_bridge.zenoh_config import WORLD_NODE, build_config, use_runtime_threads
+    from swarm.mesh_config import WORLD_NODE, build_config, use_runtime_threads
 
     use_runtime_threads()  # a link lost with data unsent must not stall the others
     security = _mesh_security(args.mesh_config, WORLD_NODE)
@@ -92,7 +92,7 @@ def autopilot_main(args: argparse.Namespace) -> int:
     from autopilot.trim import load_trim_table
     from sim_bridge.noamay import noamay_params
     from sim_bridge.world import AirshipModel
-    from sim_bridge.zenoh_config import airship_node, build_config, use_runtime_threads
+    from swarm.mesh_config import airship_node, build_config, use_runtime_threads
 
     use_runtime_threads()  # a cut radio link must not stall the world link for 10 s
     _die_on_thread_failure(f"airswarm autopilot {args.sysid}")
@@ -242,7 +242,7 @@ def _die_on_thread_failure(name: str) -> None:
 def router_main(args: argparse.Namespace) -> int:
     import zenoh
 
-    from sim_bridge.zenoh_config import build_config, router_options, use_runtime_threads
+    from swarm.mesh_config import build_config, router_options, use_runtime_threads
 
     use_runtime_threads()  # a router loses many links at once when a radio is cut
     security = _mesh_security(args.mesh_config, args.name)
@@ -269,7 +269,7 @@ def router_main(args: argparse.Namespace) -> int:
 
 def world_link_options(listen: list[str], connect: list[str], security=None):
     """A session of the world link: Zenoh's own lease (the link is an airship's wiring, not a radio)."""
-    from sim_bridge.zenoh_config import ZENOH_DEFAULT_LEASE_S, peer_options
+    from swarm.mesh_config import ZENOH_DEFAULT_LEASE_S, peer_options
 
     return peer_options(listen, connect, lease_s=ZENOH_DEFAULT_LEASE_S, reconnect_s=None,
                         security=security)  # fmt: skip
@@ -285,7 +285,7 @@ def autopilot_mesh_options(args: argparse.Namespace, security=None):
     sensors and actuators, as on a real airship. With ``--swarm-mode client`` the radio is a Zenoh
     client of the router(s) given by ``--swarm-connect`` (many machines, docs/swarm.md).
     """
-    from sim_bridge.zenoh_config import MeshConfigError, MeshMode, MeshOptions, peer_options
+    from swarm.mesh_config import MeshConfigError, MeshMode, MeshOptions, peer_options
 
     separate = bool(args.swarm_listen or args.swarm_connect)
     if separate and args.controller == "none":
@@ -316,14 +316,14 @@ def _mesh_security(path: str | None, name: str):
     """This node's ``MeshSecurity`` from ``--mesh-config``, or None; a bad file stops (exit 2)."""
     if path is None:
         return None
-    from sim_bridge.zenoh_config import load_mesh_security
+    from swarm.mesh_config import load_mesh_security
 
     return _checked(lambda: load_mesh_security(path, name))
 
 
 def _checked(build):
     """``build()``, or exit 2 with its reason when the mesh options are refused."""
-    from sim_bridge.zenoh_config import MeshConfigError
+    from swarm.mesh_config import MeshConfigError
 
     try:
         return build()

@@ -46,7 +46,7 @@ from airswarm.live import (
     parse_home,
 )
 from autopilot.mavlink.endpoint import API_BASE_PORT, GCS_PORT
-from sim_bridge.zenoh_config import (
+from swarm.mesh_config import (
     WORLD_NODE,
     MeshConfigError,
     endpoint_protocol,

@@ -21,15 +21,15 @@ import time
 import numpy as np
 
 from airswarm.up import free_tcp_port
-from sim_bridge.zenoh_config import build_config, peer_options
 from swarm import wire
+from swarm.mesh_config import build_config, peer_options
 from swarm.types import MemberState
 
 WORLD = "bench"
 _AGENT = """
 import sys, time, zenoh
 from airswarm.up import free_tcp_port
-from sim_bridge.zenoh_config import build_config, peer_options
+from swarm.mesh_config import build_config, peer_options
 with zenoh.open(build_config(peer_options(["tcp/127.0.0.1:0"], [sys.argv[1]]))) as s:
     token = s.liveliness().declare_token(sys.argv[2])
     print("up", flush=True)

@@ -271,16 +271,3 @@ def decode_actuators(payload: bytes) -> ActuatorFrame:
     if magic != expected:
         raise WireError(f"not an airswarm actuator message (magic {magic!r})")
     return ActuatorFrame(sysid, frame, tuple(u))
-
-
-def zenoh_peer_config(listen: list[str], connect: list[str]):
-    """A Zenoh peer on loopback without multicast: listen where told, connect to seeds, gossip on.
-
-    docs/contracts.md: on one machine peers find each other through a seed and gossip; the greater-zid
-    autoconnect strategy avoids duplicate links that outlive a short lease. Built by
-    ``sim_bridge.zenoh_config``; the lease and reconnect timing stay Zenoh's defaults here.
-    """
-    from sim_bridge.zenoh_config import ZENOH_DEFAULT_LEASE_S, build_config, peer_options
-
-    options = peer_options(listen, connect, lease_s=ZENOH_DEFAULT_LEASE_S, reconnect_s=None)
-    return build_config(options)

@@ -13,7 +13,9 @@ is flown only from the key of the airship it names: a command for airship 3 publ
 airship's key is dropped and counted (``wrong_key``), whatever its payload says.
 
 This module is the world's I/O shell; it knows airships only by system id and by the lockstep
-messages (sim_bridge.lockstep).
+messages (sim_bridge.lockstep). It is given an open Zenoh session (``airswarm/live.py`` opens it
+with a configuration from ``swarm/mesh_config.py``) and uses only the session's methods, so the
+physics package imports nothing of Zenoh (tests/unit/test_layering.py).
 """
 
 from __future__ import annotations

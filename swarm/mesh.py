@@ -25,9 +25,9 @@ from pathlib import Path
 
 from autopilot.core import Autopilot, Measurement, TargetSetpoint
 from sim_bridge import lockstep
-from sim_bridge.zenoh_config import DEFAULT_LEASE_S
 from swarm import wire
 from swarm.agent import AgentOutput, SwarmAgent
+from swarm.mesh_config import DEFAULT_LEASE_S
 from swarm.types import SwarmGoal
 
 LOG_FLUSH_S = 1.0

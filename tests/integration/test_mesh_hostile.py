@@ -26,6 +26,7 @@ import pytest
 import zenoh
 
 from sim_bridge import lockstep
+from swarm.mesh_config import peer_config_with_zenoh_timing
 
 pytestmark = [pytest.mark.live, pytest.mark.slow]  # processes on real Zenoh: the full set
 
@@ -109,7 +110,7 @@ class Hostile:
     """An extra Zenoh peer on the world's endpoint, keeping the latest payload of each key heard."""
 
     def __init__(self, endpoint: str, listen_to: str) -> None:
-        self._stack = zenoh.open(lockstep.zenoh_peer_config([], [endpoint]))
+        self._stack = zenoh.open(peer_config_with_zenoh_timing([], [endpoint]))
         self.session = self._stack.__enter__()
         self.latest: dict[str, bytes] = {}
         self._sub = self.session.declare_subscriber(listen_to, self._on)

@@ -23,11 +23,11 @@ from zenoh_helpers import free_port
 from autopilot.core import Autopilot, FlightMode, InnerLoop, Measurement
 from autopilot.mission import MissionCommand, MissionItem
 from autopilot.trim import load_trim_table
-from sim_bridge.lockstep import zenoh_peer_config
 from sim_bridge.noamay import noamay_params
 from swarm import wire
 from swarm.agent import AgentConfig, Role, SwarmAgent, SwarmMission
 from swarm.mesh import SwarmNode
+from swarm.mesh_config import peer_config_with_zenoh_timing
 from swarm.types import MemberState
 
 PARAMS = noamay_params()
@@ -59,13 +59,13 @@ class MeshFleet:
         for k in self.ids:
             listen = [seed] if k == 1 else ["tcp/127.0.0.1:0"]
             session = stack.enter_context(
-                zenoh.open(zenoh_peer_config(listen, [] if k == 1 else [seed]))
+                zenoh.open(peer_config_with_zenoh_timing(listen, [] if k == 1 else [seed]))
             )
             node = SwarmNode(session, SwarmAgent(k, AgentConfig()), WORLD, clock=lambda: self.t)
             stack.callback(node.close)
             self.nodes[k] = node
         self.hostile = stack.enter_context(
-            zenoh.open(zenoh_peer_config(["tcp/127.0.0.1:0"], [seed]))
+            zenoh.open(peer_config_with_zenoh_timing(["tcp/127.0.0.1:0"], [seed]))
         )
         self.outputs: dict = {}
         self.history: list[dict] = []  # every step's outputs

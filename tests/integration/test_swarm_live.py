@@ -26,7 +26,7 @@ import pytest
 import zenoh
 from pymavlink import mavutil
 
-from sim_bridge.zenoh_config import (
+from swarm.mesh_config import (
     MeshMode,
     MeshOptions,
     MeshSecurity,

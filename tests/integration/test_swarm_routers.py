@@ -44,7 +44,7 @@ from zenoh_helpers import (
 
 from airswarm.live import autopilot_mesh_options, build_parser
 from airswarm.up import stop_processes
-from sim_bridge.zenoh_config import (
+from swarm.mesh_config import (
     DEFAULT_LEASE_S,
     ZENOH_DEFAULT_LEASE_S,
     MeshConfigError,

@@ -12,9 +12,9 @@ import time
 
 import zenoh
 
-from sim_bridge.lockstep import zenoh_peer_config
 from sim_bridge.world import AirshipStart, World, WorldConfig
 from sim_bridge.world_server import PACE_SLACK_S, WorldServer
+from swarm.mesh_config import peer_config_with_zenoh_timing
 
 SPEEDUP = 10.0
 
@@ -33,7 +33,7 @@ def test_a_stalled_world_keeps_its_pace_after_the_stall_instead_of_catching_up()
 
     world.step = slow_step
     stamps: list[tuple[float, float]] = []  # (wall, sim) at each status
-    with zenoh.open(zenoh_peer_config([], [])) as session:
+    with zenoh.open(peer_config_with_zenoh_timing([], [])) as session:
         server = WorldServer(world, session, "pace-test", SPEEDUP, status=lambda snap: stamps.append(
             (time.monotonic(), snap["t_s"])), status_every_s=0.05)  # fmt: skip
         runner = threading.Thread(target=server.run, kwargs={"max_frames": 80 * frames_per_control})

@@ -26,7 +26,7 @@ import pytest
 import zenoh
 from zenoh_helpers import Agent, NetnsLab, free_port, netns_unusable_reason
 
-from sim_bridge.zenoh_config import (
+from swarm.mesh_config import (
     DEFAULT_LEASE_S,
     MeshConfigError,
     MeshMode,

@@ -1,7 +1,7 @@
 """Helpers for the Zenoh mesh tests: a mesh agent process, its driver, and a network-namespace lab.
 
 Run as a script, this file is the agent: it opens one session from ``MeshOptions`` given as JSON
-(built by ``sim_bridge.zenoh_config.build_config``, the project's own code path), optionally holds a
+(built by ``swarm.mesh_config.build_config``, the project's own code path), optionally holds a
 liveliness token, subscribes to a key and watches liveliness tokens, prints one JSON line per event
 (with ``time.monotonic()``, which all processes of the machine share) and obeys JSON commands on
 stdin. It is started with subprocess (fork + exec before any session exists), never forked.
@@ -30,7 +30,7 @@ ROOT = Path(__file__).resolve().parents[2]
 if str(ROOT) not in sys.path:  # the agent runs as a script from this directory
     sys.path.insert(0, str(ROOT))
 
-from sim_bridge.zenoh_config import (  # noqa: E402
+from swarm.mesh_config import (  # noqa: E402
     MeshOptions,
     MeshSecurity,
     SwarmAccessPolicy,
@@ -72,7 +72,7 @@ def options_from_json(text: str) -> MeshOptions:
 def _agent_main(spec: dict) -> int:
     import zenoh
 
-    from sim_bridge.zenoh_config import build_config
+    from swarm.mesh_config import build_config
 
     lock = threading.Lock()
 

@@ -7,7 +7,7 @@ import json
 import pytest
 
 from airswarm.live import autopilot_mesh_options, build_parser
-from sim_bridge.zenoh_config import (
+from swarm.mesh_config import (
     DEFAULT_LEASE_S,
     ZENOH_DEFAULT_LEASE_S,
     MeshConfigError,

@@ -430,6 +430,19 @@ def peer_options(
     )
 
 
+def peer_config_with_zenoh_timing(
+    listen: list[str] | tuple[str, ...], connect: list[str] | tuple[str, ...]
+):
+    """A peer's ``zenoh.Config`` with Zenoh's own lease (10 s) and retry timing, no security.
+
+    Multicast off and gossip on, as every peer here (the greater-zid autoconnect strategy avoids
+    duplicate links that outlive a short lease); the swarm's members use ``peer_options``' 1 s
+    lease instead. Tests use this one for links whose timing is not what they test.
+    """
+    options = peer_options(listen, connect, lease_s=ZENOH_DEFAULT_LEASE_S, reconnect_s=None)
+    return build_config(options)
+
+
 def router_options(
     listen: list[str] | tuple[str, ...] = (f"tcp/0.0.0.0:{ROUTER_PORT}",),
     *,
@@ -654,6 +667,6 @@ def example_users() -> dict[str, str]:
     }
 
 
-if __name__ == "__main__":  # python -m sim_bridge.zenoh_config: print the documented example
+if __name__ == "__main__":  # python -m swarm.mesh_config: print the documented example
     print(credentials_file_text(example_users()), end="")
     print(json.dumps(config_document(example_secure_router()), indent=2))
