@@ -14,12 +14,12 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
-from airswarm.schema import REQUIRED, Field, SchemaError, parse_table
 from autopilot import failures as fi
 from autopilot.mission import MissionCommand, MissionItem
 from autopilot.params import PARAM_DEFS
 from sim_bridge import targets as tg
 from sim_bridge.noamay import noamay_params
+from sim_bridge.param_schema import REQUIRED, Field, SchemaError, parse_table
 from sim_bridge.turbulence import TurbulenceSeverity, w20_for
 from sim_bridge.wind import WindFromDirection
 from sim_bridge.world import AirshipModel, AirshipStart, WorldConfig
@@ -541,10 +541,7 @@ def _parse_autopilot_params(raw: Any) -> tuple[tuple[str, float], ...]:
     for name, value in raw.items():
         if name not in PARAM_DEFS:
             raise SchemaError(f"autopilot.{name}", "unknown parameter (see docs/parameters.md)")
-        try:
-            out.append((name, PARAM_DEFS[name].check(value)))
-        except ValueError as e:
-            raise SchemaError(f"autopilot.{name}", str(e).split(": ", 1)[-1]) from None
+        out.append((name, float(PARAM_DEFS[name].check(value, f"autopilot.{name}"))))
     return tuple(out)
 
 

@@ -1,9 +1,10 @@
-"""The autopilot's tunables: one declarative schema (name, default, bounds, unit, description).
+"""The autopilot's tunables: one table of schema fields (name, kind, default, bounds, unit, meaning).
 
-The same schema builds the controllers' frozen gain records at start-up and, in the MAVLink shell,
-serves the parameter protocol: names are at most 16 characters (MAVLink's PARAM_ID), upper case with
-a group prefix, as PX4 names its parameters. A value outside its bounds, or an unknown name, is
-refused with a reason; nothing changes.
+Each tunable is a `Field` of the project's one schema (sim_bridge/param_schema.py). The same table
+builds the controllers' frozen gain records at start-up and, in the MAVLink shell, serves the
+parameter protocol: names are at most 16 characters (MAVLink's PARAM_ID), upper case with a group
+prefix, as PX4 names its parameters. A value outside its bounds, or an unknown name, is refused
+with a reason; nothing changes. Values are held as floats, as MAVLink carries them.
 """
 
 from __future__ import annotations
@@ -15,39 +16,10 @@ from dataclasses import dataclass, fields
 from autopilot.geofence import FenceAction
 from autopilot.guidance import HoverGains, SfkcGains
 from autopilot.smc import SmcGains
+from sim_bridge.param_schema import Field
 
 
-@dataclass(frozen=True, slots=True)
-class ParamDef:
-    name: str
-    default: float
-    min: float
-    max: float
-    unit: str
-    description: str
-    is_int: bool = False
-    values: tuple[float, ...] = ()  # when given, the only values accepted (an enumeration)
-
-    def check(self, value: float) -> float:
-        if (
-            not isinstance(value, (int, float))
-            or isinstance(value, bool)
-            or not math.isfinite(value)
-        ):
-            raise ValueError(f"{self.name}: expected a finite number, got {value!r}")
-        if not self.min <= value <= self.max:
-            raise ValueError(
-                f"{self.name}: {value:g} is outside [{self.min:g}, {self.max:g}] {self.unit}".rstrip()
-            )
-        if self.is_int and not float(value).is_integer():
-            raise ValueError(f"{self.name}: expected a whole number, got {value:g}")
-        if self.values and value not in self.values:
-            allowed = ", ".join(f"{v:g}" for v in self.values)
-            raise ValueError(f"{self.name}: {value:g} is not one of {allowed}")
-        return float(value)
-
-
-def _smc_defs() -> list[ParamDef]:
+def _smc_defs() -> list[Field]:
     """SmcGains fields as parameters SMC_<FIELD>, bounds a decade either side of the default."""
     names = {
         "k_u_per_s": ("SMC_K_U", "1/s", "surge convergence rate"),
@@ -82,107 +54,155 @@ def _smc_defs() -> list[ParamDef]:
     for f in fields(SmcGains):
         name, unit, text = names[f.name]
         d = getattr(defaults, f.name)
-        out.append(ParamDef(name, d, 0.0 if d == 0 else d / 10.0, d * 10.0, unit, text))
+        out.append(Field(name, float, d, 0.0 if d == 0 else d / 10.0, d * 10.0, unit, text))
     return out
 
 
 GUIDANCE_DEFS = [
-    ParamDef("GDN_CRUISE_SPD", 6.0, 0.5, 13.0, "m/s", "cruise airspeed for missions and transits"),
-    ParamDef(
-        "GDN_ACC_RAD", 10.0, 1.0, 200.0, "m", "waypoint acceptance radius when the item gives none"
+    Field(
+        "GDN_CRUISE_SPD", float, 6.0, 0.5, 13.0, "m/s", "cruise airspeed for missions and transits"
     ),
-    ParamDef("GDN_HOVER_RAD", 20.0, 1.0, 200.0, "m", "hover (station-keeping) radius"),
-    ParamDef("GDN_LOOKAHEAD", 15.0, 5.0, 300.0, "m", "legs: least look-ahead distance"),
-    ParamDef("GDN_LOOK_T", 3.0, 0.0, 60.0, "s", "legs: look-ahead time at the ground speed"),
-    ParamDef("GDN_PATH_KZ", 0.7, 0.2, 2.0, "1/s", "legs: heading gain k_zeta of the path SFKC"),
-    ParamDef("GDN_PATH_KE", -0.1, -1.0, -0.001, "1/s", "legs: leg-heading gain k_eps (< 0)"),
-    ParamDef(
+    Field(
+        "GDN_ACC_RAD",
+        float,
+        10.0,
+        1.0,
+        200.0,
+        "m",
+        "waypoint acceptance radius when the item gives none",
+    ),
+    Field("GDN_HOVER_RAD", float, 20.0, 1.0, 200.0, "m", "hover (station-keeping) radius"),
+    Field("GDN_LOOKAHEAD", float, 15.0, 5.0, 300.0, "m", "legs: least look-ahead distance"),
+    Field("GDN_LOOK_T", float, 3.0, 0.0, 60.0, "s", "legs: look-ahead time at the ground speed"),
+    Field("GDN_PATH_KZ", float, 0.7, 0.2, 2.0, "1/s", "legs: heading gain k_zeta of the path SFKC"),
+    Field("GDN_PATH_KE", float, -0.1, -1.0, -0.001, "1/s", "legs: leg-heading gain k_eps (< 0)"),
+    Field(
         "GDN_MIN_GSPD",
+        float,
         2.0,
         0.0,
         10.0,
         "m/s",
         "legs: ground speed kept along the leg against the wind",
     ),
-    ParamDef(
+    Field(
         "GDN_TURN_FLOOR",
+        float,
         0.3,
         0.05,
         1.0,
         "",
         "legs: airspeed fraction kept while turning onto the leg",
     ),
-    ParamDef("GDN_TGT_LIMIT", 20.0, 1.0, 200.0, "m", "target tracking: hover inside this distance"),
-    ParamDef(
+    Field(
+        "GDN_TGT_LIMIT", float, 20.0, 1.0, 200.0, "m", "target tracking: hover inside this distance"
+    ),
+    Field(
         "GDN_TGT_SPD",
+        float,
         6.0,
         0.5,
         13.0,
         "m/s",
         "target tracking: airspeed while walking (closing speed)",
     ),
-    ParamDef(
+    Field(
         "GDN_TGT_LAW",
+        int,
         1,
         0,
         1,
         "",
         "target walk: 0 the paper's constant airspeed, 1 velocity matching",
-        True,
     ),
-    ParamDef(
+    Field(
         "GDN_TGT_KPOS",
+        float,
         0.1,
         0.01,
         2.0,
         "1/s",
         "target walk (law 1): closing speed per metre beyond the limit",
     ),
-    ParamDef(
+    Field(
         "GDN_HOV_KPOS",
+        float,
         0.2,
         0.01,
         2.0,
         "1/s",
         "hover: ground speed asked toward the centre per metre",
     ),
-    ParamDef("GDN_HOV_VIN", 2.5, 0.1, 10.0, "m/s", "hover: ground speed limit inside the circle"),
-    ParamDef(
-        "GDN_HOV_VOUT", 5.0, 0.1, 13.0, "m/s", "hover: ground speed limit at twice the radius"
+    Field(
+        "GDN_HOV_VIN", float, 2.5, 0.1, 10.0, "m/s", "hover: ground speed limit inside the circle"
     ),
-    ParamDef(
+    Field(
+        "GDN_HOV_VOUT",
+        float,
+        5.0,
+        0.1,
+        13.0,
+        "m/s",
+        "hover: ground speed limit at twice the radius",
+    ),
+    Field(
         "GDN_HOV_NOSE",
+        float,
         10.0,
         0.0,
         90.0,
         "deg",
         "hover: the nose stays this close to the wind inside the circle",
     ),
-    ParamDef(
-        "GDN_HOV_KPSI", 0.8, 0.02, 2.0, "1/s", "hover, 6-DOF: yaw rate per rad of heading error"
+    Field(
+        "GDN_HOV_KPSI",
+        float,
+        0.8,
+        0.02,
+        2.0,
+        "1/s",
+        "hover, 6-DOF: yaw rate per rad of heading error",
     ),
-    ParamDef("GDN_WIND_TAU", 1.0, 0.1, 60.0, "s", "time constant of the wind estimate"),
-    ParamDef(
-        "GDN_WIND_TAU_N", 0.5, 0.1, 60.0, "s", "hover and legs: the wind estimate the nose follows"
+    Field("GDN_WIND_TAU", float, 1.0, 0.1, 60.0, "s", "time constant of the wind estimate"),
+    Field(
+        "GDN_WIND_TAU_N",
+        float,
+        0.5,
+        0.1,
+        60.0,
+        "s",
+        "hover and legs: the wind estimate the nose follows",
     ),
-    ParamDef("RTL_ALT", 100.0, 5.0, 1000.0, "m", "return-to-launch height above home"),
-    ParamDef("LND_SPEED", 0.5, 0.1, 2.0, "m/s", "landing descent rate"),
-    ParamDef("TKO_ALT", 50.0, 2.0, 1000.0, "m", "takeoff height above home when none is given"),
+    Field("RTL_ALT", float, 100.0, 5.0, 1000.0, "m", "return-to-launch height above home"),
+    Field("LND_SPEED", float, 0.5, 0.1, 2.0, "m/s", "landing descent rate"),
+    Field("TKO_ALT", float, 50.0, 2.0, 1000.0, "m", "takeoff height above home when none is given"),
 ]
 
 # The swarm layer's tunables (swarm/agent.py reads them; the values of SWM_SHAPE are swarm.formation
 # shapes in declaration order: 0 V, 1 line, 2 column, 3 oblique, 4 hexagon).
 SWARM_DEFS = [
-    ParamDef(
-        "SWM_SHAPE", 0, 0, 4, "", "formation: 0 V, 1 line, 2 column, 3 oblique, 4 hexagon", True
+    Field("SWM_SHAPE", int, 0, 0, 4, "", "formation: 0 V, 1 line, 2 column, 3 oblique, 4 hexagon"),
+    Field(
+        "SWM_SPACING",
+        float,
+        30.0,
+        12.0,
+        200.0,
+        "m",
+        "formation: distance of a slot from its leader",
     ),
-    ParamDef(
-        "SWM_SPACING", 30.0, 12.0, 200.0, "m", "formation: distance of a slot from its leader"
+    Field(
+        "SWM_ALT_STEP", float, 5.0, 0.0, 50.0, "m", "formation: member k (0 leads) flies k steps up"
     ),
-    ParamDef("SWM_ALT_STEP", 5.0, 0.0, 50.0, "m", "formation: member k (0 leads) flies k steps up"),
-    ParamDef("SWM_STALE", 1.5, 0.2, 10.0, "s", "a member silent this long is taken as lost"),
-    ParamDef(
-        "SWM_RANGE", 20_000.0, 100.0, 1.0e6, "m", "mesh messages beyond this of home: refused"
+    Field("SWM_STALE", float, 1.5, 0.2, 10.0, "s", "a member silent this long is taken as lost"),
+    Field(
+        "SWM_RANGE",
+        float,
+        20_000.0,
+        100.0,
+        1.0e6,
+        "m",
+        "mesh messages beyond this of home: refused",
     ),
 ]
 
@@ -190,41 +210,55 @@ SWARM_DEFS = [
 # rtl_params.c; the fence itself is uploaded with the MAVLink mission protocol's FENCE store).
 GF_ACTIONS = tuple(int(a) for a in FenceAction)  # PX4's GF_ACTION values but 4 (termination)
 SAFETY_DEFS = [
-    ParamDef(
+    Field(
         "GF_ACTION",
+        int,
         2,
         0,
         5,
         "",
         "geofence breach: 0 none, 1 warning, 2 hold, 3 return, 5 land",
-        True,
-        GF_ACTIONS,
+        choices=GF_ACTIONS,
     ),
-    ParamDef(
-        "GF_MAX_HOR_DIST", 0.0, 0.0, 100_000.0, "m", "geofence: farthest from home (0: no limit)"
+    Field(
+        "GF_MAX_HOR_DIST",
+        float,
+        0.0,
+        0.0,
+        100_000.0,
+        "m",
+        "geofence: farthest from home (0: no limit)",
     ),
-    ParamDef(
-        "GF_MAX_VER_DIST", 0.0, 0.0, 10_000.0, "m", "geofence: highest above home (0: no limit)"
+    Field(
+        "GF_MAX_VER_DIST",
+        float,
+        0.0,
+        0.0,
+        10_000.0,
+        "m",
+        "geofence: highest above home (0: no limit)",
     ),
-    ParamDef(
+    Field(
         "RTL_TYPE",
+        int,
         1,
         0,
         1,
         "",
         "return to: 0 the nearest of home and rally points, 1 the nearest rally point (home if none)",
-        True,
     ),
     # PX4's commander_params.c: in OFFBOARD, a setpoint stream silent this long is lost (failsafe:
     # HOLD). Wall-clock seconds, as the stream comes from a ground station (autopilot/mavlink/
     # offboard_protocol.py); PX4 allows 0, which would lose every stream at once.
-    ParamDef("COM_OF_LOSS_T", 1.0, 0.1, 60.0, "s", "offboard: setpoint stream lost after (HOLD)"),
+    Field(
+        "COM_OF_LOSS_T", float, 1.0, 0.1, 60.0, "s", "offboard: setpoint stream lost after (HOLD)"
+    ),
     # PX4's name and meaning: MAV_CMD_INJECT_FAILURE is refused until this is 1 (MAVSDK's failure
     # plugin reads it first); autopilot/failures.py lists what can fail.
-    ParamDef("SYS_FAILURE_EN", 0, 0, 1, "", "failure injection: 1 allows INJECT_FAILURE", True),
+    Field("SYS_FAILURE_EN", int, 0, 0, 1, "", "failure injection: 1 allows INJECT_FAILURE"),
 ]
 
-PARAM_DEFS: dict[str, ParamDef] = {
+PARAM_DEFS: dict[str, Field] = {
     d.name: d for d in [*_smc_defs(), *GUIDANCE_DEFS, *SWARM_DEFS, *SAFETY_DEFS]
 }
 assert all(len(name) <= 16 for name in PARAM_DEFS), (
@@ -278,10 +312,12 @@ class AutopilotParams:
 
 
 def check_param(name: str, value: float) -> float:
+    """The value as the parameter holds it (a float, as MAVLink carries it); KeyError for an unknown
+    name, SchemaError (a ValueError: ``NAME: reason``) for a value its `Field` refuses."""
     definition = PARAM_DEFS.get(name)
     if definition is None:
         raise KeyError(f"unknown parameter {name!r}")
-    return definition.check(value)
+    return float(definition.check(value))
 
 
 # --- the names a PX4 ground station looks for --------------------------------------------------

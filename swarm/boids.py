@@ -307,7 +307,7 @@ class BoidsParams:
     )
 
     def __post_init__(self) -> None:
-        check_bounds(self, finite=False)  # d_view_m and goal_range_m may be inf
+        check_bounds(self)  # d_view_m and goal_range_m may be inf (their bound is)
         if self.v_min_mps > self.v_max_mps:
             raise ValueError(
                 f"BoidsParams.v_min_mps = {self.v_min_mps} m/s is above "

@@ -185,9 +185,7 @@ class RpsoParams:
     )
 
     def __post_init__(self) -> None:
-        check_bounds(
-            self, finite=False
-        )  # leg_lookahead_m may be inf (the others' bounds are finite)
+        check_bounds(self)  # leg_lookahead_m may be inf (its bound is; the others' are finite)
 
 
 DEFAULT_PARAMS = RpsoParams()

@@ -56,7 +56,7 @@ def test_default_params_are_valid_and_documented():
      ("d_obs_m", -5.0), ("v_max_mps", 0.0), ("k_S", True)],
 )  # fmt: skip
 def test_params_out_of_bounds_are_refused_naming_the_field(name, value):
-    with pytest.raises(ValueError, match=f"RpsoParams.{name} "):
+    with pytest.raises(ValueError, match=f"RpsoParams.{name}: "):
         RpsoParams(**{name: value})
 
 
