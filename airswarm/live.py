@@ -24,7 +24,9 @@ import threading
 import time
 
 from airswarm.scenario import Scenario, ScenarioError, load_scenario
+from autopilot.mavlink.geo import Home
 from autopilot.params import PARAM_DEFS
+from sim_bridge.param_schema import SchemaError
 
 DEFAULT_WORLD_ID = "default"
 ROUTER_LISTEN = "tcp/0.0.0.0:7460"  # a router's default: every interface (7447 is the world's)
@@ -112,10 +114,9 @@ def autopilot_main(args: argparse.Namespace) -> int:
         if spec is not None and spec.mode == "mission":
             autopilot.set_mode(FlightMode.MISSION)
     from autopilot.mavlink.endpoint import EndpointError, MavlinkEndpoint, signing_key
-    from autopilot.mavlink.geo import Home
 
     name = f"airswarm autopilot {args.sysid}"
-    home = Home(*(args.home if args.home else scenario_home(scenario)))
+    home = Home(*args.home) if args.home else scenario_home(scenario)
     api_port = args.api_port if args.api_port is not None else API_BASE_PORT + args.sysid - 1
     try:
         endpoint = MavlinkEndpoint(
@@ -343,23 +344,21 @@ def _swarm_node(args: argparse.Namespace, session, autopilot):
     return SwarmNode(session, agent, args.world_id, log_path=args.swarm_log)
 
 
-def scenario_home(scenario: Scenario | None) -> tuple[float, float, float]:
-    if scenario is None:
-        return (-22.8184, -47.0647, 600.0)  # the default home of docs/contracts.md, near Campinas
-    h = scenario.home
-    return (h.lat_deg, h.lon_deg, h.alt_amsl_m)
+def scenario_home(scenario: Scenario | None) -> Home:
+    """The scenario's home; without a scenario, the default one (docs/contracts.md)."""
+    return Home() if scenario is None else scenario.home
 
 
 def parse_home(text: str) -> tuple[float, float, float]:
-    """LAT,LON,ALT_AMSL in degrees and metres, checked."""
+    """LAT,LON,ALT_AMSL in degrees and metres, checked against the `Home`'s schema."""
     try:
         lat, lon, alt = (float(v) for v in text.split(","))
     except ValueError:
         raise argparse.ArgumentTypeError(f"home must be LAT,LON,ALT_AMSL, got {text!r}") from None
-    if not (-89.0 <= lat <= 89.0 and -180.0 <= lon <= 180.0 and -400.0 <= alt <= 9000.0):
-        raise argparse.ArgumentTypeError(
-            f"home {text!r} is out of range (|lat| <= 89, |lon| <= 180)"
-        )
+    try:
+        Home(lat, lon, alt)
+    except SchemaError as e:
+        raise argparse.ArgumentTypeError(f"home {text!r}: {e}") from None
     return lat, lon, alt
 
 

@@ -15,11 +15,12 @@ from pathlib import Path
 from typing import Any
 
 from autopilot import failures as fi
+from autopilot.mavlink.geo import Home
 from autopilot.mission import MissionCommand, MissionItem
 from autopilot.params import PARAM_DEFS
 from sim_bridge import targets as tg
 from sim_bridge.noamay import noamay_params
-from sim_bridge.param_schema import REQUIRED, Field, SchemaError, parse_table
+from sim_bridge.param_schema import REQUIRED, Field, SchemaError, parse_table, record_fields
 from sim_bridge.turbulence import TurbulenceSeverity, w20_for
 from sim_bridge.wind import WindFromDirection
 from sim_bridge.world import AirshipModel, AirshipStart, WorldConfig
@@ -79,13 +80,7 @@ SCENARIO_FIELDS = (
     ),
     Field("control_rate_hz", float, 10.0, 1.0, 100.0, "Hz", "autopilot updates per second"),
 )
-HOME_FIELDS = (
-    Field("lat_deg", float, -22.8184, -90.0, 90.0, "deg", "home latitude, WGS-84"),
-    Field("lon_deg", float, -47.0647, -180.0, 180.0, "deg", "home longitude, WGS-84"),
-    Field(
-        "alt_amsl_m", float, 600.0, -400.0, 9000.0, "m", "home ground altitude above mean sea level"
-    ),
-)
+HOME_FIELDS = record_fields(Home)  # the home's own schema (autopilot/mavlink/geo.py)
 WIND_FIELDS = (
     Field("speed_mps", float, 0.0, 0.0, 30.0, "m/s", "mean wind speed"),
     Field("from_deg", float, 0.0, 0.0, 360.0, "deg", "direction the mean wind blows from"),
@@ -208,13 +203,6 @@ LEG_FIELDS: dict[str, tuple[type, tuple[Field, ...]]] = {
 
 class ScenarioError(ValueError):
     """A scenario file that cannot be flown; the message is one line: FILE: field: reason."""
-
-
-@dataclass(frozen=True, slots=True)
-class Home:
-    lat_deg: float
-    lon_deg: float
-    alt_amsl_m: float
 
 
 @dataclass(frozen=True, slots=True)

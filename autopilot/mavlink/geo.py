@@ -27,8 +27,10 @@ this module is the whole of the chart between the two:
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import lru_cache
+
+from sim_bridge.param_schema import check_bounds, spec
 
 # WGS-84 defining constants (NIMA TR8350.2, 3rd ed., 2000, table 3.1).
 WGS84_A_M = 6378137.0  # semi-major axis, m
@@ -41,19 +43,28 @@ INT32_MAX = 2**31 - 1  # MAVLink's "not set" for int32 coordinates in COMMAND_IN
 
 @dataclass(frozen=True, slots=True)
 class Home:
-    """Where local NED starts: the home's ground, WGS-84 latitude/longitude and altitude AMSL."""
+    """Where local NED starts: the home's ground, WGS-84 latitude/longitude and altitude AMSL.
 
-    lat_deg: float = -22.8184  # default near Campinas (docs/contracts.md)
-    lon_deg: float = -47.0647
-    alt_amsl_m: float = 600.0
+    The one home of the project: a scenario's ``[home]`` table is parsed with these fields
+    (airswarm/scenario.py), ``--home`` is checked with them (airswarm/live.py), and the MAVLink
+    endpoint charts every position around it. The default is near Campinas (docs/contracts.md);
+    the chart needs |lat| <= 89; the altitude is the range a scenario's home and ``--home`` have
+    always accepted, from the Dead Sea shore (-400 m) to 9000 m.
+    """
+
+    lat_deg: float = field(
+        default=-22.8184, metadata=spec(-89.0, 89.0, "deg", "home latitude, WGS-84")
+    )
+    lon_deg: float = field(
+        default=-47.0647, metadata=spec(-180.0, 180.0, "deg", "home longitude, WGS-84")
+    )
+    alt_amsl_m: float = field(
+        default=600.0,
+        metadata=spec(-400.0, 9000.0, "m", "home ground altitude above mean sea level"),
+    )
 
     def __post_init__(self) -> None:
-        if not (math.isfinite(self.lat_deg) and -89.0 <= self.lat_deg <= 89.0):
-            raise ValueError(f"home latitude {self.lat_deg!r} deg: the chart needs |lat| <= 89")
-        if not (math.isfinite(self.lon_deg) and -180.0 <= self.lon_deg <= 180.0):
-            raise ValueError(f"home longitude {self.lon_deg!r} deg is outside [-180, 180]")
-        if not math.isfinite(self.alt_amsl_m):
-            raise ValueError(f"home altitude {self.alt_amsl_m!r} m is not finite")
+        check_bounds(self)
 
 
 def radii_of_curvature_m(lat_deg: float) -> tuple[float, float]:

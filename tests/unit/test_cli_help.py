@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import re
 
 import pytest
 
@@ -46,3 +47,14 @@ def test_a_negative_home_reaches_the_autopilot_as_written():
 def test_an_option_the_autopilot_does_not_have_is_refused_not_passed_on():
     with pytest.raises(SystemExit):
         live.autopilot_argv(sysid=1, no_such_option=3)
+
+
+@pytest.mark.parametrize(
+    ("text", "reason"),
+    [("89.5,0,0", "Home.lat_deg: 89.5 is outside [-89, 89] deg"),
+     ("0,0,9500", "Home.alt_amsl_m: 9500 is outside [-400, 9000] m"),
+     ("0,nan,0", "Home.lon_deg: expected a finite number, got nan")],
+)  # fmt: skip
+def test_a_home_out_of_the_homes_bounds_is_refused_with_the_reason(text, reason):
+    with pytest.raises(argparse.ArgumentTypeError, match=re.escape(reason)):
+        live.parse_home(text)

@@ -8,6 +8,7 @@ from pathlib import Path
 import pytest
 
 from airswarm.scenario import ScenarioError, load_scenario
+from autopilot.mavlink.geo import Home
 from sim_bridge.world import AirshipModel
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -124,3 +125,12 @@ def test_target_legs_are_checked(tmp_path):
     )
     with pytest.raises(ScenarioError, match=r"target\[0\]\.leg\[0\]\.heading_deg: missing"):
         load_scenario(_write(tmp_path, text))
+
+
+def test_the_home_is_the_charts_home_with_its_bounds(tmp_path):
+    # one Home (autopilot/mavlink/geo.py): what a scenario loads is what the MAVLink endpoint charts
+    s = load_scenario(_write(tmp_path, GOOD + "[home]\nlat_deg = -34.9\nalt_amsl_m = 30.0\n"))
+    assert s.home == Home(-34.9, Home().lon_deg, 30.0)
+    # a latitude the chart cannot take is refused at load, not when a live autopilot starts
+    with pytest.raises(ScenarioError, match=r"home\.lat_deg: 89\.5 is outside \[-89, 89\] deg$"):
+        load_scenario(_write(tmp_path, GOOD + "[home]\nlat_deg = 89.5\n"))
