@@ -24,7 +24,9 @@ import threading
 import time
 
 from airswarm.scenario import Scenario, ScenarioError, load_scenario
+from autopilot.mavlink.geo import Home
 from autopilot.params import PARAM_DEFS
+from sim_bridge.param_schema import SchemaError
 
 DEFAULT_WORLD_ID = "default"
 ROUTER_LISTEN = "tcp/0.0.0.0:7460"  # a router's default: every interface (7447 is the world's)
@@ -63,7 +65,7 @@ def world_main(args: argparse.Namespace) -> int:
 
     from sim_bridge.world import World
     from sim_bridge.world_server import WorldServer, print_status
-    from sim_bridge.zenoh_config import WORLD_NODE, build_config, use_runtime_threads
+    from swarm.mesh_config import WORLD_NODE, build_config, use_runtime_threads
 
     use_runtime_threads()  # a link lost with data unsent must not stall the others
     security = _mesh_security(args.mesh_config, WORLD_NODE)
@@ -106,7 +108,7 @@ def autopilot_main(args: argparse.Namespace) -> int:
     from autopilot.trim import load_trim_table
     from sim_bridge.noamay import noamay_params
     from sim_bridge.world import AirshipModel
-    from sim_bridge.zenoh_config import airship_node, build_config, use_runtime_threads
+    from swarm.mesh_config import airship_node, build_config, use_runtime_threads
 
     use_runtime_threads()  # a cut radio link must not stall the world link for 10 s
     _die_on_thread_failure(f"airswarm autopilot {args.sysid}")
@@ -120,10 +122,9 @@ def autopilot_main(args: argparse.Namespace) -> int:
     inner = InnerLoop.KINEMATIC if kinematic else InnerLoop.SMC  # as the world flies the airship
     autopilot = Autopilot(params, load_trim_table(params), ap_params, inner)
     from autopilot.mavlink.endpoint import EndpointError, MavlinkEndpoint, signing_key
-    from autopilot.mavlink.geo import Home
 
     name = f"airswarm autopilot {args.sysid}"
-    home = Home(*(args.home if args.home else scenario_home(scenario)))
+    home = Home(*args.home) if args.home else scenario_home(scenario)
     api_port = args.api_port if args.api_port is not None else API_BASE_PORT + args.sysid - 1
     try:
         endpoint = MavlinkEndpoint(
@@ -254,7 +255,7 @@ def _die_on_thread_failure(name: str) -> None:
 def router_main(args: argparse.Namespace) -> int:
     import zenoh
 
-    from sim_bridge.zenoh_config import build_config, router_options, use_runtime_threads
+    from swarm.mesh_config import build_config, router_options, use_runtime_threads
 
     use_runtime_threads()  # a router loses many links at once when a radio is cut
     security = _mesh_security(args.mesh_config, args.name)
@@ -281,7 +282,7 @@ def router_main(args: argparse.Namespace) -> int:
 
 def world_link_options(listen: list[str], connect: list[str], security=None):
     """A session of the world link: Zenoh's own lease (the link is an airship's wiring, not a radio)."""
-    from sim_bridge.zenoh_config import ZENOH_DEFAULT_LEASE_S, peer_options
+    from swarm.mesh_config import ZENOH_DEFAULT_LEASE_S, peer_options
 
     return peer_options(listen, connect, lease_s=ZENOH_DEFAULT_LEASE_S, reconnect_s=None,
                         security=security)  # fmt: skip
@@ -297,7 +298,7 @@ def autopilot_mesh_options(args: argparse.Namespace, security=None):
     sensors and actuators, as on a real airship. With ``--swarm-mode client`` the radio is a Zenoh
     client of the router(s) given by ``--swarm-connect`` (many machines, docs/swarm.md).
     """
-    from sim_bridge.zenoh_config import MeshConfigError, MeshMode, MeshOptions, peer_options
+    from swarm.mesh_config import MeshConfigError, MeshMode, MeshOptions, peer_options
 
     separate = bool(args.swarm_listen or args.swarm_connect)
     if separate and args.controller == "none":
@@ -328,14 +329,14 @@ def _mesh_security(path: str | None, name: str):
     """This node's ``MeshSecurity`` from ``--mesh-config``, or None; a bad file stops (exit 2)."""
     if path is None:
         return None
-    from sim_bridge.zenoh_config import load_mesh_security
+    from swarm.mesh_config import load_mesh_security
 
     return _checked(lambda: load_mesh_security(path, name))
 
 
 def _checked(build):
     """``build()``, or exit 2 with its reason when the mesh options are refused."""
-    from sim_bridge.zenoh_config import MeshConfigError
+    from swarm.mesh_config import MeshConfigError
 
     try:
         return build()
@@ -389,23 +390,21 @@ def _refuse(text: str):
     raise SystemExit(2)
 
 
-def scenario_home(scenario: Scenario | None) -> tuple[float, float, float]:
-    if scenario is None:
-        return (-22.8184, -47.0647, 600.0)  # the default home of docs/contracts.md, near Campinas
-    h = scenario.home
-    return (h.lat_deg, h.lon_deg, h.alt_amsl_m)
+def scenario_home(scenario: Scenario | None) -> Home:
+    """The scenario's home; without a scenario, the default one (docs/contracts.md)."""
+    return Home() if scenario is None else scenario.home
 
 
 def parse_home(text: str) -> tuple[float, float, float]:
-    """LAT,LON,ALT_AMSL in degrees and metres, checked."""
+    """LAT,LON,ALT_AMSL in degrees and metres, checked against the `Home`'s schema."""
     try:
         lat, lon, alt = (float(v) for v in text.split(","))
     except ValueError:
         raise argparse.ArgumentTypeError(f"home must be LAT,LON,ALT_AMSL, got {text!r}") from None
-    if not (-89.0 <= lat <= 89.0 and -180.0 <= lon <= 180.0 and -400.0 <= alt <= 9000.0):
-        raise argparse.ArgumentTypeError(
-            f"home {text!r} is out of range (|lat| <= 89, |lon| <= 180)"
-        )
+    try:
+        Home(lat, lon, alt)
+    except SchemaError as e:
+        raise argparse.ArgumentTypeError(f"home {text!r}: {e}") from None
     return lat, lon, alt
 
 

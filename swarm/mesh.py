@@ -35,9 +35,9 @@ from pathlib import Path
 
 from autopilot.core import Autopilot, Measurement, TargetSetpoint
 from sim_bridge import lockstep
-from sim_bridge.zenoh_config import DEFAULT_LEASE_S
 from swarm import wire
 from swarm.agent import AgentOutput, SwarmAgent, SwarmMission
+from swarm.mesh_config import DEFAULT_LEASE_S
 from swarm.types import MemberState, SwarmGoal
 
 LOG_FLUSH_S = 1.0  # the agent's CSV log is flushed this often (sim seconds)
