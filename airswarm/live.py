@@ -370,6 +370,9 @@ def _stack_plan(args: argparse.Namespace, scenario: Scenario | None):
     if scenario.controller.is_swarm and args.controller not in ("none", scenario.controller.value):
         _refuse(f"the scenario's swarm flies {scenario.controller.value}, not --controller "
                 f"{args.controller}")  # fmt: skip
+    if scenario.controller.value == "autopilot" and args.controller != "none":
+        _refuse(f"the scenario's airships fly their autopilots without a swarm, not --controller "
+                f"{args.controller}")  # fmt: skip
     if scenario.controller.is_swarm and args.controller == "none":
         _refuse(f"the scenario is a {scenario.controller.value} swarm: give --controller "
                 f"{scenario.controller.value}")  # fmt: skip

@@ -139,8 +139,10 @@ def run_up(args) -> int:
 
 def scenario_controller(scenario: str | None, asked: str | None) -> str:
     """The swarm controller the fleet runs: the one asked for, else the scenario's (none for a
-    scenario without a swarm), else formation; UpError where the two disagree, since the batch
-    host would fly the scenario's."""
+    scenario whose airships fly their autopilots without a swarm), else formation; UpError where
+    the two disagree, since the batch host would fly the scenario's. A scenario that names no
+    controller (open_loop without command schedules, which the autopilots refuse) is a world
+    only, flown by the controller asked for."""
     if scenario is None:
         return asked or "formation"
     from airswarm.scenario import ScenarioError, load_scenario
@@ -149,6 +151,8 @@ def scenario_controller(scenario: str | None, asked: str | None) -> str:
         controller = load_scenario(scenario).controller
     except ScenarioError as e:
         raise UpError(str(e)) from None
+    if controller.value == "open_loop":  # no one named to fly it: a world, flown by the fleet's
+        return asked or "formation"
     own = controller.value if controller.is_swarm else "none"
     if asked is not None and asked != own:
         what = f"a {own} swarm" if controller.is_swarm else "airships without a swarm"

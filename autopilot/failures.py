@@ -264,6 +264,11 @@ class FailureSchedule:
     def __bool__(self) -> bool:
         return bool(self._events)
 
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, FailureSchedule) and self._events == other._events
+
+    __hash__ = None  # mutable: the events due are taken out
+
     def due(self, t_s: float, now: Failures, *, kinematic: bool = False) -> Failures:
         """``now`` after every event due by ``t_s``; one the airship cannot take is skipped (a
         scenario is checked against :func:`inject` when it is loaded, so none should be)."""
