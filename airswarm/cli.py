@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 
@@ -18,6 +19,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
     except ScenarioError as e:
         print(f"airswarm: {e}", file=sys.stderr)
         return 2
+    if args.duration_s is not None:
+        if not 0.0 < args.duration_s <= scenario.duration_s:
+            print(f"airswarm: --duration-s {args.duration_s:g} is not in (0, {scenario.duration_s:g}] "
+                  f"s, the scenario's duration", file=sys.stderr)  # fmt: skip
+            return 2
+        scenario = replace(scenario, duration_s=args.duration_s)
     out = Path(args.out)
     result = run_scenario(scenario, seed=args.seed, progress=not args.quiet)
     metrics = write_outputs(result, out)
@@ -57,6 +64,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--out", required=True, help="output folder (created)")
     run.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
     run.add_argument("--quiet", action="store_true", help="no progress line")
+    run.add_argument("--duration-s", type=float, default=None, metavar="S",
+                     help="fly only the first S seconds of sim time (default: the scenario's)")  # fmt: skip
     run.set_defaults(func=_cmd_run)
 
     from airswarm import fly, paper, up

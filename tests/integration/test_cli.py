@@ -52,7 +52,10 @@ def airswarm(*args, timeout=600):
 )
 def test_run_writes_telemetry_metrics_report_and_plots(tmp_path, scenario):
     out = tmp_path / "out"
-    code, stdout, stderr = airswarm_main("run", scenario, "--out", out, "--quiet")
+    # the first 60 s: every column, plot and metric is there as in a whole run, in a quarter the time
+    code, stdout, stderr = airswarm_main(
+        "run", scenario, "--out", out, "--quiet", "--duration-s", 60
+    )
     assert code == 0, stderr
     assert "real time" in stdout
     with (out / "telemetry.csv").open() as f:
@@ -63,7 +66,7 @@ def test_run_writes_telemetry_metrics_report_and_plots(tmp_path, scenario):
         assert key in metrics
     n = metrics["airships"]
     assert len(rows) % n == 0 and {int(r["sysid"]) for r in rows} == set(range(1, n + 1))
-    assert float(rows[-1]["t_s"]) == pytest.approx(metrics["duration_s"])
+    assert float(rows[-1]["t_s"]) == pytest.approx(metrics["duration_s"]) == pytest.approx(60.0)
     for png in ("trajectory.png", "states.png", "controls.png", "wind.png"):
         assert (out / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert "trajectory.png" in (out / "report.md").read_text()
@@ -74,7 +77,7 @@ def test_same_seed_same_telemetry_and_seed_option_changes_it(tmp_path):
     outs = []
     for name, seed in (("a", "11"), ("b", "11"), ("c", "12")):
         code, _, stderr = airswarm_main("run", scenario, "--out", tmp_path / name, "--seed", seed,
-                                        "--quiet")  # fmt: skip
+                                        "--quiet", "--duration-s", 60)  # fmt: skip
         assert code == 0, stderr
         outs.append((tmp_path / name / "telemetry.csv").read_text())
     assert outs[0] == outs[1] and outs[0] != outs[2]
@@ -113,3 +116,10 @@ def test_bench_json_prints_every_documented_figure_and_they_are_sane():
     # an autopilot at real time uses a fraction of one core, and answers a command in under 1 s
     assert figures["autopilot_cpu_pct_realtime"] < 100.0, figures
     assert figures["command_rtt_ms"] < 1000.0, figures
+
+
+def test_a_duration_outside_the_scenarios_is_refused(tmp_path):
+    scenario = ROOT / "scenarios" / "hover.toml"
+    for bad in (0, -5, 1e9):
+        code, _, stderr = airswarm_main("run", scenario, "--out", tmp_path, "--duration-s", bad)
+        assert code == 2 and "--duration-s" in stderr and "scenario's duration" in stderr
