@@ -66,6 +66,8 @@ HOVER_CAPTURE_RADII = 2.0  # a hover point's approach switches to the hover law 
 # The approach to a corner looks this many fly-by corners ahead for the speed to arrive at (a
 # corner after a short leg has to be braked for before the leg begins).
 CORNERS_AHEAD = 3
+TARGET_LAW_PAPER = 0  # GDN_TGT_LAW: the paper's constant-airspeed walk, hover inside the limit
+TARGET_LAW_PURSUIT = 1  # the walk flies the target's velocity plus a closing speed
 
 
 class FlightMode(enum.Enum):
@@ -541,9 +543,9 @@ class Autopilot:
                     limits=limits, hover_gains=self._target_hover_gains, previous_phase=st.target_phase,
                 )  # fmt: skip
             else:
-                ref, st.target_phase = pursuit_reference(
+                ref, st.target_phase = gd.pursuit_reference(
                     own, m.yaw_rad, target, target_v, wind, p["GDN_TGT_LIMIT"], p["GDN_TGT_KPOS"],
-                    p["GDN_TGT_SPD"], limits, self._target_hover_gains, st.target_phase,
+                    p["GDN_TGT_SPD"], limits, self._target_hover_gains, previous_phase=st.target_phase,
                 )  # fmt: skip
             down = st.hold_down_m if math.isnan(sp.down_m) else sp.down_m
             return ref, down, status(target, phase=st.target_phase.value)
@@ -860,31 +862,6 @@ class Autopilot:
             offset += math.hypot(point[0] - corner[0], point[1] - corner[1])
             prev, corner, index = corner, point, j
         return tuple(corners)
-
-
-TARGET_LAW_PAPER = 0  # GDN_TGT_LAW: the paper's constant-airspeed walk, hover inside the limit
-TARGET_LAW_PURSUIT = 1  # the walk flies the target's velocity plus a closing speed
-
-
-def pursuit_reference(own, yaw_rad, target, target_v, wind, limit_m, k_pos_per_s, walk_airspeed_mps,
-                      limits, hover_gains, previous_phase):  # fmt: skip
-    """Walk-stop-walk with a velocity-matching walk.
-
-    STOP as in the paper (hover over the target inside ``limit_m``, `guidance.target_phase` with its
-    hysteresis). WALK asks for the ground velocity ``v_target + k_pos (target - own)``, its closing
-    part limited so the airspeed stays within ``walk_airspeed_mps`` plus the target's own speed: the
-    airship keeps pace with the target instead of overtaking it at a constant airspeed and looping
-    back, which is what makes the paper's leader error of 21 m (its hover radius) hard to beat.
-    """
-    d_n, d_e = target[0] - own[0], target[1] - own[1]
-    distance = math.hypot(d_n, d_e)
-    phase = gd.target_phase(previous_phase, distance, limit_m)
-    if phase is gd.TargetPhase.STOP:
-        return gd.hover_reference(own, yaw_rad, target, limit_m, wind, hover_gains, limits), phase
-    closing = min(k_pos_per_s * (distance - limit_m), walk_airspeed_mps)
-    scale = max(closing, 0.0) / distance if distance > 1e-6 else 0.0
-    v_g = (target_v[0] + scale * d_n, target_v[1] + scale * d_e)
-    return gd.ground_velocity_reference(yaw_rad, v_g, wind, hover_gains, limits), phase
 
 
 __all__ = [

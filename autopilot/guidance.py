@@ -53,7 +53,9 @@ would otherwise leave a standing offset: the target walk steers the course
 line-of-sight course (`heading_for_course_rad`), and a fly-by waypoint is turned through on an
 arc tangent to both legs (`fly_by_arc`, `fly_by_reference`). Hovering
 (`hover_reference`) is a velocity field, since a goal that must be held, nose into the wind, at
-zero ground speed is where the polar errors are undefined.
+zero ground speed is where the polar errors are undefined; the autopilot's default target walk
+(`pursuit_reference`) is one too, the target's velocity plus a closing speed, so that the airship
+keeps pace with a moving target rather than overtaking it.
 
 Feed-forward (the paper's y_ref(k) and V_tref)
 ----------------------------------------------
@@ -1092,3 +1094,43 @@ def target_reference(
     u = track_airspeed_mps * behind_speed_factor(e.zeta_rad)
     r = gains.k_zeta_per_s * e.zeta_rad + gains.k_eps_per_s * e.eps_rad
     return _reference(u, r, limits), phase
+
+
+def pursuit_reference(
+    own_ne_m: NePoint,
+    own_yaw_rad: float,
+    target_ne_m: NePoint,
+    target_v_ne_mps: NePoint,
+    wind_ne_mps: NePoint,
+    limit_distance_m: float,
+    k_pos_per_s: float,
+    walk_airspeed_mps: float,
+    limits: GuidanceLimits = DEFAULT_LIMITS,
+    hover_gains: HoverGains = DEFAULT_HOVER_GAINS,
+    *,
+    previous_phase: TargetPhase,
+) -> tuple[GuidanceReference, TargetPhase]:
+    """(reference, phase) of walk-stop-walk with a velocity-matching walk (GDN_TGT_LAW = 1).
+
+    * STOP as in `target_reference`: `hover_reference` over the target inside ``limit_distance_m``,
+      the phase from `target_phase` with its hysteresis.
+    * WALK asks for the ground velocity ``v_target + min(k_pos (distance - limit), walk_airspeed)``
+      toward the target, flown by `ground_velocity_reference`: the target's own velocity fed
+      forward, and a closing part that shrinks as the airship nears the limit and never exceeds
+      ``walk_airspeed_mps``. The airship keeps pace with the target instead of overtaking it at a
+      constant airspeed and looping back, which is what makes the paper's leader error of 21 m
+      (its hover radius) hard to beat. In calm air its ground speed stays within the walk
+      airspeed plus the target's speed; both references are saturated to ``limits``.
+    """
+    d_n, d_e = target_ne_m[0] - own_ne_m[0], target_ne_m[1] - own_ne_m[1]
+    distance = math.hypot(d_n, d_e)
+    phase = target_phase(previous_phase, distance, limit_distance_m)
+    if phase is TargetPhase.STOP:
+        ref = hover_reference(
+            own_ne_m, own_yaw_rad, target_ne_m, limit_distance_m, wind_ne_mps, hover_gains, limits
+        )
+        return ref, phase
+    closing = min(k_pos_per_s * (distance - limit_distance_m), walk_airspeed_mps)
+    scale = max(closing, 0.0) / distance if distance > _COINCIDENT_M else 0.0
+    v_ground = (target_v_ne_mps[0] + scale * d_n, target_v_ne_mps[1] + scale * d_e)
+    return ground_velocity_reference(own_yaw_rad, v_ground, wind_ne_mps, hover_gains, limits), phase

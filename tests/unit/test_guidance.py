@@ -44,6 +44,7 @@ from autopilot.guidance import (
     hover_reference,
     is_stable,
     nose_into_wind_error_rad,
+    pursuit_reference,
     sfkc_command,
     sfkc_errors,
     slot_position,
@@ -786,3 +787,125 @@ def test_walk_stop_walk_follows_a_moving_target():
     assert switches >= 6  # it walks, stops, walks again...
     assert dist_a[acquired:].max() < 20.0 * 1.25 + 10.0  # ...and never loses the target
     assert 0.3 < stop_a[acquired:].mean() < 0.95
+
+
+# --- target tracking: the velocity-matching walk (pursuit_reference) ----------------------------
+
+K_POS = 0.1  # 1/s, closing speed per metre beyond the limit (GDN_TGT_KPOS's default)
+WALK = 6.0  # m/s, the most closing speed (GDN_TGT_SPD's default)
+
+
+def _pursuit(own, yaw, target, v_t=(0.0, 0.0), wind=(0.0, 0.0), limits=LIM, phase=TargetPhase.WALK):
+    return pursuit_reference(
+        own, yaw, target, v_t, wind, 20.0, K_POS, WALK, limits, previous_phase=phase
+    )
+
+
+def test_pursuit_closes_on_a_target_dead_ahead_at_most_at_the_walk_airspeed():
+    """Nose on a target at rest in calm air: no turn, and the ground speed asked is k_pos times the
+    distance beyond the limit (1 m/s at 30 m, 0.05 m/s at 20.5 m), at most the walk airspeed."""
+    for distance_m, expected_mps in ((300.0, WALK), (80.0, WALK), (30.0, 1.0), (20.5, 0.05)):
+        ref, phase = _pursuit((0.0, 0.0), 0.0, (distance_m, 0.0))
+        assert phase is TargetPhase.WALK
+        assert ref.airspeed_mps == pytest.approx(expected_mps)
+        assert ref.yaw_rate_radps == pytest.approx(0.0, abs=1e-12)
+
+
+def test_pursuit_keeps_pace_with_a_receding_target_and_flies_the_headwind():
+    """A target drawing away at 2 m/s along the nose is followed at its speed plus the closing speed;
+    into a 3 m/s headwind the airspeed is 3 m/s more for the same ground speed."""
+    ref, _ = _pursuit((0.0, 0.0), 0.0, (300.0, 0.0), v_t=(2.0, 0.0))
+    assert ref.airspeed_mps == pytest.approx(WALK + 2.0)
+    ref, _ = _pursuit((0.0, 0.0), 0.0, (300.0, 0.0), v_t=(2.0, 0.0), wind=(-3.0, 0.0))
+    assert ref.airspeed_mps == pytest.approx(WALK + 2.0 + 3.0)
+
+
+def test_pursuit_target_dead_astern_turns_on_the_spot():
+    """An airship does not fly backwards: a target behind asks no airspeed along the nose (the
+    needed air velocity points astern) and the full yaw rate to come round."""
+    for v_t in ((0.0, 0.0), (-2.0, 0.0)):  # at rest, and drawing away astern
+        ref, phase = _pursuit((0.0, 0.0), 0.0, (-200.0, 0.0), v_t=v_t)
+        assert phase is TargetPhase.WALK
+        assert ref.airspeed_mps == 0.0
+        assert abs(ref.yaw_rate_radps) == pytest.approx(LIM.yaw_rate_max_radps)
+
+
+def test_pursuit_turns_toward_a_target_abeam():
+    right, _ = _pursuit((0.0, 0.0), 0.0, (0.0, 200.0))  # due east of a north-pointing nose
+    left, _ = _pursuit((0.0, 0.0), 0.0, (0.0, -200.0))
+    assert right.yaw_rate_radps > 0.0 > left.yaw_rate_radps
+    assert right.yaw_rate_radps == pytest.approx(-left.yaw_rate_radps)
+
+
+def test_pursuit_references_stay_within_the_limits():
+    """Whatever the geometry, target speed and wind: 0 <= airspeed <= its ceiling, |r| <= its limit
+    (a fast target upwind asks for more than the 13 m/s ceiling, and a lower ceiling holds too)."""
+    rng = np.random.default_rng(17)
+    for limits in (LIM, GuidanceLimits(airspeed_min_mps=3.0, airspeed_max_mps=8.0)):
+        for _ in range(300):
+            own = tuple(rng.uniform(-300.0, 300.0, 2))
+            target = tuple(rng.uniform(-300.0, 300.0, 2))
+            v_t, wind = tuple(rng.uniform(-10.0, 10.0, 2)), tuple(rng.uniform(-4.0, 4.0, 2))
+            phase = TargetPhase.WALK if rng.random() < 0.5 else TargetPhase.STOP
+            ref, _ = _pursuit(own, rng.uniform(-math.pi, math.pi), target, v_t, wind, limits, phase)
+            assert limits.airspeed_min_mps <= ref.airspeed_mps <= limits.airspeed_max_mps
+            assert abs(ref.yaw_rate_radps) <= limits.yaw_rate_max_radps
+    fast, _ = _pursuit((0.0, 0.0), 0.0, (300.0, 0.0), v_t=(10.0, 0.0), wind=(-3.0, 0.0))
+    assert fast.airspeed_mps == LIM.airspeed_max_mps
+
+
+def test_pursuit_stops_inside_the_limit_with_hysteresis():
+    """Inside the limit the airship hovers over the target (radius = the limit); between the limit
+    and 1.25 times it, the phase it had is kept."""
+    own, yaw, target, wind = (0.0, 0.0), 0.3, (10.0, 5.0), (0.0, 3.0)
+    ref, phase = _pursuit(own, yaw, target, v_t=(1.0, 0.0), wind=wind)
+    assert phase is TargetPhase.STOP
+    assert ref == hover_reference(own, yaw, target, 20.0, wind, DEFAULT_HOVER_GAINS, LIM)
+    _, stays = _pursuit(own, yaw, (22.0, 0.0), phase=TargetPhase.STOP)
+    _, walks = _pursuit(own, yaw, (22.0, 0.0), phase=TargetPhase.WALK)
+    assert stays is TargetPhase.STOP and walks is TargetPhase.WALK
+
+
+def _fly_pursuit(start, v_target, wind, t_s):
+    """The kinematic airship under pursuit_reference: (distances, positions, in STOP) per step."""
+    x = _airship(*start)
+    target, phase = [0.0, 0.0], TargetPhase.WALK
+    dist, pos, stop = [], [], []
+    for _ in range(int(t_s / DT_S)):
+        ref, phase = pursuit_reference(
+            _ne(x), _yaw(x), tuple(target), v_target, wind, 20.0, K_POS, WALK, previous_phase=phase
+        )
+        dist.append(math.dist(_ne(x), target))
+        pos.append(_ne(x))
+        stop.append(phase is TargetPhase.STOP)
+        x = _fly(x, ref, wind)
+        target[0] += v_target[0] * DT_S
+        target[1] += v_target[1] * DT_S
+    return np.array(dist), np.array(pos), np.array(stop)
+
+
+def test_pursuit_closes_on_a_stationary_target_in_a_crosswind():
+    """From 316 m away, the nose pointing away, in a 3 m/s crosswind: within the limit in 72 s
+    (measured), then held inside it and brought to the target by the hover."""
+    dist, _, stop = _fly_pursuit((-300.0, 100.0, math.pi, 0.0), (0.0, 0.0), (0.0, 3.0), 180.0)
+    acquired = np.flatnonzero(stop)[0]
+    assert acquired * DT_S < 90.0
+    assert dist[acquired:].max() <= 20.0 + 0.5
+    assert dist[-1] < 5.0
+
+
+@pytest.mark.parametrize(
+    ("v_target", "wind"),
+    [((0.0, 3.0), (3.0, 0.0)), ((2.0, 2.0), (0.0, -3.0)), ((-3.0, 0.0), (-3.0, 0.0))],
+)
+def test_pursuit_matches_a_moving_targets_velocity_at_steady_state(v_target, wind):
+    """A target moving at about 3 m/s across, against or with the wind: over the last 100 s of 250
+    the airship's mean ground velocity is the target's (measured within 0.012 m/s; the paper's
+    constant-airspeed walk is up to 0.3 m/s off over the same runs of 400 s), and it never falls
+    back more than 10 m beyond the STOP -> WALK distance of 25 m (measured: 4.5 m)."""
+    dist, pos, stop = _fly_pursuit((-150.0, -100.0, 0.0, 0.0), v_target, wind, 250.0)
+    acquired = np.flatnonzero(stop)[0]
+    assert acquired * DT_S < 60.0
+    v_mean = (pos[-1] - pos[-int(100.0 / DT_S)]) / 100.0
+    np.testing.assert_allclose(v_mean, v_target, atol=0.1)
+    assert dist[acquired:].max() < 20.0 * 1.25 + 10.0
