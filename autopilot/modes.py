@@ -296,6 +296,8 @@ class Mode:
         st.fly_by = None
 
     def guidance(self, ap: ModeContext, m: Measurement, dt_s: float) -> ModeGuidance:
+        """This step's references, height reference and status. A mode may end itself here
+        (MISSION hands over to RETURN, LAND or HOLD; LAND disarms on the ground)."""
         raise NotImplementedError
 
     # --- the laws as every mode flies them, with the autopilot's tuning ---------------------------

@@ -13,13 +13,21 @@ from autopilot.core import (
     CruiseSetpoint,
     FlightMode,
     FollowSetpoint,
+    InnerLoop,
     Measurement,
     PositionSetpoint,
     TargetSetpoint,
     VelocitySetpoint,
 )
 from autopilot.mission import MissionCommand, MissionItem
-from autopilot.modes import HOVER_YAW_RATE_MAX_RADPS, MODES, Mode, ModeContext
+from autopilot.modes import (
+    HOVER_YAW_RATE_MAX_RADPS,
+    KINEMATIC_LOOK_T_S,
+    KINEMATIC_PATH_K_ZETA,
+    MODES,
+    Mode,
+    ModeContext,
+)
 from autopilot.trim import load_trim_table
 from sim_bridge.noamay import noamay_params
 from sim_bridge.world import AirshipStart, World, WorldConfig
@@ -136,3 +144,24 @@ def test_mode_objects_keep_nothing_between_steps():
     assert [e.seq for _, o in flown for e in o.events if e.kind == "reached"] == [0, 1]
     for mode in MODES.values():
         assert not vars(mode), mode  # and no attribute was set on a mode object
+
+
+def test_the_laws_tuning_follows_the_inner_loop_and_the_parameters():
+    """Over the sliding-mode loop the hover yaws at up to 0.4 rad/s with GDN_HOV_KPSI; the kinematic
+    airship's slower yaw keeps the other laws' limit and its legs look further ahead, more softly.
+    A parameter set while flying is in the laws' tuning at once."""
+    smc, kinematic = Autopilot(P, TABLE), Autopilot(P, TABLE, inner_loop=InnerLoop.KINEMATIC)
+    s, k = smc.tuning, kinematic.tuning
+    assert s.hover_limits.yaw_rate_max_radps == HOVER_YAW_RATE_MAX_RADPS
+    assert (
+        k.hover_limits.yaw_rate_max_radps == k.limits.yaw_rate_max_radps < HOVER_YAW_RATE_MAX_RADPS
+    )
+    assert s.station_gains.k_psi_per_s == smc.params["GDN_HOV_KPSI"]
+    assert k.station_gains.k_psi_per_s == k.hover_gains.k_psi_per_s
+    assert s.lookahead_s == smc.params["GDN_LOOK_T"] < KINEMATIC_LOOK_T_S == k.lookahead_s
+    assert s.path_gains.k_zeta_per_s == smc.params["GDN_PATH_KZ"] > KINEMATIC_PATH_K_ZETA
+    assert k.path_gains.k_zeta_per_s == KINEMATIC_PATH_K_ZETA
+    smc.set_params(smc.params.with_value("GDN_HOV_KPSI", 0.5))
+    kinematic.set_params(kinematic.params.with_value("GDN_LOOK_T", 8.0))
+    assert smc.tuning.station_gains.k_psi_per_s == 0.5
+    assert kinematic.tuning.lookahead_s == 8.0
