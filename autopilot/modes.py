@@ -47,6 +47,7 @@ LANDED_SINK_RATE_MPS = 0.3  # ... and sinking slower than this
 LAND_HOVER_RADIUS_M = 5.0  # LAND holds its spot within this while it descends
 TAKEOFF_REACHED_M = 2.0  # a takeoff item is done within this of its height
 CRUISE_K_PSI_PER_S = 0.2  # CRUISE: yaw rate per radian of heading error
+# Ceiling of the airspeed reference in every mode: the top of the SMC's tested 3..13 m/s (paper V-B).
 HOVER_AIRSPEED_CAP_MPS = 13.0
 # The leg law over the kinematic airship's slower yaw-rate response (see GuidanceTuning).
 KINEMATIC_LOOK_T_S = 5.0
