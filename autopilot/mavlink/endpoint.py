@@ -49,6 +49,7 @@ import socket
 import sys
 import time
 import traceback
+import zlib
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -56,6 +57,7 @@ from pathlib import Path
 from autopilot.core import Autopilot, FlightMode, Measurement, TargetSetpoint
 from autopilot.failures import Failures
 from autopilot.mavlink import command_protocol as cp
+from autopilot.mavlink import ftp_protocol as ftp
 from autopilot.mavlink.effects import (
     EngageFollowTarget,
     EngageOffboard,
@@ -70,7 +72,9 @@ from autopilot.mavlink.effects import (
 from autopilot.mavlink.geo import Home
 from autopilot.mavlink.messages import (
     AUTOPILOT_COMPONENT,
+    MAVLINK_MSG_ID_COMPONENT_METADATA,
     Address,
+    ComponentMetadataMessage,
     is_for,
     mavlink,
     sender_of,
@@ -355,6 +359,7 @@ class MavlinkEndpoint:
     gcs_local_port: int = 0  # our end of the GCS link (0: any free port; PX4: 18570 + k - 1)
     bind: str | None = None  # the address our sockets take (None: the one that reaches ``host``)
     tlog_max_bytes: int = TLOG_MAX_BYTES_DEFAULT  # the tlog rotates past this (storage.py)
+    log_dir: str | None = None  # the ULog folder: this run's log is written there, all served
 
     def __post_init__(self) -> None:
         self.own = Address(self.sysid, AUTOPILOT_COMPONENT)
@@ -400,6 +405,10 @@ class MavlinkEndpoint:
         self.params = ParamProtocol(self.param_store, self.own, PX4_ALIASES if px4 else (),
                                     PX4_FIXED if px4 else ())  # fmt: skip
         self._mission_seq: tuple[int, bool] | None = None  # progress of the last MISSION_CURRENT
+        self._metadata = ftp.component_metadata(self._param_meta())
+        made = {name: (lambda _query, data=data: data) for name, data in self._metadata.items()}
+        made[ftp.PARAM_FILE] = self._param_file
+        self.ftp = ftp.FtpProtocol(ftp.FileTree(made, self.log_dir), self.own)
         self.schedule = TelemetrySchedule()
         self.telemetry = TelemetryBuilder(self.home, self.autopilot_type, self._heartbeat_modes)
         self.telemetry.uid = self.sysid
@@ -494,7 +503,7 @@ class MavlinkEndpoint:
             if not is_for(msg, self.own):
                 self.stats.not_for_us += 1
                 return
-            outcome = self._dispatch(msg, self.clock(), autopilot, p_ned_m)
+            outcome = self._dispatch(msg, self.clock(), autopilot, p_ned_m, (id(link), to))
             if msg.get_type() == "PARAM_REQUEST_LIST":
                 self._queue_list(link, to, outcome.messages)
             else:
@@ -530,8 +539,12 @@ class MavlinkEndpoint:
             self.faults.record(f"sending {msg.get_type()}", e)
             self.stats.faults = self.faults.total
 
-    def _dispatch(self, msg, wall_s: float, autopilot: Autopilot, p_ned_m) -> Outcome:
+    def _dispatch(self, msg, wall_s: float, autopilot: Autopilot, p_ned_m, client=None) -> Outcome:
+        """``client`` names the conversation (link and requester) for the protocols that keep
+        one per ground station (FTP's sessions)."""
         kind = msg.get_type()
+        if kind == "FILE_TRANSFER_PROTOCOL":
+            return self.ftp.handle(msg, wall_s, client)
         if kind in ("COMMAND_LONG", "COMMAND_INT", "SET_MODE"):
             return self.commands.handle(msg, wall_s, self._vehicle(wall_s, autopilot, p_ned_m))
         if kind.startswith("MISSION_"):
@@ -639,6 +652,8 @@ class MavlinkEndpoint:
             try:
                 if msg_id == mavlink.MAVLINK_MSG_ID_MISSION_CURRENT:
                     msg = mission_current_for(autopilot)
+                elif msg_id == MAVLINK_MSG_ID_COMPONENT_METADATA:
+                    msg = self.component_metadata(m.t_s)
                 else:
                     msg = self.telemetry.build(msg_id, m, autopilot)
             except Exception as e:  # one stream that cannot be built must not silence the rest
@@ -649,6 +664,39 @@ class MavlinkEndpoint:
             if msg_id == mavlink.MAVLINK_MSG_ID_HEARTBEAT:
                 self._heartbeat_wall_s = self.clock()
             self._send_all(Outcome((msg,)))
+
+    def component_metadata(self, t_s: float) -> ComponentMetadataMessage:
+        """COMPONENT_METADATA: where the general metadata file is (MAVLink FTP) and its CRC-32."""
+        general = self._metadata[ftp.GENERAL_METADATA]
+        uri = f"mftp://{ftp.GENERAL_METADATA}".encode("ascii")
+        return ComponentMetadataMessage(int(t_s * 1000) & 0xFFFFFFFF, zlib.crc32(general), uri)
+
+    def _param_meta(self) -> list[ftp.ParamMeta]:
+        """The parameter metadata of every name the parameter protocol serves."""
+        out = []
+        for name in self.params.names:
+            d = self.params.definition(name)
+            if d is None:  # a fixed value: read-only, its bounds itself
+                v = self.params.value_of(name)
+                out.append(ftp.ParamMeta(name, v, v, v, "", "fixed (read-only)", "PX4"))
+            else:
+                group = "PX4" if d.name != name else name.split("_", 1)[0]
+                out.append(
+                    ftp.ParamMeta(name, d.default, d.min, d.max, d.unit, d.description, group)
+                )
+        return out
+
+    def _param_file(self, query: str) -> bytes:
+        """``@PARAM/param.pck`` with ArduPilot's query (withdefaults=1, start=N, count=C)."""
+        options = dict(part.partition("=")[::2] for part in query.split("&") if part)
+        try:
+            with_defaults = int(options.get("withdefaults", "0")) == 1
+            start, count = int(options.get("start", "0")), int(options.get("count", "0"))
+        except ValueError as e:
+            raise ValueError(f"param.pck?{query}: {e}") from e
+        entries = [ftp.ParamEntry(n, self.params.value_of(n), self.params.default_of(n))
+                   for n in self.params.names]  # fmt: skip
+        return ftp.pack_params(entries, with_defaults, start, count)
 
     def heartbeat_if_quiet(self, autopilot: Autopilot) -> None:
         """A heartbeat now if none went out for `HEARTBEAT_WALL_S` of wall time (and there has
@@ -678,6 +726,8 @@ def error_replies(msg, exc: BaseException) -> tuple:
     partner = sender_of(msg)
     text = statustext(mavlink.MAV_SEVERITY_ERROR, f"{kind} failed: {type(exc).__name__}")
     try:
+        if kind == "FILE_TRANSFER_PROTOCOL":
+            return text, ftp.error_reply(msg)
         if kind in ("COMMAND_LONG", "COMMAND_INT", "SET_MODE"):
             command = mavlink.MAV_CMD_DO_SET_MODE if kind == "SET_MODE" else int(msg.command)
             return text, mavlink.MAVLink_command_ack_message(

@@ -7,7 +7,9 @@ protocols use. Decoded messages of ``ardupilotmega`` (a superset) work as well: 
 
 from __future__ import annotations
 
+import struct
 from dataclasses import dataclass
+from typing import ClassVar
 
 from pymavlink.dialects.v20 import common as mavlink
 
@@ -39,6 +41,53 @@ def is_for(msg: MAVLinkMessage, own: Address) -> bool:
     return system in (0, own.system_id) and component in (0, own.component_id)
 
 
+MAVLINK_MSG_ID_COMPONENT_METADATA = 397
+COMPONENT_METADATA_URI_CHARS = 100
+
+
+class ComponentMetadataMessage(mavlink.MAVLink_message):
+    """COMPONENT_METADATA (397): the MAVLink FTP URI and CRC-32 of the general metadata file.
+
+    MAVLink's common.xml has it (QGroundControl asks a PX4 vehicle for it with REQUEST_MESSAGE),
+    but the pymavlink release in use predates it; this is the message as pymavlink generates one
+    (fields time_boot_ms uint32, file_crc uint32, uri char[100]; CRC extra 182 from the XML), and
+    it is added to the dialect's table so that a pymavlink client decodes it too."""
+
+    id = MAVLINK_MSG_ID_COMPONENT_METADATA
+    msgname = "COMPONENT_METADATA"
+    fieldnames = ("time_boot_ms", "file_crc", "uri")
+    ordered_fieldnames = ("time_boot_ms", "file_crc", "uri")
+    fieldtypes = ("uint32_t", "uint32_t", "char")
+    fielddisplays_by_name: ClassVar[dict[str, str]] = {}
+    fieldenums_by_name: ClassVar[dict[str, str]] = {}
+    fieldunits_by_name: ClassVar[dict[str, str]] = {"time_boot_ms": "ms"}
+    native_format = b"<IIc"
+    orders = (0, 1, 2)
+    lengths = (1, 1, 1)
+    array_lengths = (0, 0, COMPONENT_METADATA_URI_CHARS)
+    crc_extra = 182
+    unpacker = struct.Struct("<II100s")
+    instance_field = None
+    instance_offset = -1
+
+    def __init__(self, time_boot_ms: int, file_crc: int, uri: bytes) -> None:
+        mavlink.MAVLink_message.__init__(self, self.id, self.msgname)
+        self._fieldnames = self.fieldnames
+        self._instance_field = self.instance_field
+        self._instance_offset = self.instance_offset
+        self.time_boot_ms = time_boot_ms
+        self.file_crc = file_crc
+        self._uri_raw = uri
+        self.uri = uri.split(b"\x00", 1)[0].decode("ascii", errors="replace")
+
+    def pack(self, mav, force_mavlink1: bool = False) -> bytes:
+        body = self.unpacker.pack(self.time_boot_ms, self.file_crc, self._uri_raw)
+        return self._pack(mav, self.crc_extra, body, force_mavlink1=force_mavlink1)
+
+
+mavlink.mavlink_map.setdefault(MAVLINK_MSG_ID_COMPONENT_METADATA, ComponentMetadataMessage)
+
+
 def statustext(severity: int, text: str) -> mavlink.MAVLink_statustext_message:
     """A STATUSTEXT, cut to MAVLink's 50 characters (ASCII; anything else becomes '?')."""
     raw = text.encode("ascii", errors="replace")[:STATUSTEXT_MAX_CHARS]
@@ -48,8 +97,10 @@ def statustext(severity: int, text: str) -> mavlink.MAVLink_statustext_message:
 __all__ = [
     "AUTOPILOT_COMPONENT",
     "DEFAULT_ADDRESS",
+    "MAVLINK_MSG_ID_COMPONENT_METADATA",
     "STATUSTEXT_MAX_CHARS",
     "Address",
+    "ComponentMetadataMessage",
     "MAVLinkMessage",
     "is_for",
     "mavlink",

@@ -51,7 +51,14 @@ from autopilot.mavlink.messages import (
     sender_of,
     statustext,
 )
-from autopilot.params import PARAM_DEFS, AutopilotParams, FixedParam, ParamAlias, check_param
+from autopilot.params import (
+    PARAM_DEFS,
+    AutopilotParams,
+    FixedParam,
+    ParamAlias,
+    ParamDef,
+    check_param,
+)
 
 log = logging.getLogger(__name__)
 
@@ -178,6 +185,16 @@ class ParamProtocol:
         """The value served under ``name`` (a tunable, an alias of one, or a fixed value)."""
         fixed = self._fixed.get(name)
         return fixed if fixed is not None else self.store[self._target[name]]
+
+    def definition(self, name: str) -> ParamDef | None:
+        """The schema's definition behind ``name`` (an alias's is its tunable's); None for a
+        fixed value (it has no bounds but itself)."""
+        return None if name in self._fixed else PARAM_DEFS[self._target[name]]
+
+    def default_of(self, name: str) -> float:
+        """The default served under ``name`` (a fixed value is its own default)."""
+        d = self.definition(name)
+        return self._fixed[name] if d is None else d.default
 
     def handle(self, msg: MAVLinkMessage, now_s: float) -> Outcome:
         """``now_s`` is not needed by this protocol (it has no timers); every protocol takes it."""
