@@ -135,6 +135,7 @@ def autopilot_main(args: argparse.Namespace) -> int:
             params_path=args.params_file,
             tlog_path=args.tlog,
             tlog_max_bytes=int(args.tlog_max_mb * 1024 * 1024),
+            log_dir=args.log_dir,
             tcp_port=args.tcp_port,
             host=args.mavlink_host,
             bind=args.mavlink_bind,
@@ -496,6 +497,9 @@ def build_parser() -> argparse.ArgumentParser:
         "--tlog-max-mb", type=float, default=64.0,
         help="the tlog moves to NAME.1 past this size, in MiB (default 64; two files at most)",
     )  # fmt: skip
+    a.add_argument("--log-dir", default=None,
+                   help="folder of the ULog files: this run's is written there, all are served over "
+                        "MAVLink FTP and the log protocol (default: none, no ULog)")  # fmt: skip
     a.add_argument("--tcp-port", type=int, default=None, help="also serve MAVLink on this TCP port")
     a.add_argument(
         "--signing-key",

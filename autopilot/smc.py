@@ -95,6 +95,25 @@ class InnerLoopReference:
     down_m: float
 
 
+@dataclass(frozen=True, slots=True)
+class SmcStep:
+    """What the last step computed, for logs: the four sliding surfaces, the wrench asked of the
+    allocation, the reference it tracked and the trim point that gave the model terms."""
+
+    s_u_mps: float  # surge surface (airspeed error plus its integral)
+    s_r_radps: float  # yaw-rate surface
+    s_z_mps: float  # height surface (climb-rate error plus the height integral)
+    s_q_radps: float  # pitch surface
+    x_n: float  # surge force asked for
+    z_n: float  # vertical force asked for (down positive)
+    m_nm: float  # pitching moment asked for
+    n_nm: float  # yawing moment asked for
+    reference: InnerLoopReference
+    trim_index: int
+    # the allocation's command: elevator, rudder (rad), thrust x4 (N), tilt x4 (rad)
+    actuators: tuple[float, ...] = ()
+
+
 @dataclass(slots=True)
 class SmcState:
     """The loop's memory: integrators, the last yaw-rate reference, the selected trim point."""
@@ -181,7 +200,18 @@ class SlidingModeController:
         self._grid = np.array(trim_table.airspeeds_mps, dtype=float)
         g = self.allocator._geometry
         self._geometry = np.array([*g[0], *g[1], *g[2:]], dtype=float)
-        self._out = np.empty(_OUT_SIZE)
+        self._out = np.zeros(_OUT_SIZE)
+        self._last_ref: InnerLoopReference | None = None
+
+    @property
+    def last_step(self) -> SmcStep | None:
+        """The last step's surfaces, wrench and reference (None before the first step)."""
+        if self._last_ref is None:
+            return None
+        o = self._out
+        return SmcStep(float(o[21]), float(o[22]), float(o[23]), float(o[24]), float(o[0]),
+                       float(o[1]), float(o[2]), float(o[3]), self._last_ref,
+                       int(self._memory[6]), tuple(o[4:14].tolist()))  # fmt: skip
 
     @property
     def gains(self) -> SmcGains:
@@ -220,6 +250,7 @@ class SlidingModeController:
             allocate, self._gains_array, self._models, self._grid, self._geometry, self._memory,
             self._out,
         )  # fmt: skip
+        self._last_ref = ref
         return self._out
 
     def virtual_command(
@@ -262,8 +293,9 @@ _MODEL_FIELDS = (
 # index, the last tilt command x4 (SmcState's fields)
 _MEMORY = 11
 # the output row: the wrench (X, Z, M, N), then the allocation's 17 values (elevator, rudder,
-# thrust x4, tilt x4, achieved X Z M N, surge / yaw / vertical limited)
-_OUT_SIZE = 21
+# thrust x4, tilt x4, achieved X Z M N, surge / yaw / vertical limited), then the four sliding
+# surfaces (s_u, s_r, s_z, s_q)
+_OUT_SIZE = 25
 
 
 @numba.njit(cache=True)
@@ -350,6 +382,7 @@ def _smc_step(u_a, v_a, w_a, q, r, roll, pitch, down, v_down, ref_u, ref_r, ref_
 
     memory[0], memory[1], memory[2], memory[3], memory[6] = int_u, int_r, int_z, last_r_ref, k
     out[0], out[1], out[2], out[3] = x_force, z_force, pitch_moment, yaw_moment
+    out[21], out[22], out[23], out[24] = s_u, s_r, s_z, s_q
     if allocate:
         ge = geometry
         g = ((ge[0], ge[1], ge[2], ge[3]), (ge[4], ge[5], ge[6], ge[7]), ge[8], ge[9], ge[10],

@@ -1,4 +1,4 @@
-"""What one autopilot writes to disk, written off its control thread: the tlog and the parameters.
+"""What one autopilot writes to disk, written off its control thread: the logs and the parameters.
 
 A real autopilot keeps flying when its SD card fills or is pulled: PX4's logger stops logging and
 says so, its parameters stay in force in memory. The same here. The control thread only hands
@@ -10,10 +10,14 @@ writer thread does the disk work, coalesced:
   past ``tlog_max_bytes`` the file is moved to ``NAME.1`` (replacing an older ``.1``) and a new one
   begins, so the two together never hold more than twice the bound. Should the writer fall behind,
   at most ``BACKLOG_MAX_BYTES`` wait in memory and the rest is dropped and counted.
+* The ULog file (PX4's log format, autopilot/ulog.py) is appended the same way, one ULog message a
+  record. It is bounded too, but a full file is kept: the next one is a new file (its own header
+  and definitions at its head, so each reads on its own), as PX4 starts a new log; nothing old
+  is deleted, and a disk that fills stops it as below.
 * The parameter file is written (atomically, autopilot/files.py) with the newest snapshot only,
   however many PARAM_SETs came since the last write: a storm of PARAM_SETs costs one write per
   ``FLUSH_EVERY_S``.
-* A write that fails stops what failed and says why, once: the tlog stops for good (``logging_ok``
+* A write that fails stops what failed and says why, once: a log stops for good (``logging_ok``
   false: SYS_STATUS's logging bit goes unhealthy), a parameter snapshot that cannot be written is
   kept and tried again every ``RETRY_S``, and until it is written ``params_saved`` is false. Each
   problem is one line on stderr and one ``Notice`` the endpoint sends as STATUSTEXT.
@@ -54,6 +58,97 @@ def tlog_record(raw: bytes, unix_s: float) -> bytes:
     return struct.pack(">Q", int(unix_s * 1e6)) + raw
 
 
+class AppendLog:
+    """One log file appended with whole records, bounded, stopped for good by a failed write.
+
+    ``rotate(path)`` moves a full file away and says which path the next file takes (the tlog
+    moves to ``NAME.1`` and keeps its name; a ULog file is left as it is and the next one has a
+    new name); ``preamble`` is written at the head of every file (a ULog file's header and
+    definitions, so that each file reads on its own). Only the writer thread calls ``write``."""
+
+    def __init__(self, path: Path, max_bytes: int, rotate: Callable[[Path], Path],
+                 preamble: bytes = b"", what: str = "tlog") -> None:  # fmt: skip
+        self.path = path
+        self.max_bytes = int(max_bytes)
+        self.rotate = rotate
+        self.preamble = preamble
+        self.what = what
+        self.ok = True
+        self.rotations = 0
+        self.dropped_bytes = 0  # dropped: the writer behind, or logging stopped
+        self.backlog: collections.deque[bytes] = collections.deque()
+        self.backlog_bytes = 0
+        self._file = None
+        self._file_bytes = 0
+
+    def queue(self, record: bytes) -> None:
+        """Keep ``record`` for the writer (the caller holds the storage's lock)."""
+        if not self.ok or self.backlog_bytes + len(record) > BACKLOG_MAX_BYTES:
+            self.dropped_bytes += len(record)
+            return
+        self.backlog.append(record)
+        self.backlog_bytes += len(record)
+
+    def take(self) -> bytes:
+        """The records waiting, joined (the caller holds the storage's lock)."""
+        records, self.backlog = self.backlog, collections.deque()
+        self.backlog_bytes = 0
+        return b"".join(records)
+
+    def write(self, data: bytes) -> OSError | None:
+        """Append whole records; a write the disk cut short is cut back to the last whole record
+        (truncating frees what it took), so the file never ends in half a record. The error that
+        stopped the log, if one did (the caller tells it)."""
+        kept = None
+        try:
+            if self._file is None:
+                self._open()
+            if self._file_bytes + len(data) > self.max_bytes and self._file_bytes > len(
+                self.preamble
+            ):
+                self._file.close()
+                self._file = None
+                self.path = self.rotate(self.path)
+                self.rotations += 1
+                self._open()
+            kept = self._file_bytes
+            self._append(data)
+        except OSError as e:
+            self.ok = False
+            self.dropped_bytes += len(data)
+            if kept is not None:
+                with contextlib.suppress(OSError):
+                    os.truncate(self.path, kept)
+            self.close()
+            return e
+        return None
+
+    def _open(self) -> None:
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._file = open(self.path, "ab", buffering=0)  # noqa: SIM115  (held open)
+        self._file_bytes = self._file.seek(0, os.SEEK_END)
+        if self._file_bytes == 0 and self.preamble:
+            self._append(self.preamble)
+
+    def _append(self, data: bytes) -> None:
+        view = memoryview(data)
+        while view:
+            view = view[self._file.write(view) :]
+        self._file_bytes += len(data)
+
+    def close(self) -> None:
+        if self._file is not None:
+            with contextlib.suppress(OSError):
+                self._file.close()
+            self._file = None
+
+
+def _tlog_rotate(path: Path) -> Path:
+    """The tlog's rotation: the full file becomes ``NAME.1`` (replacing an older one)."""
+    os.replace(path, path.with_name(path.name + ".1"))
+    return path
+
+
 class Storage:
     """The disk writes of one autopilot: ``start()`` the writer, ``close()`` flushes and stops it."""
 
@@ -72,32 +167,63 @@ class Storage:
         self._wall = wall_clock
         self._lock = threading.Lock()
         self._wake = threading.Condition(self._lock)
-        self._backlog: collections.deque[bytes] = collections.deque()
-        self._backlog_bytes = 0
+        self._tlog = (
+            AppendLog(self.tlog_path, self.tlog_max_bytes, _tlog_rotate) if self.tlog_path else None
+        )
+        self._ulog: AppendLog | None = None  # open_ulog() adds it
         self._params_text: str | None = None  # the newest snapshot not yet written
         self._params_due_s = 0.0  # monotonic time of the next try after a failure
         self._notices: collections.deque[Notice] = collections.deque(maxlen=32)
         self._closing = False
         self._thread: threading.Thread | None = None
-        self._file = None
-        self._file_bytes = 0
-        self.logging_ok = self.tlog_path is not None  # SYS_STATUS: logging present and healthy
         self.params_saved = True
-        self.dropped_bytes = 0  # tlog bytes dropped: the writer behind, or logging stopped
-        self.rotations = 0
+
+    @property
+    def _logs(self) -> list[AppendLog]:
+        return [log for log in (self._tlog, self._ulog) if log is not None]
+
+    @property
+    def logging_ok(self) -> bool:
+        """SYS_STATUS's logging bit: a log is kept and every log kept is still being written."""
+        logs = self._logs
+        return bool(logs) and all(log.ok for log in logs)
+
+    @property
+    def dropped_bytes(self) -> int:
+        return sum(log.dropped_bytes for log in self._logs)
+
+    @property
+    def rotations(self) -> int:
+        return sum(log.rotations for log in self._logs)
+
+    def open_ulog(self, path: str | os.PathLike[str], preamble: bytes, max_bytes: int,
+                  rotate: Callable[[Path], Path]) -> None:  # fmt: skip
+        """Keep a ULog file at ``path`` too: every file begins with ``preamble`` (header,
+        definitions, subscriptions); past ``max_bytes`` the next one is at ``rotate(path)``."""
+        with self._lock:
+            self._ulog = AppendLog(Path(path), max_bytes, rotate, preamble, "ULog")
+        self.start()
+
+    @property
+    def ulog_path(self) -> Path | None:
+        """The ULog file being written (a rotation moves it on), or None."""
+        return self._ulog.path if self._ulog is not None else None
 
     # --- the control thread's side: never blocks on the disk, never raises ----------------------
     def log(self, raw: bytes) -> None:
         """Queue one message's bytes for the tlog (dropped and counted if logging has stopped)."""
-        if self.tlog_path is None:
+        if self._tlog is None:
             return
         record = tlog_record(raw, self._wall())
         with self._lock:
-            if not self.logging_ok or self._backlog_bytes + len(record) > BACKLOG_MAX_BYTES:
-                self.dropped_bytes += len(record)
-                return
-            self._backlog.append(record)
-            self._backlog_bytes += len(record)
+            self._tlog.queue(record)
+
+    def ulog(self, record: bytes) -> None:
+        """Queue one ULog message (header and payload) for the ULog file."""
+        if self._ulog is None:
+            return
+        with self._lock:
+            self._ulog.queue(record)
 
     def save_params(self, text: str) -> None:
         """Write ``text`` as the parameter file soon; a newer call before the write replaces it."""
@@ -117,7 +243,7 @@ class Storage:
 
     # --- the writer thread ----------------------------------------------------------------------
     def start(self) -> Storage:
-        if self._thread is None and (self.tlog_path or self.params_path):
+        if self._thread is None and (self._logs or self.params_path):
             self._thread = threading.Thread(target=self._run, name="storage", daemon=True)
             self._thread.start()
         return self
@@ -131,7 +257,8 @@ class Storage:
             self._thread.join(10.0)
         else:
             self._write_pending()
-        self._close_file_quietly()
+        for log in self._logs:
+            log.close()
 
     def _run(self) -> None:
         while True:
@@ -145,56 +272,18 @@ class Storage:
 
     def _write_pending(self) -> None:
         with self._lock:
-            records, self._backlog = self._backlog, collections.deque()
-            self._backlog_bytes = 0
+            pending = [(log, log.take()) for log in self._logs]
             text = self._params_text
             due = text is not None and time.monotonic() >= self._params_due_s
-        if records:
-            self._write_tlog(b"".join(records))
+        for log, data in pending:
+            if not data:
+                continue
+            error = log.write(data)
+            if error is not None:
+                self._notice(2, f"logging stopped: {_reason(error)}",
+                             f"{log.what} {log.path}: {_reason(error)}")  # fmt: skip
         if due:
             self._write_params(text)
-
-    def _write_tlog(self, data: bytes) -> None:
-        """Append whole records; a write the disk cut short is cut back to the last whole record
-        (truncating frees what it took), so the tlog never ends in half a message."""
-        kept = None
-        try:
-            if self._file is None:
-                self.tlog_path.parent.mkdir(parents=True, exist_ok=True)
-                self._file = open(self.tlog_path, "ab", buffering=0)  # noqa: SIM115  (held open)
-                self._file_bytes = self._file.seek(0, os.SEEK_END)
-            if self._file_bytes + len(data) > self.tlog_max_bytes and self._file_bytes > 0:
-                self._rotate()
-            kept = self._file_bytes
-            view = memoryview(data)
-            while view:
-                view = view[self._file.write(view) :]
-            self._file_bytes += len(data)
-        except OSError as e:
-            with self._lock:
-                self.logging_ok = False
-                self.dropped_bytes += len(data)
-            if kept is not None:
-                with contextlib.suppress(OSError):
-                    os.truncate(self.tlog_path, kept)
-            self._close_file_quietly()
-            self._notice(
-                2, f"logging stopped: {_reason(e)}", f"tlog {self.tlog_path}: {_reason(e)}"
-            )
-
-    def _rotate(self) -> None:
-        self._file.close()
-        self._file = None
-        os.replace(self.tlog_path, self.tlog_path.with_name(self.tlog_path.name + ".1"))
-        self._file = open(self.tlog_path, "ab", buffering=0)  # noqa: SIM115
-        self._file_bytes = 0
-        self.rotations += 1
-
-    def _close_file_quietly(self) -> None:
-        if self._file is not None:
-            with contextlib.suppress(OSError):
-                self._file.close()
-            self._file = None
 
     def _write_params(self, text: str) -> None:
         from autopilot.files import write_atomically

@@ -69,7 +69,7 @@ from autopilot.mavlink.effects import (
     SetParams,
     apply_effect,
 )
-from autopilot.mavlink.geo import Home
+from autopilot.mavlink.geo import Home, ned_to_geodetic
 from autopilot.mavlink.messages import (
     AUTOPILOT_COMPONENT,
     MAVLINK_MSG_ID_COMPONENT_METADATA,
@@ -96,6 +96,8 @@ from autopilot.mavlink.param_protocol import (
 from autopilot.mavlink.telemetry import TelemetryBuilder, TelemetrySchedule
 from autopilot.params import PX4_ALIASES, PX4_FIXED
 from autopilot.storage import TLOG_MAX_BYTES_DEFAULT, Storage
+from autopilot.ulog import ACTUATOR_SLOTS, ULogWriter, nav_state
+from sim_bridge.frames import euler_to_quat
 
 API_BASE_PORT = 14540
 GCS_PORT = 14550
@@ -109,6 +111,7 @@ MAX_DATAGRAM = 65535
 RECEIVE_BATCH = 16
 LINK_BUDGET_S = 0.002
 LIST_BURST = 32  # parameter values sent per link and poll while a PARAM_REQUEST_LIST is answered
+ULOG_MAX_BYTES_DEFAULT = 256 * 1024 * 1024  # one ULog file at most; the next is a new file
 
 
 @dataclass
@@ -360,6 +363,7 @@ class MavlinkEndpoint:
     bind: str | None = None  # the address our sockets take (None: the one that reaches ``host``)
     tlog_max_bytes: int = TLOG_MAX_BYTES_DEFAULT  # the tlog rotates past this (storage.py)
     log_dir: str | None = None  # the ULog folder: this run's log is written there, all served
+    ulog_max_bytes: int = ULOG_MAX_BYTES_DEFAULT  # a ULog file past this goes on in a new one
 
     def __post_init__(self) -> None:
         self.own = Address(self.sysid, AUTOPILOT_COMPONENT)
@@ -412,7 +416,8 @@ class MavlinkEndpoint:
         self.schedule = TelemetrySchedule()
         self.telemetry = TelemetryBuilder(self.home, self.autopilot_type, self._heartbeat_modes)
         self.telemetry.uid = self.sysid
-        self.telemetry.storage = self.storage if self.tlog_path else None
+        self.telemetry.storage = self.storage if self.tlog_path or self.log_dir else None
+        self.ulog: ULogWriter | None = None  # made at the first measurement (log_dir given)
         self._requested: list[int] = []  # REQUEST_MESSAGE ids to send once
         self.failures = Failures()  # injected on purpose; the node applies all but the links'
         self._heartbeat_wall_s = -float("inf")  # when the last heartbeat went out (``clock``)
@@ -589,8 +594,12 @@ class MavlinkEndpoint:
                 else apply_effect(autopilot, effect)
             ):
                 self._refused(effect, link, to)
-            elif isinstance(effect, SetParams) and self.params_path:
-                self.storage.save_params(self.param_store.file_text())  # a restart keeps them
+            elif isinstance(effect, SetParams):
+                if self.params_path:
+                    self.storage.save_params(self.param_store.file_text())  # a restart keeps them
+                if self.ulog is not None:  # the change in the log, as PX4 logs one
+                    self.storage.ulog(self.ulog.params(
+                        (n, self.params.value_of(n)) for n in self.params.names))  # fmt: skip
 
     def set_failures(self, failures: Failures) -> None:
         """Put ``failures`` in force and say so on every link (before a mute, after an unmute)."""
@@ -639,8 +648,14 @@ class MavlinkEndpoint:
             self._send_all(Outcome((text,)))
 
     def send_telemetry(self, m: Measurement, autopilot: Autopilot) -> None:
-        """Every stream due at the measurement's sim time, and any one-off requested messages."""
+        """Every stream due at the measurement's sim time, and any one-off requested messages;
+        and the frame's ULog records when a log folder is given."""
         self._last_m = m
+        if self.log_dir:
+            try:
+                self._log_frame(m, autopilot)
+            except Exception as e:  # a record that cannot be made must not silence telemetry
+                self.faults.record("writing the ULog", e)
         due = self.schedule.due(m.t_s) + self._requested
         self._requested = []
         # progress is news in any mode: a swarm follower's mirrors its leader's mission
@@ -706,8 +721,66 @@ class MavlinkEndpoint:
         self._heartbeat_wall_s = self.clock()
         self._send_all(Outcome((self.telemetry.heartbeat(self._last_m, autopilot),)))
 
+    def _open_ulog(self, t_us: int) -> None:
+        """This run's ULog file in ``log_dir``: named by the UTC time it begins (as PX4 names its
+        logs), the airship's number before it so that a fleet can share a folder."""
+        infos = {"sys_name": "airswarm", "ver_hw": "AIRSWARM_SITL_AIRSHIP",
+                 "ver_sw": "airswarm", "sys_os_name": "Linux", "sys_uuid": f"airship{self.sysid}",
+                 "time_ref_utc": 0}  # fmt: skip
+        params = {n: self.params.value_of(n) for n in self.params.names}
+        self.ulog = ULogWriter(t_us, infos, params)
+        stamp = time.strftime("%Y-%m-%d_%H-%M-%S", time.gmtime())
+        stem = f"airship{self.sysid}_{stamp}"
+        part = [1]
+
+        def next_file(path: Path) -> Path:  # a full file is kept; the run goes on in STEM_2 ...
+            part[0] += 1
+            return path.with_name(f"{stem}_{part[0]}.ulg")
+
+        path = Path(self.log_dir) / f"{stem}.ulg"
+        self.storage.open_ulog(path, self.ulog.preamble, self.ulog_max_bytes, next_file)
+
+    def _log_frame(self, m: Measurement, autopilot: Autopilot) -> None:
+        """One control frame's ULog records (the topics of autopilot/ulog.py)."""
+        t_us = int(m.t_s * 1e6)
+        if self.ulog is None:
+            self._open_ulog(t_us)
+        w = self.ulog
+        n, e, d = m.p_ned_m
+        v_n, v_e, v_d = m.v_ned_mps
+        lat, lon, alt = ned_to_geodetic(n, e, d, self.home)
+        volts_mv, amps_ca, remaining = self.telemetry._battery()
+        _base, custom = self._heartbeat_modes(autopilot.mode, autopilot.armed)
+        records = [
+            w.data("vehicle_attitude", t_us, *euler_to_quat(m.roll_rad, m.pitch_rad, m.yaw_rad)),
+            w.data("vehicle_angular_velocity", t_us, *m.w_frd_radps),
+            w.data("vehicle_local_position", t_us, n, e, d, v_n, v_e, v_d, m.yaw_rad),
+            w.data("vehicle_global_position", t_us, lat, lon, alt),
+            w.data("wind", t_us, *autopilot.wind_estimate_ne_mps),
+            w.data("battery_status", t_us, volts_mv / 1000, amps_ca / 100, remaining / 100),
+            w.data("vehicle_status", t_us, nav_state(custom), 2 if autopilot.armed else 1),
+            w.data("mission_result", t_us, autopilot.progress.current if autopilot.mission else -1,
+                   bool(autopilot.mission) and autopilot.progress.finished),
+        ]  # fmt: skip
+        step = autopilot.smc.last_step
+        if step is not None:
+            command = step.actuators
+            outputs = (*command, *(0.0,) * (ACTUATOR_SLOTS - len(command)))
+            ref = step.reference
+            records += [
+                w.data("actuator_outputs", t_us, len(command), *outputs),
+                w.data("airship_reference", t_us, ref.airspeed_mps, ref.yaw_rate_radps, ref.down_m),
+                w.data("smc_status", t_us, step.s_u_mps, step.s_r_radps, step.s_z_mps,
+                       step.s_q_radps, step.x_n, step.z_n, step.m_nm, step.n_nm, step.trim_index),
+            ]  # fmt: skip
+        self.storage.ulog(b"".join(records))
+
     def send_event(self, severity: int, text: str, kind: str = "", seq: int = -1) -> None:
-        """An autopilot event as STATUSTEXT (and MISSION_ITEM_REACHED for a reached item)."""
+        """An autopilot event as STATUSTEXT (and MISSION_ITEM_REACHED for a reached item), and
+        as a logged string of the ULog at its severity."""
+        if self.ulog is not None and self._last_m is not None:
+            t_us = int(self._last_m.t_s * 1e6)
+            self.storage.ulog(self.ulog.text(severity, t_us, f"[{kind}] {text}" if kind else text))
         messages = [statustext(severity, text)]
         if kind == "reached" and seq >= 0:
             messages.append(mission_item_reached_message(seq))
