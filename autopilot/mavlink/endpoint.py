@@ -70,6 +70,7 @@ from autopilot.mavlink.effects import (
     apply_effect,
 )
 from autopilot.mavlink.geo import Home, ned_to_geodetic
+from autopilot.mavlink.log_protocol import LogProtocol
 from autopilot.mavlink.messages import (
     AUTOPILOT_COMPONENT,
     MAVLINK_MSG_ID_COMPONENT_METADATA,
@@ -413,6 +414,7 @@ class MavlinkEndpoint:
         made = {name: (lambda _query, data=data: data) for name, data in self._metadata.items()}
         made[ftp.PARAM_FILE] = self._param_file
         self.ftp = ftp.FtpProtocol(ftp.FileTree(made, self.log_dir), self.own)
+        self.logs = LogProtocol(self.log_dir, self.own, lambda: self.storage.ulog_path)
         self.schedule = TelemetrySchedule()
         self.telemetry = TelemetryBuilder(self.home, self.autopilot_type, self._heartbeat_modes)
         self.telemetry.uid = self.sysid
@@ -480,6 +482,12 @@ class MavlinkEndpoint:
                     break
             self._drain(link)
         try:
+            for (link, to), messages in self.logs.drain():  # log downloads, paced
+                for reply in messages:
+                    self._send(link, reply, to)
+        except Exception as e:
+            self.faults.record("the log download", e)
+        try:
             watched = cp.VehicleState(mode=autopilot.mode, params=autopilot.params)  # all they read
             outcome = self.offboard.tick(self.clock(), watched)
             self._send_all(outcome)
@@ -508,7 +516,7 @@ class MavlinkEndpoint:
             if not is_for(msg, self.own):
                 self.stats.not_for_us += 1
                 return
-            outcome = self._dispatch(msg, self.clock(), autopilot, p_ned_m, (id(link), to))
+            outcome = self._dispatch(msg, self.clock(), autopilot, p_ned_m, (link, to))
             if msg.get_type() == "PARAM_REQUEST_LIST":
                 self._queue_list(link, to, outcome.messages)
             else:
@@ -550,6 +558,8 @@ class MavlinkEndpoint:
         kind = msg.get_type()
         if kind == "FILE_TRANSFER_PROTOCOL":
             return self.ftp.handle(msg, wall_s, client)
+        if kind.startswith("LOG_"):
+            return self.logs.handle(msg, wall_s, client)
         if kind in ("COMMAND_LONG", "COMMAND_INT", "SET_MODE"):
             return self.commands.handle(msg, wall_s, self._vehicle(wall_s, autopilot, p_ned_m))
         if kind.startswith("MISSION_"):
