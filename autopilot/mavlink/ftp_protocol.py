@@ -30,7 +30,10 @@ offset) and the opcodes and error codes are the spec's. What a request gets:
   then ask for the next burst); NAK EndOfFile at or past the end.
 * ListDirectory -> ACK with entries from the ``offset``-th on (``F<name>\\t<size>\\0`` or
   ``D<name>\\0``) as far as they fit; NAK EndOfFile when there are none from that offset.
-* CalcFileCRC32 -> ACK with the CRC-32 (zlib's, as PX4's crc32part) of the whole file.
+* CalcFileCRC32 -> ACK with the CRC-32 of the whole file as PX4 (NuttX's crc32part) and ArduPilot
+  (crc_crc32) compute it: the reflected CRC-32 table from a zero seed, no final inversion, which
+  is not zlib's (:func:`vehicle_crc32`; MAVProxy's ``crccmp`` and MAVSDK's are_files_identical
+  compare with that).
 * TerminateSession -> ACK, or NAK InvalidSession for a session not open; ResetSessions -> ACK,
   every session closed (the spec's "all").
 * None -> ACK (as PX4); the write operations (CreateFile, WriteFile, RemoveFile, CreateDirectory,
@@ -149,6 +152,12 @@ class Request:
             return self.data.split(b"\0", 1)[0].decode("ascii")
         except UnicodeDecodeError:
             raise FtpError(Err.FILE_NOT_FOUND) from None
+
+
+def vehicle_crc32(data: bytes) -> int:
+    """The CRC-32 of MAVLink FTP's CalcFileCRC32 (zero seed, no final inversion): zlib's with its
+    two inversions cancelled."""
+    return zlib.crc32(data, 0xFFFFFFFF) ^ 0xFFFFFFFF
 
 
 def reply_payload(req: Request, opcode: Op, data: bytes = b"", *, seq: int | None = None,
@@ -468,7 +477,7 @@ class FtpProtocol:
         if op == Op.LIST_DIRECTORY:
             return (self._list(req),)
         if op == Op.CALC_FILE_CRC32:
-            crc = zlib.crc32(self.tree.read(req.path()))
+            crc = vehicle_crc32(self.tree.read(req.path()))
             return (reply_payload(req, Op.ACK, struct.pack("<I", crc)),)
         if op in WRITE_OPS:
             raise FtpError(Err.FILE_PROTECTED)
@@ -540,4 +549,5 @@ __all__ = [
     "error_reply",
     "pack_params",
     "served_path",
+    "vehicle_crc32",
 ]

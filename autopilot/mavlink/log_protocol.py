@@ -9,14 +9,16 @@ vehicle's onboard logs with it. The logs are the ULog files in the autopilot's l
   it began (from its name, else the file's time). With no logs, one LOG_ENTRY with num_logs 0 (the
   protocol's way to say so; MAVProxy prints "No logs").
 * LOG_REQUEST_DATA (id, ofs, count) -> LOG_DATA of 90 bytes each (the last may be shorter) from
-  ``ofs`` to ``ofs + count`` or the end, paced ``BURST`` messages per requester and poll
+  ``ofs`` to ``ofs + count`` or the end the log had when this requester listed it or first asked
+  for it (the log being written grows meanwhile: a download is of the log as the requester saw it,
+  until its LOG_REQUEST_END), paced ``BURST`` messages per requester and poll
   (``drain``), so a 50 MB log does not stop the control loop. A request that reaches the end of
   the log ends with a LOG_DATA of count 0 at the end when the last one was a full 90 bytes (and
   a request at or past the end is answered with that alone), so a reader knows it is done.
   Requests of one requester for one log are served one after another, in the order they came
   (MAVProxy asks for up to 20 missing pieces at once); one for another log replaces them. An id
   that is not a log gets a STATUSTEXT, nothing else; ``count`` 0xFFFFFFFF means "to the end".
-* LOG_REQUEST_END -> the requester's transfers stop.
+* LOG_REQUEST_END -> the requester's transfers stop, and the sizes it saw are forgotten.
 * LOG_ERASE is honoured, as PX4 honours it: every log in the folder but the one being written
   is deleted, and a STATUSTEXT says how many (MAVLink has no acknowledgement for it).
 
@@ -39,7 +41,9 @@ from autopilot.mavlink.effects import NOTHING, Outcome
 from autopilot.mavlink.messages import Address, MAVLinkMessage, is_for, mavlink, statustext
 
 CHUNK_BYTES = 90  # LOG_DATA.data is uint8_t[90]
-BURST = 32  # LOG_DATA messages per requester and poll (2.9 kB; some 290 kB/s at 100 polls a second)
+# LOG_DATA messages per requester and poll: 1.4 kB, some 140 kB/s at 100 polls a second. More is
+# lost at a ground station that cannot keep up (MAVProxy on a loaded machine) and asked again.
+BURST = 16
 QUEUE_MAX = 64  # pending data requests kept per requester; more are dropped (a client asks again)
 TO_THE_END = 0xFFFFFFFF
 _STAMP = re.compile(r"(\d{4}-\d{2}-\d{2}_\d{2}-\d{2}-\d{2})")
@@ -74,7 +78,8 @@ class _Transfer:
     path: Path
     log_id: int
     offset: int
-    end: int  # the offset to stop at (the file's end may come first)
+    end: int  # the offset to stop at: the request's end, or the log's end when it came
+    to_the_end: bool  # the request reached the log's end: its end is said
     last_full: bool = False  # the last LOG_DATA sent held 90 bytes
     sent: bool = False  # any data sent for this request
 
@@ -89,6 +94,9 @@ class LogProtocol:
         self.own = own
         self.active = active
         self._queues: dict[object, collections.deque[_Transfer]] = {}
+        # the size each log had for each requester when it was listed or first asked for: the
+        # log being written grows, and a download is of the log as the requester saw it
+        self._sizes: dict[tuple[object, Path], int] = {}
 
     def logs(self) -> list[Path]:
         return log_files(self.log_dir) if self.log_dir is not None else []
@@ -100,17 +108,22 @@ class LogProtocol:
         if not kind.startswith("LOG_") or not is_for(msg, self.own):
             return NOTHING
         if kind == "LOG_REQUEST_LIST":
-            return Outcome(self._entries(int(msg.start), int(msg.end)))
+            return Outcome(self._entries(client, int(msg.start), int(msg.end)))
         if kind == "LOG_REQUEST_DATA":
             return self._request_data(client, int(msg.id), int(msg.ofs), int(msg.count))
         if kind == "LOG_REQUEST_END":
             self._queues.pop(client, None)
+            self._forget(client)
             return NOTHING
         if kind == "LOG_ERASE":
             return Outcome((self._erase(),))
         return NOTHING
 
-    def _entries(self, start: int, end: int) -> tuple:
+    def _forget(self, client) -> None:
+        for key in [k for k in self._sizes if k[0] == client]:
+            del self._sizes[key]
+
+    def _entries(self, client, start: int, end: int) -> tuple:
         files = self.logs()
         if not files:
             return (mavlink.MAVLink_log_entry_message(0, 0, 0, 0, 0),)
@@ -122,6 +135,7 @@ class LogProtocol:
                 size = path.stat().st_size
             except OSError:
                 continue  # erased meanwhile
+            self._sizes[(client, path)] = size
             out.append(mavlink.MAVLink_log_entry_message(
                 log_id, len(files), last, _utc_of(path) & 0xFFFFFFFF, size & 0xFFFFFFFF))  # fmt: skip
         return tuple(out)
@@ -138,8 +152,14 @@ class LogProtocol:
             queue.clear()  # another log: what was asked of the last one is not wanted
         if len(queue) >= QUEUE_MAX:
             return NOTHING
-        end = TO_THE_END if count == TO_THE_END else ofs + count
-        queue.append(_Transfer(path, log_id, ofs, end))
+        size = self._sizes.get((client, path))
+        if size is None:
+            try:
+                size = self._sizes[(client, path)] = path.stat().st_size
+            except OSError:
+                size = 0
+        asked_end = size if count == TO_THE_END else ofs + count
+        queue.append(_Transfer(path, log_id, ofs, min(asked_end, size), asked_end >= size))
         return NOTHING
 
     def drain(self) -> list[tuple[object, list]]:
@@ -160,13 +180,13 @@ class LogProtocol:
     def _serve(self, t: _Transfer, budget: int) -> list:
         """Up to ``budget`` LOG_DATA of transfer ``t``; ``t.offset`` None when it is done."""
         try:
-            size = t.path.stat().st_size
             with open(t.path, "rb") as f:
                 f.seek(t.offset)
-                want = min(t.end, size) - t.offset
-                data = f.read(max(0, min(want, budget * CHUNK_BYTES)))
+                data = f.read(max(0, min(t.end - t.offset, budget * CHUNK_BYTES)))
         except OSError:  # erased meanwhile: what there was is all there is
-            size, data = t.offset, b""
+            data = b""
+        if len(data) < min(t.end - t.offset, budget * CHUNK_BYTES):
+            t.end = t.offset + len(data)  # the file is shorter than it was: its end is here
         out = []
         for i in range(0, len(data), CHUNK_BYTES):
             piece = data[i : i + CHUNK_BYTES]
@@ -174,8 +194,8 @@ class LogProtocol:
         if data:
             t.last_full, t.sent = len(data) % CHUNK_BYTES == 0, True
         t.offset += len(data)
-        if t.offset >= min(t.end, size):
-            if t.offset >= size and (t.last_full or not t.sent):  # the end, said
+        if t.offset >= t.end:
+            if t.to_the_end and (t.last_full or not t.sent):  # the end, said
                 if len(out) >= budget:
                     return out  # at the next drain
                 out.append(_log_data(t.log_id, t.offset, b""))
@@ -194,6 +214,7 @@ class LogProtocol:
             except OSError:
                 pass
         self._queues.clear()
+        self._sizes.clear()
         kept = " (the one being written kept)" if active is not None else ""
         return statustext(mavlink.MAV_SEVERITY_INFO, f"erased {erased} logs{kept}")
 

@@ -8,7 +8,6 @@ from __future__ import annotations
 import socket
 import struct
 import time
-import zlib
 
 import pytest
 
@@ -181,7 +180,7 @@ def test_the_ulog_being_written_reads_back_over_ftp(rig):
     ((_, op, _, _, crc),) = _ftp(
         gcs, endpoint, ap, seq, ftp.Op.CALC_FILE_CRC32, f"log/{name}".encode()
     )
-    assert struct.unpack("<I", crc)[0] == zlib.crc32(endpoint.storage.ulog_path.read_bytes())
+    assert struct.unpack("<I", crc)[0] == ftp.vehicle_crc32(endpoint.storage.ulog_path.read_bytes())
     gcs.send(M.MAVLink_command_long_message(1, 1, M.MAV_CMD_REQUEST_MESSAGE, 0, 397, 0, 0, 0, 0,
                                             0, 0))  # fmt: skip
     polls(endpoint, ap, gcs)
@@ -190,3 +189,26 @@ def test_the_ulog_being_written_reads_back_over_ftp(rig):
     endpoint.send_telemetry(m, ap)
     (meta,) = of(gcs.received(), "COMPONENT_METADATA")
     assert meta.uri == f"mftp://{ftp.GENERAL_METADATA}"
+
+
+def test_the_log_being_written_downloads_as_it_was_listed(rig):
+    gcs, endpoint, ap, _ = rig
+    gcs.send(M.MAVLink_log_request_list_message(1, 1, 1, 1))
+    (entry,) = of(polls(endpoint, ap, gcs), "LOG_ENTRY")
+    for k in range(20, 60):  # the log grows while it is downloaded
+        m = _measurement(k)
+        ap.update(m, 0.1)
+        endpoint.send_telemetry(m, ap)
+    endpoint.storage._write_pending()
+    assert endpoint.storage.ulog_path.stat().st_size > entry.size
+    gcs.send(M.MAVLink_log_request_data_message(1, 1, 1, 0, 0xFFFFFFFF))
+    data = of(polls(endpoint, ap, gcs, 30), "LOG_DATA")
+    assert sum(d.count for d in data) == entry.size
+    assert (
+        bytes(b for d in data for b in d.data[: d.count])
+        == (endpoint.storage.ulog_path.read_bytes()[: entry.size])
+    )
+    gcs.send(M.MAVLink_log_request_end_message(1, 1))  # done: the next listing sees it grown
+    polls(endpoint, ap, gcs)
+    gcs.send(M.MAVLink_log_request_data_message(1, 1, 1, entry.size, 0xFFFFFFFF))
+    assert sum(d.count for d in of(polls(endpoint, ap, gcs, 30), "LOG_DATA")) > 0

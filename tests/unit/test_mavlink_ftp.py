@@ -110,12 +110,15 @@ def test_list_directory_pages_by_entry_and_ends_with_eof(tree):
     assert data == b"Fparam.pck\t100\0"
 
 
-def test_crc32_is_zlibs_of_the_whole_file(tree):
+def test_crc32_is_the_vehicles_of_the_whole_file(tree):
     proto = ftp.FtpProtocol(tree, OWN)
     ((_, _, op, _, _, _, _, data),) = replies(
         proto, request(Op.CALC_FILE_CRC32, b"@PARAM/param.pck")
     )
-    assert (op, struct.unpack("<I", data)[0]) == (Op.ACK, zlib.crc32(b"P" * 100))
+    # PX4's and ArduPilot's CRC-32: zero seed, no final inversion; for b'123456789' that is
+    # 0x2DFD2D88 (zlib's, the standard check value, is 0xCBF43926)
+    assert ftp.vehicle_crc32(b"123456789") == 0x2DFD2D88
+    assert (op, struct.unpack("<I", data)[0]) == (Op.ACK, ftp.vehicle_crc32(b"P" * 100))
 
 
 @pytest.mark.parametrize("path", [b"../secret.txt", b"log/../../secret.txt", b"/../secret.txt",
