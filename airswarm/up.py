@@ -16,6 +16,9 @@ What it promises, and how:
   (a crash, a refused start) stops the fleet with exit status 1 and its last line, unless
   ``--on-crash restart`` (start it again) or ``continue`` says otherwise. The world's end ends the
   fleet.
+* **At a terminal it shows its airships** in a table redrawn in place (airswarm/board.py: mode,
+  position, mission item, battery, link), from each airship's TCP telemetry, with the children's
+  lines printed above it; with ``--json``, or when stdout is not a terminal, there is no table.
 * **Its children end with it,** whatever ends it: a signal stops them (SIGTERM, then SIGKILL after
   ``STOP_TIMEOUT_S``), and if ``up`` itself is SIGKILLed, Linux's parent-death signal ends them
   (airswarm/live.py, ``die_with_parent``).
@@ -79,6 +82,7 @@ class Child:
     proc: subprocess.Popen | None = None
     ready: dict | None = None
     restarts: int = 0
+    say: object = None  # prints a line for a person (the live table's, else stderr)
     last_lines: collections.deque = field(default_factory=lambda: collections.deque(maxlen=5))
     _ready_event: threading.Event = field(default_factory=threading.Event)
 
@@ -105,7 +109,7 @@ class Child:
             if not is_stdout:
                 self.last_lines.append(line)
             if show:
-                print(tag + line, file=sys.stderr, flush=True)
+                (self.say or _to_stderr)(tag + line)
 
     def wait_ready(self, timeout_s: float) -> bool:
         return self._ready_event.wait(timeout_s)
@@ -116,6 +120,10 @@ class Child:
         status = _describe_exit(code)
         lines = [line for line in self.last_lines if line.strip()]
         return f"{status}: {lines[-1].strip()}" if lines else status
+
+
+def _to_stderr(line: str) -> None:
+    print(line, file=sys.stderr, flush=True)
 
 
 def _describe_exit(code: int | None) -> str:
@@ -167,6 +175,7 @@ class _Fleet:
         self.stop = threading.Event()
         self.children: list[Child] = []
         self._swarm_seed_port: int | None = None
+        self.board = None  # the live table (airswarm/board.py), at a terminal without --json
 
     def run(self) -> int:
         args = self.args
@@ -204,6 +213,7 @@ class _Fleet:
                 self.children.append(child)
             if not self._report_ready():
                 return 1 if not self.stop.is_set() else 0
+            self._start_board()
             return self._supervise()
         finally:
             stop_processes([c.proc for c in self.children if c.proc is not None])
@@ -269,6 +279,7 @@ class _Fleet:
             sysid=k, connect=world_endpoint, api_port=a.api_base_port + k - 1,
             gcs_port=a.gcs_port, params_file=str(state_dir / f"params_{k}.json"),
             tlog=str(state_dir / f"airship_{k}.tlog"), tlog_max_mb=a.tlog_max_mb,
+            log_dir=str(state_dir / f"log_{k}"),
             controller=a.controller, swarm_log=str(state_dir / f"swarm_{k}.csv"),
             scenario=a.scenario, home=a.home, swarm_listen=swarm_listen, swarm_connect=swarm_connect,
             tcp_port=a.tcp_base_port + 10 * (k - 1) if a.tcp_base_port else None,
@@ -330,31 +341,53 @@ class _Fleet:
             )
 
     # --- flying ---------------------------------------------------------------------------------
+    def _tell(self, line: str) -> None:
+        (self.board.say if self.board is not None else _to_stderr)(line)
+
+    def _start_board(self) -> None:
+        """The live table, at a terminal only, from each airship's TCP telemetry (a fleet
+        without TCP ports, --tcp-base-port 0, has no table)."""
+        from airswarm.board import REFRESH_S, Board, Row, TcpTelemetry
+
+        a = self.args
+        if a.json or not a.tcp_base_port or not sys.stdout.isatty():
+            return
+        rows = [Row(k) for k in range(1, a.airships + 1)]
+        self.board = Board(rows)
+        for row in rows:
+            TcpTelemetry(
+                row, ("127.0.0.1", a.tcp_base_port + 10 * (row.sysid - 1)), self.stop
+            ).start()
+        for child in self.children:
+            child.say = self.board.say
+
+        def refresh() -> None:
+            while not self.stop.wait(REFRESH_S):
+                self.board.refresh()
+
+        threading.Thread(target=refresh, daemon=True, name="live table").start()
+
     def _supervise(self) -> int:
         world, told = self.children[0], set()
         while not self.stop.wait(0.2):
             if world.proc.poll() is not None:
-                print(
-                    f"airswarm up: the world {world.why()}; stopping the fleet",
-                    file=sys.stderr,
-                    flush=True,
-                )
+                self._tell(f"airswarm up: the world {world.why()}; stopping the fleet")
                 return 1
             for child in self.children[1:]:
                 if child.proc.poll() is None or child.name in told:
                     continue
                 if child.proc.returncode <= 0 or self.args.on_crash == "continue":
                     told.add(child.name)
-                    print(f"airswarm up: {child.name}: autopilot {child.why()}; its airship drifts "
-                          f"uncontrolled, the rest fly on", file=sys.stderr, flush=True)  # fmt: skip
+                    self._tell(f"airswarm up: {child.name}: autopilot {child.why()}; its airship "
+                               f"drifts uncontrolled, the rest fly on")  # fmt: skip
                 elif self.args.on_crash == "restart" and child.restarts < RESTARTS_MAX:
                     child.restarts += 1
-                    print(f"airswarm up: {child.name}: autopilot {child.why()}; restarting it "
-                          f"({child.restarts} of {RESTARTS_MAX})", file=sys.stderr, flush=True)  # fmt: skip
+                    self._tell(f"airswarm up: {child.name}: autopilot {child.why()}; restarting it "
+                               f"({child.restarts} of {RESTARTS_MAX})")  # fmt: skip
                     child.start(stdout_to_terminal=not self.args.json)
                 else:
-                    print(f"airswarm up: {child.name}: autopilot {child.why()}; stopping the fleet "
-                          f"(--on-crash restart or continue fly on)", file=sys.stderr, flush=True)  # fmt: skip
+                    self._tell(f"airswarm up: {child.name}: autopilot {child.why()}; stopping the "
+                               f"fleet (--on-crash restart or continue fly on)")  # fmt: skip
                     return 1
         return 0
 
@@ -460,7 +493,8 @@ def add_parser(sub) -> None:
     up.add_argument("--mesh-config", default=None, help=MESH_CONFIG_HELP)
     up.add_argument(
         "--state-dir", default="out/state",
-        help="where each airship keeps its parameters, tlog and swarm log (default out/state)",
+        help="where each airship keeps its parameters, tlog, ULog files (log_K/) and swarm log "
+        "(default out/state)",
     )  # fmt: skip
     up.add_argument("--tlog-max-mb", type=float, default=64.0,
                     help="each airship's tlog moves to NAME.1 past this size, MiB (default 64)")  # fmt: skip
