@@ -366,8 +366,8 @@ class FileTree:
                     entries[child.name] = ("D", 0)
                 elif child.is_file():
                     entries[child.name] = ("F", child.stat().st_size)
-        elif not entries and parts:
-            raise FtpError(Err.FILE_NOT_FOUND)
+        elif not entries and parts and not (self.log_dir is not None and parts == (LOG_DIR,)):
+            raise FtpError(Err.FILE_NOT_FOUND)  # (the log folder is there before its first log)
         return [(kind, name, size) for name, (kind, size) in sorted(entries.items())]
 
     def _real(self, parts: tuple[str, ...]) -> Path | None:

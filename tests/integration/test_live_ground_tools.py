@@ -16,7 +16,7 @@ import time
 from pathlib import Path
 
 import pytest
-from live_px4 import live_airship, mavsdk_system
+from live_px4 import first, live_airship, mavsdk_system
 
 from autopilot.mavlink.param_protocol import ParamProtocol, ParamStore
 from autopilot.params import PX4_ALIASES, PX4_FIXED
@@ -105,14 +105,18 @@ def test_mavproxy_fetches_parameters_over_ftp_and_downloads_the_ulog(tmp_path):
 def test_mavsdk_ftp_lists_downloads_and_compares_the_airships_files(tmp_path):
     pyulog = pytest.importorskip("pyulog")
     from mavsdk.asyncio.plugins.ftp import FtpAsync
+    from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
     from mavsdk.plugins.ftp import FtpError
 
     logs, local = tmp_path / "logs", tmp_path / "downloads"
 
     async def run(api_port: int) -> dict:
         async with mavsdk_system(api_port) as system:
-            ftp = FtpAsync(system)
+            ftp, telemetry = FtpAsync(system), TelemetryAsync(system)
             out = {}
+            gps = telemetry.subscribe_raw_gps()
+            while not (await ftp.list_directory("log")).entries:  # its first log not written yet
+                await first(gps, lambda g: True, "a GPS_RAW_INT")
             for folder in ("/", "log", "etc/extras", "@PARAM"):
                 listing = await asyncio.wait_for(ftp.list_directory(folder), 60)
                 out[folder] = {e.name: e.size_bytes for e in listing.entries}

@@ -110,6 +110,13 @@ def test_list_directory_pages_by_entry_and_ends_with_eof(tree):
     assert data == b"Fparam.pck\t100\0"
 
 
+def test_the_log_folder_lists_empty_before_its_first_log(tmp_path):
+    tree = ftp.FileTree({}, tmp_path / "not-yet")
+    proto = ftp.FtpProtocol(tree, OWN)
+    ((_, _, op, _, _, _, _, data),) = replies(proto, request(Op.LIST_DIRECTORY, b"log"))
+    assert (op, data) == (Op.NAK, bytes([Err.END_OF_FILE]))  # an empty listing, not "not found"
+
+
 def test_crc32_is_the_vehicles_of_the_whole_file(tree):
     proto = ftp.FtpProtocol(tree, OWN)
     ((_, _, op, _, _, _, _, data),) = replies(
