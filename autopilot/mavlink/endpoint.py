@@ -20,6 +20,14 @@ for one already on its way to the same station is answered by it. The tlog and t
 are written off this thread (autopilot/storage.py): a disk that fails stops the tlog (SYS_STATUS's
 logging bit, a STATUSTEXT) or keeps the parameters in memory (a STATUSTEXT), never the airship.
 
+Files and logs. With ``log_dir`` the endpoint writes this run's ULog file there (autopilot/ulog.py:
+every control frame's attitude, position, references, actuator command and sliding surfaces, from
+what ``send_telemetry`` is given, and every event of ``send_event`` as a logged string), through
+the storage thread like the tlog; it serves the folder, the parameters as ArduPilot's
+``@PARAM/param.pck`` and PX4's component metadata read-only over MAVLink FTP (ftp_protocol.py;
+COMPONENT_METADATA points at the metadata), and the ULog files over the log protocol
+(log_protocol.py, LOG_DATA paced per requester at every poll).
+
 Injected failures (MAV_CMD_INJECT_FAILURE, autopilot/failures.py) are kept here as ``failures``,
 the way in for every ground tool: the shell mutes its links while the ground links are failed
 (it still listens, and the ACKs of INJECT_FAILURE always go out, so an OK brings them back), and

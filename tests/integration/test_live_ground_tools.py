@@ -109,6 +109,7 @@ def test_mavsdk_ftp_lists_downloads_and_compares_the_airships_files(tmp_path):
     from mavsdk.plugins.ftp import FtpError
 
     logs, local = tmp_path / "logs", tmp_path / "downloads"
+    local.mkdir()  # MAVSDK makes the folder for a plain download, not for a burst one
 
     async def run(api_port: int) -> dict:
         async with mavsdk_system(api_port) as system:
