@@ -616,8 +616,7 @@ class MavlinkEndpoint:
                 if self.params_path:
                     self.storage.save_params(self.param_store.file_text())  # a restart keeps them
                 if self.ulog is not None:  # the change in the log, as PX4 logs one
-                    self.storage.ulog(self.ulog.params(
-                        (n, self.params.value_of(n)) for n in self.params.names))  # fmt: skip
+                    self._log_param_changes()
 
     def set_failures(self, failures: Failures) -> None:
         """Put ``failures`` in force and say so on every link (before a mute, after an unmute)."""
@@ -747,6 +746,7 @@ class MavlinkEndpoint:
                  "time_ref_utc": 0}  # fmt: skip
         params = {n: self.params.value_of(n) for n in self.params.names}
         self.ulog = ULogWriter(t_us, infos, params)
+        self._ulog_params = params
         stamp = time.strftime("%Y-%m-%d_%H-%M-%S", time.gmtime())
         stem = f"airship{self.sysid}_{stamp}"
         part = [1]
@@ -757,6 +757,15 @@ class MavlinkEndpoint:
 
         path = Path(self.log_dir) / f"{stem}.ulg"
         self.storage.open_ulog(path, self.ulog.preamble, self.ulog_max_bytes, next_file)
+
+    def _log_param_changes(self) -> None:
+        """The parameters whose values changed since the log last said them (every name of a
+        changed value: an alias changes with its tunable)."""
+        now = {n: self.params.value_of(n) for n in self.params.names}
+        changed = [(n, v) for n, v in now.items() if self._ulog_params.get(n) != v]
+        self._ulog_params = now
+        if changed:
+            self.storage.ulog(self.ulog.params(changed))
 
     def _log_frame(self, m: Measurement, autopilot: Autopilot) -> None:
         """One control frame's ULog records (the topics of autopilot/ulog.py)."""

@@ -212,3 +212,20 @@ def test_the_log_being_written_downloads_as_it_was_listed(rig):
     polls(endpoint, ap, gcs)
     gcs.send(M.MAVLink_log_request_data_message(1, 1, 1, entry.size, 0xFFFFFFFF))
     assert sum(d.count for d in of(polls(endpoint, ap, gcs, 30), "LOG_DATA")) > 0
+
+
+def test_a_parameter_set_in_flight_is_in_the_ulog(rig):
+    pyulog = pytest.importorskip("pyulog")
+    gcs, endpoint, ap, _ = rig
+    gcs.send(M.MAVLink_param_set_message(1, 1, b"SMC_K_U", 0.75, M.MAV_PARAM_TYPE_REAL32))
+    (echo,) = of(polls(endpoint, ap, gcs), "PARAM_VALUE")
+    assert echo.param_value == pytest.approx(0.75)
+    m = _measurement(20)
+    ap.update(m, 0.1)
+    endpoint.send_telemetry(m, ap)
+    endpoint.storage._write_pending()
+    log = pyulog.ULog(str(endpoint.storage.ulog_path))
+    assert log.initial_parameters["SMC_K_U"] == pytest.approx(0.6)
+    assert [(name, round(value, 6)) for _t, name, value in log.changed_parameters] == [
+        ("SMC_K_U", 0.75)
+    ]
