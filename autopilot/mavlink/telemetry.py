@@ -47,6 +47,7 @@ CAPABILITIES = (
     | M.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY
     | M.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
     | M.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT
+    | M.MAV_PROTOCOL_CAPABILITY_FTP  # read-only (ftp_protocol.py), as a ground station reads
 )
 # FENCE_STATUS.breach_type of each rule (MAVLink has no kind for an exclusion zone: a boundary)
 FENCE_BREACH_TYPES = {

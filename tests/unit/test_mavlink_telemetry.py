@@ -92,7 +92,8 @@ def test_autopilot_version_claims_only_what_the_airship_does():
     v = _roundtrip(builder.build(mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION, m, ap))
     assert v.capabilities & mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT
     assert v.capabilities & mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2
-    assert not v.capabilities & mavlink.MAV_PROTOCOL_CAPABILITY_FTP
+    assert v.capabilities & mavlink.MAV_PROTOCOL_CAPABILITY_FTP  # read-only: ftp_protocol.py
+    assert not v.capabilities & mavlink.MAV_PROTOCOL_CAPABILITY_TERRAIN
     assert v.capabilities & mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
     assert v.capabilities & mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT
 
