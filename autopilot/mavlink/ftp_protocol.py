@@ -22,7 +22,8 @@ offset) and the opcodes and error codes are the spec's. What a request gets:
   the request carries, as ArduPilot takes it (MAVProxy picks its own and keeps using it; MAVSDK and
   QGroundControl use whatever the ACK says, so PX4's habit of always answering 0 would also do for
   them). At most ``SESSIONS_MAX`` sessions are open at once; an open past that closes the one idle
-  longest if it has been idle ``SESSION_IDLE_S``, else NAKs NoSessionsAvailable. Opening a session
+  longest if it has been idle ``SESSION_IDLE_S``, else NAKs NoSessionsAvailable. A session reads
+  a real file (a log) from disk at each request, up to the size it had when it was opened. Opening a session
   number the same client already holds replaces it (ArduPilot's single-session habit).
 * ReadFile -> ACK with up to ``size`` bytes at ``offset`` (239 when size is 0); NAK EndOfFile at or
   past the end. BurstReadFile -> a stream of such ACKs from ``offset``, each numbered one past the
@@ -305,6 +306,28 @@ def served_path(path: str) -> tuple[str, ...]:
     return tuple(parts)
 
 
+@dataclass(frozen=True, slots=True)
+class OpenFile:
+    """A file as a session sees it: its size when it was opened, and its bytes (a made file's,
+    kept) or where to read them (a real file's, read at each request: a 200 MB log is not read
+    whole into memory, and only up to the size it had)."""
+
+    size: int
+    data: bytes | None = None
+    path: Path | None = None
+
+    def read(self, offset: int, n: int) -> bytes:
+        n = max(0, min(n, self.size - offset))
+        if self.data is not None:
+            return self.data[offset : offset + n]
+        try:
+            with open(self.path, "rb") as f:
+                f.seek(offset)
+                return f.read(n)
+        except OSError:  # gone meanwhile (LOG_ERASE): the end of it
+            return b""
+
+
 class FileTree:
     """The read-only tree the FTP service serves: made files (by path, each a function of the
     path's query string giving the bytes) and one real folder, the log folder, under ``log/``."""
@@ -332,12 +355,16 @@ class FileTree:
         except OSError:
             raise FtpError(Err.FILE_NOT_FOUND) from None
 
-    def size_of(self, path: str) -> int:
-        """The size of a real file at ``path`` without reading it (made files are read)."""
+    def open(self, path: str) -> OpenFile:
+        """The file at ``path`` for a session: a real one by its path and present size."""
         real = self._real(served_path(path.partition("?")[0]))
         if real is not None and real.is_file():
-            return real.stat().st_size
-        return len(self.read(path))
+            try:
+                return OpenFile(real.stat().st_size, path=real)
+            except OSError:
+                raise FtpError(Err.FILE_NOT_FOUND) from None
+        data = self.read(path)
+        return OpenFile(len(data), data=data)
 
     def listing(self, path: str) -> list[tuple[str, str, int]]:
         """The entries of the folder at ``path``: (kind 'F' or 'D', name, size), sorted."""
@@ -391,7 +418,7 @@ class FileTree:
 
 @dataclass(slots=True)
 class _Session:
-    data: bytes
+    file: OpenFile
     used_s: float
 
 
@@ -451,21 +478,24 @@ class FtpProtocol:
         if op == Op.NONE:
             return (reply_payload(req, Op.ACK),)
         if op == Op.OPEN_FILE_RO:
-            data = self.tree.read(req.path())
+            opened = self.tree.open(req.path())
             self._make_room(req.session, now_s, state)
-            state.sessions[req.session] = _Session(data, now_s)
-            return (reply_payload(req, Op.ACK, struct.pack("<I", len(data)), offset=0),)
+            state.sessions[req.session] = _Session(opened, now_s)
+            return (reply_payload(req, Op.ACK, struct.pack("<I", opened.size), offset=0),)
         if op in (Op.READ_FILE, Op.BURST_READ_FILE):
             session = state.sessions.get(req.session)
             if session is None:
                 raise FtpError(Err.INVALID_SESSION)
             session.used_s = now_s
-            if req.offset >= len(session.data):
+            if req.offset >= session.file.size:
                 raise FtpError(Err.END_OF_FILE)
             chunk = req.size or DATA_MAX
             if op == Op.READ_FILE:
-                return (reply_payload(req, Op.ACK, session.data[req.offset : req.offset + chunk]),)
-            return self._burst(req, session.data, chunk)
+                piece = session.file.read(req.offset, chunk)
+                if not piece:  # the file went (erased) or shrank under the session
+                    raise FtpError(Err.END_OF_FILE)
+                return (reply_payload(req, Op.ACK, piece),)
+            return self._burst(req, session.file, chunk)
         if op == Op.TERMINATE_SESSION:
             if state.sessions.pop(req.session, None) is None:
                 raise FtpError(Err.INVALID_SESSION)
@@ -494,12 +524,15 @@ class FtpProtocol:
             raise FtpError(Err.NO_SESSIONS_AVAILABLE)
         del owner.sessions[oldest]
 
-    def _burst(self, req: Request, data: bytes, chunk: int) -> tuple[bytes, ...]:
+    def _burst(self, req: Request, file: OpenFile, chunk: int) -> tuple[bytes, ...]:
+        data = file.read(req.offset, chunk * BURST_PACKETS)  # one read for the whole burst
+        if not data:  # the file went (erased) or shrank under the session
+            raise FtpError(Err.END_OF_FILE)
         out = []
         offset = req.offset
         for i in range(BURST_PACKETS):
-            piece = data[offset : offset + chunk]
-            last = i == BURST_PACKETS - 1 or offset + len(piece) >= len(data)
+            piece = data[offset - req.offset : offset - req.offset + chunk]
+            last = i == BURST_PACKETS - 1 or offset + len(piece) >= req.offset + len(data)
             out.append(reply_payload(req, Op.ACK, piece, seq=req.seq + 1 + i, offset=offset,
                                      burst_complete=last))  # fmt: skip
             offset += len(piece)

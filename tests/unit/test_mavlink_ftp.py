@@ -271,3 +271,22 @@ def test_component_metadata_points_at_the_parameter_metadata():
     assert message.uri == f"mftp://{ftp.GENERAL_METADATA}"
     assert message.file_crc == zlib.crc32(endpoint._metadata[ftp.GENERAL_METADATA])
     assert message.time_boot_ms == 12500
+
+
+def test_a_log_erased_under_an_open_session_ends_with_eof(tree, tmp_path):
+    proto = ftp.FtpProtocol(tree, OWN)
+    replies(proto, request(Op.OPEN_FILE_RO, b"log/2026-01-01_10_00_00.ulg", seq=1))
+    (tmp_path / "logs" / "2026-01-01_10_00_00.ulg").unlink()
+    for seq, opcode in ((2, Op.READ_FILE), (3, Op.BURST_READ_FILE)):
+        ((_, _, op, _, _, _, _, data),) = replies(proto, request(opcode, seq=seq, size=239))
+        assert (op, data) == (Op.NAK, bytes([Err.END_OF_FILE]))
+
+
+def test_a_session_reads_a_growing_file_up_to_its_size_at_open(tree, tmp_path):
+    path = tmp_path / "logs" / "2026-01-01_10_00_00.ulg"
+    proto = ftp.FtpProtocol(tree, OWN)
+    replies(proto, request(Op.OPEN_FILE_RO, b"log/2026-01-01_10_00_00.ulg", seq=1))
+    with path.open("ab") as f:
+        f.write(b"more")
+    burst = replies(proto, request(Op.BURST_READ_FILE, seq=2, size=239))
+    assert sum(r[3] for r in burst) == 2560 and burst[-1][5] == 1
