@@ -22,9 +22,9 @@ offset) and the opcodes and error codes are the spec's. What a request gets:
   the request carries, as ArduPilot takes it (MAVProxy picks its own and keeps using it; MAVSDK and
   QGroundControl use whatever the ACK says, so PX4's habit of always answering 0 would also do for
   them). At most ``SESSIONS_MAX`` sessions are open at once; an open past that closes the one idle
-  longest if it has been idle ``SESSION_IDLE_S``, else NAKs NoSessionsAvailable. A session reads
-  a real file (a log) from disk at each request, up to the size it had when it was opened. Opening a session
-  number the same client already holds replaces it (ArduPilot's single-session habit).
+  longest if it has been idle ``SESSION_IDLE_S``, else NAKs NoSessionsAvailable. Opening a session
+  number the same client already holds replaces it (ArduPilot's single-session habit). A session
+  reads a real file (a log) from disk at each request, up to the size it had when it was opened.
 * ReadFile -> ACK with up to ``size`` bytes at ``offset`` (239 when size is 0); NAK EndOfFile at or
   past the end. BurstReadFile -> a stream of such ACKs from ``offset``, each numbered one past the
   last, up to ``BURST_PACKETS`` of them; the last has ``burst_complete`` set (MAVProxy and MAVSDK
