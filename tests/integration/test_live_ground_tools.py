@@ -92,6 +92,9 @@ def test_mavproxy_fetches_parameters_over_ftp_and_downloads_the_ulog(tmp_path):
             mavproxy.send(f"log download 0 {tmp_path / 'downloaded.ulg'}")
             done = mavproxy.expect(r"Finished downloading \S+ \((\d+) bytes", 120.0)
             assert int(done.group(1)) == listed
+            mavproxy.send("param ftp")  # the parameters again, over FTP on request
+            again = mavproxy.expect(r"Received (\d+) parameters \(ftp\)", 60.0)
+            assert int(again.group(1)) == SERVED_PARAMS
         finally:
             mavproxy.close()
         served = (logs / name).read_bytes()

@@ -9,6 +9,8 @@ import struct
 import zlib
 
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from autopilot.mavlink import ftp_protocol as ftp
 from autopilot.mavlink.endpoint import MavlinkEndpoint
@@ -290,3 +292,57 @@ def test_a_session_reads_a_growing_file_up_to_its_size_at_open(tree, tmp_path):
         f.write(b"more")
     burst = replies(proto, request(Op.BURST_READ_FILE, seq=2, size=239))
     assert sum(r[3] for r in burst) == 2560 and burst[-1][5] == 1
+
+
+@settings(
+    max_examples=300, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+@given(
+    payloads=st.lists(
+        st.one_of(
+            st.binary(min_size=0, max_size=251),
+            st.builds(
+                lambda seq, session, op, size, offset, data: (
+                    ftp.HEADER.pack(seq, session, op, size, 0, 0, 0, offset) + data
+                ),
+                st.integers(0, 0xFFFF),
+                st.integers(0, 3),
+                st.one_of(st.sampled_from(list(Op)), st.integers(0, 255)),
+                st.integers(0, 255),
+                st.one_of(st.integers(0, 3000), st.integers(0, 0xFFFFFFFF)),
+                st.one_of(
+                    st.sampled_from(
+                        [
+                            b"log/2026-01-01_10_00_00.ulg",
+                            b"@PARAM/param.pck",
+                            b"/",
+                            b"log",
+                            b"../..",
+                            b"log/../../x",
+                            b"\xff\xfe",
+                        ]
+                    ),
+                    st.binary(max_size=239),
+                ),
+            ),
+        ),
+        min_size=1,
+        max_size=20,
+    )
+)
+def test_any_payload_gets_one_numbered_reply_or_a_burst_never_an_exception(tree, payloads):
+    """Arbitrary bytes as payloads (with the opcodes and paths a client would use mixed in):
+    every request is answered, the first reply numbered seq + 1, a NAK holds an error code."""
+    proto = ftp.FtpProtocol(tree, OWN)
+    for raw in payloads:
+        raw = raw.ljust(12, b"\0")
+        msg = mavlink.MAVLink_file_transfer_protocol_message(0, 1, 1, list(raw.ljust(251, b"\0")))
+        msg._header = mavlink.MAVLink_header(110, srcSystem=GCS[0], srcComponent=GCS[1])
+        out = replies(proto, msg)
+        seq = struct.unpack_from("<H", raw)[0]
+        assert out and out[0][0] == (seq + 1) & 0xFFFF
+        for _, _, op, size, _, _, _, data in out:
+            assert op in (Op.ACK, Op.NAK) and size <= ftp.DATA_MAX
+            if op == Op.NAK:
+                assert len(data) == 1 and data[0] in set(Err) - {Err.NONE}
+    assert proto.open_sessions <= ftp.SESSIONS_MAX
