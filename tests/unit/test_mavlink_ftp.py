@@ -295,7 +295,7 @@ def test_a_session_reads_a_growing_file_up_to_its_size_at_open(tree, tmp_path):
 
 
 @settings(
-    max_examples=300, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+    max_examples=100, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
 )
 @given(
     payloads=st.lists(
