@@ -6,7 +6,6 @@ are_files_identical. The logs they fetch are the airship's own ULog, read back w
 from __future__ import annotations
 
 import asyncio
-import contextlib
 import queue
 import re
 import subprocess
@@ -23,6 +22,9 @@ from autopilot.params import PX4_ALIASES, PX4_FIXED
 
 pytestmark = [pytest.mark.live, pytest.mark.slow]  # the full set
 SPEEDUP = 20.0
+# MAVProxy is one Python thread: at 20x it is sent 20 times the telemetry of a real airship, falls
+# behind and loses LOG_DATA (measured: 93 pieces asked again, 2.9 kB/s); at 5x it keeps up
+MAVPROXY_SPEEDUP = 5.0
 SERVED_PARAMS = len(ParamProtocol(ParamStore(), aliases=PX4_ALIASES, fixed=PX4_FIXED))
 
 
@@ -67,10 +69,11 @@ class MavProxy:
         raise AssertionError(f"MAVProxy printed no {pattern!r} in {timeout_s} s:\n{tail}")
 
     def close(self) -> None:
-        with contextlib.suppress(OSError):
-            self.send("exit")
+        """SIGTERM, and SIGKILL after 2 s: its "exit" and its SIGTERM wait 10-15 s on the threads
+        of its modules, and nothing it writes then is looked at."""
+        self.proc.terminate()
         try:
-            self.proc.wait(timeout=15)
+            self.proc.wait(timeout=2)
         except subprocess.TimeoutExpired:
             self.proc.kill()
             self.proc.wait(timeout=10)
@@ -79,7 +82,7 @@ class MavProxy:
 def test_mavproxy_fetches_parameters_over_ftp_and_downloads_the_ulog(tmp_path):
     pyulog = pytest.importorskip("pyulog")
     logs = tmp_path / "logs"
-    with live_airship(tmp_path, SPEEDUP, "--log-dir", str(logs)) as airship:
+    with live_airship(tmp_path, MAVPROXY_SPEEDUP, "--log-dir", str(logs)) as airship:
         mavproxy = MavProxy(airship.api_port, tmp_path)
         try:
             count = mavproxy.expect(r"Received (\d+) parameters \(ftp\)", 120.0)
