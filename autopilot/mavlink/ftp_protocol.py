@@ -239,8 +239,8 @@ class ParamMeta:
 
     name: str
     default: float
-    min: float
-    max: float
+    min: float | None  # None: unbounded that way
+    max: float | None
     unit: str
     description: str
     group: str
@@ -284,8 +284,8 @@ def component_metadata(params: Sequence[ParamMeta], vendor: str = "airswarm",
     }
 
 
-def _json_number(x: float) -> float | None:
-    return x if math.isfinite(x) else None
+def _json_number(x: float | None) -> float | None:
+    return x if x is not None and math.isfinite(x) else None
 
 
 def served_path(path: str) -> tuple[str, ...]:

@@ -56,9 +56,9 @@ from autopilot.params import (
     AutopilotParams,
     FixedParam,
     ParamAlias,
-    ParamDef,
     check_param,
 )
+from sim_bridge.param_schema import Field
 
 log = logging.getLogger(__name__)
 
@@ -186,7 +186,7 @@ class ParamProtocol:
         fixed = self._fixed.get(name)
         return fixed if fixed is not None else self.store[self._target[name]]
 
-    def definition(self, name: str) -> ParamDef | None:
+    def definition(self, name: str) -> Field | None:
         """The schema's definition behind ``name`` (an alias's is its tunable's); None for a
         fixed value (it has no bounds but itself)."""
         return None if name in self._fixed else PARAM_DEFS[self._target[name]]
