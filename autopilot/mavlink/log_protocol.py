@@ -47,6 +47,7 @@ BURST = 16
 QUEUE_MAX = 64  # pending data requests kept per requester; more are dropped (a client asks again)
 TO_THE_END = 0xFFFFFFFF
 _STAMP = re.compile(r"(\d{4}-\d{2}-\d{2}_\d{2}-\d{2}-\d{2})")
+_PART = re.compile(r"(.*\d{2}-\d{2}-\d{2})_(\d+)")  # a run's later files: STEM_2, STEM_3, ...
 
 
 def log_files(log_dir: Path) -> list[Path]:
@@ -55,7 +56,14 @@ def log_files(log_dir: Path) -> list[Path]:
         files = [p for p in log_dir.glob("*.ulg") if p.is_file() and not p.is_symlink()]
     except OSError:
         return []
-    return sorted(files, key=lambda p: (_utc_of(p), p.name))
+    return sorted(files, key=lambda p: (_utc_of(p), *_part_of(p)))
+
+
+def _part_of(path: Path) -> tuple[str, int]:
+    """A run's file and its part: ``STEM.ulg`` is part 1, ``STEM_2.ulg`` part 2 (so that part 10
+    comes after part 9, not after part 1)."""
+    found = _PART.fullmatch(path.stem)
+    return (found.group(1), int(found.group(2))) if found else (path.stem, 1)
 
 
 def _utc_of(path: Path) -> int:

@@ -229,3 +229,18 @@ def test_a_parameter_set_in_flight_is_in_the_ulog(rig):
     assert [(name, round(value, 6)) for _t, name, value in log.changed_parameters] == [
         ("SMC_K_U", 0.75)
     ]
+
+
+def test_a_runs_parts_are_listed_in_order(tmp_path):
+    names = (
+        ["airship1_2026-01-01_00-00-00.ulg"]
+        + [f"airship1_2026-01-01_00-00-00_{k}.ulg" for k in (10, 2, 9)]
+        + ["airship1_2025-12-31_23-59-59.ulg"]
+    )
+    for n in names:
+        (tmp_path / n).write_bytes(b"ULog")
+    assert [p.name for p in lp.log_files(tmp_path)] == [
+        "airship1_2025-12-31_23-59-59.ulg", "airship1_2026-01-01_00-00-00.ulg",
+        "airship1_2026-01-01_00-00-00_2.ulg", "airship1_2026-01-01_00-00-00_9.ulg",
+        "airship1_2026-01-01_00-00-00_10.ulg",
+    ]  # fmt: skip
