@@ -776,7 +776,7 @@ class MavlinkEndpoint:
         n, e, d = m.p_ned_m
         v_n, v_e, v_d = m.v_ned_mps
         lat, lon, alt = ned_to_geodetic(n, e, d, self.home)
-        volts_mv, amps_ca, remaining = self.telemetry._battery()
+        battery = self.telemetry.battery
         _base, custom = self._heartbeat_modes(autopilot.mode, autopilot.armed)
         records = [
             w.data("vehicle_attitude", t_us, *euler_to_quat(m.roll_rad, m.pitch_rad, m.yaw_rad)),
@@ -784,7 +784,7 @@ class MavlinkEndpoint:
             w.data("vehicle_local_position", t_us, n, e, d, v_n, v_e, v_d, m.yaw_rad),
             w.data("vehicle_global_position", t_us, lat, lon, alt),
             w.data("wind", t_us, *autopilot.wind_estimate_ne_mps),
-            w.data("battery_status", t_us, volts_mv / 1000, amps_ca / 100, remaining / 100),
+            w.data("battery_status", t_us, battery.voltage_v, battery.current_a, battery.remaining),
             w.data("vehicle_status", t_us, nav_state(custom), 2 if autopilot.armed else 1),
             w.data("mission_result", t_us, autopilot.progress.current if autopilot.mission else -1,
                    bool(autopilot.mission) and autopilot.progress.finished),

@@ -116,6 +116,9 @@ def test_the_library_reads_parameters_and_actuators(tmp_path):
     assert list(outputs["noutputs"]) == [10] * 5
     assert all(outputs["output[12]"] == 0.0)  # slots past the ten actuators are zero
     assert set(log.get_dataset("vehicle_status").data["arming_state"]) == {2}
+    battery = log.get_dataset("battery_status").data
+    assert all(0.9 < r <= 1.0 for r in battery["remaining"])  # a fraction, a full pack at start
+    assert all(42.0 <= v <= 50.4 for v in battery["voltage_v"])  # the 12S pack's range
 
 
 def test_a_full_file_goes_on_in_a_new_one_that_reads_on_its_own(tmp_path):
