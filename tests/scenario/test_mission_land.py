@@ -6,9 +6,10 @@ QGroundControl's mission progress wait for that).
 The landing works today; the completion does not. The mission executor hands a LAND item to the
 LAND mode and never comes back to it, so the mission stays at the LAND item for good:
 ``progress.finished`` false, MISSION_CURRENT at item 1 of 2 in state PAUSED (measured: landed
-0.7 m from the spot 62 s into the flight). The fix belongs to autopilot/core.py (the executor's
-hand-over to LAND), which is being rewritten elsewhere; the completion is marked as a known
-defect, strict, so that the fix shows.
+0.7 m from the spot 62 s into the flight). The fix belongs to the MISSION mode's hand-over to LAND
+(autopilot/modes.py, as RETURN's hand-over already completes the mission) and LAND's landing,
+which are being rewritten elsewhere; the completion is marked as a known defect, strict, so that
+the fix shows.
 """
 
 from __future__ import annotations
@@ -62,7 +63,7 @@ def test_a_land_item_is_flown_to_and_landed_on(flown):
     assert off_m < LANDED_WITHIN_M and -m.p_ned_m[2] < 1.0
 
 
-@pytest.mark.xfail(strict=True, reason="autopilot/core.py: a mission's LAND item hands over to "
+@pytest.mark.xfail(strict=True, reason="autopilot/modes.py: a mission's LAND item hands over to "
                    "LAND and the mission never completes (stays at item 1 of 2, PAUSED)")  # fmt: skip
 def test_the_mission_is_complete_once_the_land_item_has_landed(flown):
     ap, _, kinds = flown
