@@ -28,7 +28,7 @@ from sim_bridge.world import AirshipStart, World, WorldConfig
 
 P = noamay_params()
 LAND_SPOT_NE_M = (200.0, 0.0)
-LANDED_WITHIN_M = 5.0  # LAND hovers over its spot within 5 m while it descends (core.py)
+LANDED_WITHIN_M = 5.0  # LAND hovers over its spot within 5 m while it descends (modes.py)
 SIM_LIMIT_S = 300.0
 
 
