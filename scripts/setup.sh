@@ -18,6 +18,10 @@ if [ ! -f "$stamp" ] || [ "$root/pyproject.toml" -nt "$stamp" ] || [ "$root/cons
   "$root/.venv/bin/python" -m pip install --quiet --upgrade pip
   # constraints.txt: the versions the tests passed with (scripts/lock.sh, docs/installation.md)
   "$root/.venv/bin/python" -m pip install --quiet -c "$root/constraints.txt" -e "$root[test]"
+  # MAVProxy for the tests that run it against an airship (FTP, log download): its console alone,
+  # without the 3-D map and camera viewers it depends on (VTK, OpenCV: about 1 GB); the "gcs"
+  # extra installs it whole
+  "$root/.venv/bin/python" -m pip install --quiet -c "$root/constraints.txt" --no-deps MAVProxy pyserial
   touch "$stamp"
 fi
 # The airship's kernels are compiled once here, not by every live process at once (airswarm/warmup.py);
