@@ -180,6 +180,7 @@ class ModeMemory:
     slot_estimator: gd.SlotVelocityEstimator = field(default_factory=gd.SlotVelocityEstimator)
     leg_start_ne_m: tuple[float, float] = (0.0, 0.0)
     land_ne_m: tuple[float, float] = (0.0, 0.0)
+    landing_item: int = -1  # MISSION: the LAND item whose descent is under way (-1: none)
     returned_home: bool = False  # RETURN: reached its destination (home or a rally point)
     return_point: RallyPoint | None = None  # RETURN: the rally point it flies to; None is home
     fly_by: gd.FlyByArc | None = None  # MISSION: the turn through a fly-by waypoint under way
@@ -520,6 +521,11 @@ class LandMode(Mode):
             st.land_ne_m = (st.setpoint.north_m, st.setpoint.east_m)
 
     def guidance(self, ap: ModeContext, m: Measurement, dt_s: float) -> ModeGuidance:
+        return self.descend(ap, m)
+
+    def descend(self, ap: ModeContext, m: Measurement) -> ModeGuidance:
+        """Sink at LND_SPEED over ``memory.land_ne_m``; disarm on the ground (also a mission's
+        LAND item, flown in MISSION)."""
         st, own = ap.memory, _own(m)
         height = -m.p_ned_m[2]
         if ap.armed and height < LANDED_HEIGHT_M and abs(m.v_ned_mps[2]) < LANDED_SINK_RATE_MPS:
@@ -567,10 +573,7 @@ class MissionMode(Mode):
                 ap.report("finished", "mission finished", seq)
                 return self._hand_over(ap, m, dt_s, FlightMode.RETURN)
             if item.command is MissionCommand.LAND:
-                spot = None
-                if not math.isnan(item.north_m):
-                    spot = PositionSetpoint(item.north_m, item.east_m)
-                return self._hand_over(ap, m, dt_s, FlightMode.LAND, spot)
+                return self._land(ap, m, dt_s, item)
             goal, down, distance = self._item_goal(ap, item, own, m)
             passed = self._passed(item, own, st, goal)
             seq_before = ap.progress.current
@@ -585,6 +588,23 @@ class MissionMode(Mode):
             if ap.progress.current == seq_before:
                 return self._fly_item(ap, m, own, item, goal, down, distance)
             self._next_leg(ap, own, goal, down)  # and fly the new item
+
+    @staticmethod
+    def _land(ap: ModeContext, m: Measurement, dt_s: float, item: MissionItem) -> ModeGuidance:
+        """A LAND item is flown in MISSION, as PX4 flies it: LAND's descent over the item's spot
+        (or where the item became current), and once on the ground the item is reached and the
+        mission complete (MAVSDK's is_mission_finished and QGroundControl's progress wait for it)."""
+        st, seq = ap.memory, ap.progress.current
+        if st.landing_item != seq:
+            st.landing_item = seq
+            here = (m.p_ned_m[0], m.p_ned_m[1])
+            st.land_ne_m = here if math.isnan(item.north_m) else (item.north_m, item.east_m)
+        guidance = MODES[FlightMode.LAND].descend(ap, m)
+        if not ap.armed:  # landed at this step
+            ap.progress = replace(ap.progress, finished=True)
+            ap.report("reached", f"reached item {seq}", seq)
+            ap.report("finished", "mission finished", seq)
+        return guidance
 
     @staticmethod
     def _hand_over(ap: ModeContext, m, dt_s, mode: FlightMode, setpoint=None) -> ModeGuidance:

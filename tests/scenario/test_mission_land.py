@@ -3,13 +3,8 @@ to the landing spot, lands there and disarms; and the mission should then be com
 reports it (the LAND item reached, the mission finished: MAVSDK's ``is_mission_finished`` and
 QGroundControl's mission progress wait for that).
 
-The landing works today; the completion does not. The mission executor hands a LAND item to the
-LAND mode and never comes back to it, so the mission stays at the LAND item for good:
-``progress.finished`` false, MISSION_CURRENT at item 1 of 2 in state PAUSED (measured: landed
-0.7 m from the spot 62 s into the flight). The fix belongs to the MISSION mode's hand-over to LAND
-(autopilot/modes.py, as RETURN's hand-over already completes the mission) and LAND's landing,
-which are being rewritten elsewhere; the completion is marked as a known defect, strict, so that
-the fix shows.
+The LAND item is flown in MISSION, as PX4 flies it: LAND's descent over the item's spot, and once
+on the ground the item is reached and the mission complete.
 """
 
 from __future__ import annotations
@@ -58,13 +53,11 @@ def flown():
 def test_a_land_item_is_flown_to_and_landed_on(flown):
     ap, m, kinds = flown
     assert not ap.armed and "landed" in kinds, f"still flying at {m.t_s:.0f} s"
-    assert ap.mode is FlightMode.LAND
+    assert ap.mode in (FlightMode.MISSION, FlightMode.HOLD)  # flown in MISSION, as PX4
     off_m = math.hypot(m.p_ned_m[0] - LAND_SPOT_NE_M[0], m.p_ned_m[1] - LAND_SPOT_NE_M[1])
     assert off_m < LANDED_WITHIN_M and -m.p_ned_m[2] < 1.0
 
 
-@pytest.mark.xfail(strict=True, reason="autopilot/modes.py: a mission's LAND item hands over to "
-                   "LAND and the mission never completes (stays at item 1 of 2, PAUSED)")  # fmt: skip
 def test_the_mission_is_complete_once_the_land_item_has_landed(flown):
     ap, _, kinds = flown
     assert ap.progress.finished
