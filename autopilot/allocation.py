@@ -36,9 +36,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import numba
 import numpy as np
 
+from sim_bridge.jit import njit
 from sim_bridge.messages import ActuatorCommand
 from sim_bridge.noamay import AirshipParams, propeller_thrust_limit_n, reverse_thrust_limit_n
 
@@ -124,12 +124,12 @@ def _four(values) -> tuple[float, float, float, float]:
     return (float(values[0]), float(values[1]), float(values[2]), float(values[3]))
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _clip_nb(x, lo, hi):
     return lo if x < lo else hi if x > hi else x
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _tilt_for(direction, now, tilt_min, tilt_max, reversible):
     """The tilt that makes a force along ``direction``: the direction itself (forward thrust) or
     its opposite (reverse thrust), whichever is reachable and nearer the present tilt."""
@@ -147,7 +147,7 @@ def _tilt_for(direction, now, tilt_min, tilt_max, reversible):
     return forward if abs(forward - now) <= abs(reverse - now) else reverse
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _allocate(x_force, z_force, pitch_moment, yaw_moment, airspeed, tilt_now, tilt_prev, g):
     """The allocation of the module docstring, compiled; g is Allocator._geometry.
 

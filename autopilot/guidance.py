@@ -69,13 +69,13 @@ import enum
 import math
 from dataclasses import dataclass, field
 
-import numba
 import numpy as np
 
 from sim_bridge.frames import wrap_pi
+from sim_bridge.jit import njit
 from sim_bridge.param_schema import check_bounds, spec
 
-_njit = numba.njit(cache=True)  # the leg law runs compiled: it is most of a mission step's guidance
+_njit = njit(cache=True)  # the leg law is a kernel (sim_bridge/jit.py): most of a mission step
 # The convention's own function, called without numba's dispatcher (the same code; about 0.1 us
 # less per call on Python floats, and guidance wraps two or three angles per call).
 _wrap_pi = getattr(wrap_pi, "py_func", wrap_pi)

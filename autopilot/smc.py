@@ -31,11 +31,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, fields
 
-import numba
 import numpy as np
 
 from autopilot.allocation import AllocationResult, Allocator, VirtualCommand, _allocate
 from autopilot.trim import TrimPoint, TrimTable
+from sim_bridge.jit import njit
 from sim_bridge.messages import ActuatorCommand
 from sim_bridge.noamay import AirshipParams
 
@@ -266,17 +266,17 @@ _MEMORY = 11
 _OUT_SIZE = 21
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _sat_nb(x):
     return -1.0 if x < -1.0 else 1.0 if x > 1.0 else x
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _bounded_nb(x, limit):
     return -limit if x < -limit else limit if x > limit else x
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _nearest_index_nb(grid, v_ref):
     """TrimTable.nearest_index on the sorted grid (ties to the lower index), v_ref not NaN."""
     n = grid.shape[0]
@@ -289,7 +289,7 @@ def _nearest_index_nb(grid, v_ref):
     return k
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _smc_step(u_a, v_a, w_a, q, r, roll, pitch, down, v_down, ref_u, ref_r, ref_down, dt_s,
               t0, t1, t2, t3, allocate, gains, models, grid, geometry, memory, out):  # fmt: skip
     """The four sliding surfaces of the module docstring, then `allocation._allocate`, compiled.

@@ -73,9 +73,7 @@ import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import numba
 import numpy as np
-from scipy import optimize
 
 from autopilot.files import write_atomically
 from sim_bridge.dynamics import (
@@ -88,6 +86,7 @@ from sim_bridge.dynamics import (
     state_derivative_into,
 )
 from sim_bridge.frames import euler_to_quat
+from sim_bridge.jit import njit
 from sim_bridge.noamay import N_ACTUATORS, U_ELEVATOR, U_RUDDER, U_THRUST, U_TILT, AirshipParams
 
 _log = logging.getLogger(__name__)
@@ -449,7 +448,7 @@ def coupling_norm(params: AirshipParams, point: TrimPoint) -> float:
 # --------------------------------------------------------------------------------------- trim solve
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _level_flight_accelerations(z: np.ndarray, airspeed_mps: float, p: AirshipParams) -> np.ndarray:
     """The six body accelerations [u_dot v_dot w_dot p_dot q_dot r_dot] of level flight in still air.
 
@@ -474,7 +473,7 @@ def _accelerations(z: np.ndarray, airspeed_mps: float, params: AirshipParams) ->
     return _level_flight_accelerations(np.asarray(z, dtype=np.float64), float(airspeed_mps), params)
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _trim_equations(z: np.ndarray, airspeed_mps: float, p: AirshipParams) -> np.ndarray:
     """(F_x, F_z, M_y / 5 m) in N: the generalised-force imbalance the trim sets to zero.
 
@@ -492,7 +491,7 @@ def _trim_equations(z: np.ndarray, airspeed_mps: float, p: AirshipParams) -> np.
     return out
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _trim_jacobian(z: np.ndarray, airspeed_mps: float, p: AirshipParams) -> np.ndarray:
     """Central differences of _trim_equations (3 x 4); steps 1e-5, thrust's 1e-5 max(1, |T|)."""
     J = np.empty((3, 4))
@@ -575,6 +574,8 @@ def solve_trim(
 
     def augmented_jac(z):
         return np.vstack((_trim_jacobian(z, v, params), reg_jac))
+
+    from scipy import optimize  # here, not at the top: loading a cached table needs no solver
 
     best = None
     for z0 in _starting_points(v, params, guess):

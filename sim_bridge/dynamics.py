@@ -26,17 +26,17 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
 
 from sim_bridge import vec3
 from sim_bridge.frames import euler_to_quat, quat_normalise
+from sim_bridge.jit import njit
 from sim_bridge.noamay import FIN_HORIZONTAL, AirshipParams, propeller_thrust_limit_n
 
-_jit = numba.njit(cache=True)
+_jit = njit(cache=True)
 # The force models are inlined into the derivative: as separate functions each call passed the
 # parameter record (nine arrays) by value with its reference counts, a fifth of a step's cost.
-_jit_inline = numba.njit(cache=True, inline="always")
+_jit_inline = njit(cache=True, inline="always")
 
 X_V = 0  # v_frd, 3 components
 X_W = 3  # w_frd, 3 components

@@ -17,10 +17,11 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
 
-_jit = numba.njit(cache=True, fastmath=False)
+from sim_bridge.jit import njit
+
+_jit = njit(cache=True, fastmath=False)
 
 
 @_jit

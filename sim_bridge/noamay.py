@@ -12,8 +12,8 @@ four electric tilting thrusters, tail surfaces, 0.3 to 15 m/s) and from textbook
    the airship statically neutral (total mass = displaced air mass) plus an optional static heaviness;
    the gondola is placed fore-aft so the centre of gravity (CG) lies directly below the centre of
    volume (CV), as a ballasted airship is trimmed.
-4. Inertia: the gas as a solid ellipsoid, the envelope as a thin spheroidal shell (integrated
-   numerically), the pods and fins as point masses, the gondola as a box; all about the CV.
+4. Inertia: the gas as a solid ellipsoid, the envelope as a thin spheroidal shell (in closed
+   form), the pods and fins as point masses, the gondola as a box; all about the CV.
 5. Added mass and inertia: Lamb's factors k1, k2, k' of a prolate spheroid (H. Lamb, *Hydrodynamics*,
    6th ed., 1932, §373; tabulated by Munk, NACA TR 184, 1924), tested against the published table.
 6. Aerodynamics, after Jones & DeLaurier (J. Aircraft 20(2), 1983) and Li & Nahon (J. Guidance 30(1),
@@ -37,12 +37,11 @@ import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
-import numba
 import numpy as np
-from scipy import integrate
 
 from sim_bridge.atmosphere import G0_MPS2, helium_density_kgpm3, isa
 from sim_bridge.frames import skew
+from sim_bridge.jit import njit
 
 # Indices into the actuator vector u (length 10), the paper's input order:
 # u = [delta_e, delta_r, delta_1..delta_4 (thrusts), delta_v1..delta_v4 (tilt angles)].
@@ -191,22 +190,51 @@ class NoamayDesign:
 def _envelope_shell_inertia(
     a_m: float, b_m: float, areal_kgpm2: float
 ) -> tuple[float, float, float]:
-    """Mass and (I_xx, I_yy) of a thin spheroidal shell about its centre, by quadrature."""
+    """Mass and (I_xx, I_yy) of a thin spheroidal shell about its centre, in closed form.
 
-    def radius(x: float) -> float:
-        return b_m * math.sqrt(max(0.0, 1.0 - (x / a_m) ** 2))
-
-    def area_element(x: float) -> float:
-        r = radius(x)
-        dr_dx = -b_m * x / (a_m * a_m * math.sqrt(max(1e-12, 1.0 - (x / a_m) ** 2)))
-        return 2.0 * math.pi * r * math.sqrt(1.0 + dr_dx**2)
-
-    area, _ = integrate.quad(area_element, -a_m, a_m, limit=200)
-    ixx, _ = integrate.quad(lambda x: radius(x) ** 2 * area_element(x), -a_m, a_m, limit=200)
-    iyy, _ = integrate.quad(
-        lambda x: (x * x + 0.5 * radius(x) ** 2) * area_element(x), -a_m, a_m, limit=200
-    )
+    On the spheroid r(x) = b sqrt(1 - x^2/a^2) the area element is dA = 2 pi r sqrt(1 + r'^2) dx
+    = 2 pi b sqrt(1 - e^2 x^2/a^2) dx, e^2 = 1 - b^2/a^2, so with s = x/a and
+    I0 = int_-1^1 sqrt(1 - e^2 s^2) ds, I2 = int_-1^1 s^2 sqrt(1 - e^2 s^2) ds:
+    area = 2 pi a b I0 (the prolate spheroid's 2 pi b^2 (1 + a arcsin(e)/(b e))),
+    I_xx / sigma = int r^2 dA = 2 pi a b^3 (I0 - I2), I_yy / sigma = int (x^2 + r^2/2) dA
+    = 2 pi a b (a^2 I2 + b^2 (I0 - I2)/2). Adaptive quadrature of the same integrals agrees to
+    about 1e-13 for fineness 1 to 10 (tests/unit/test_noamay.py); the closed form needs no
+    integrator (nor scipy) in the processes that load the model, such as every live autopilot.
+    """
+    i0, i2 = _spheroid_integrals(math.sqrt(max(0.0, 1.0 - (b_m / a_m) ** 2)))
+    area = 2.0 * math.pi * a_m * b_m * i0
+    ixx = 2.0 * math.pi * a_m * b_m**3 * (i0 - i2)
+    iyy = 2.0 * math.pi * a_m * b_m * (a_m * a_m * i2 + 0.5 * b_m * b_m * (i0 - i2))
     return areal_kgpm2 * area, areal_kgpm2 * ixx, areal_kgpm2 * iyy
+
+
+# Below this eccentricity the closed form of I2 loses digits (arcsin e ~ e): the series instead.
+_SERIES_MAX_ECCENTRICITY = 0.5
+_SERIES_TERMS = 40  # the j-th term is below e^(2j) = 4^-j: 1e-24 at j = 40
+
+
+def _spheroid_integrals(e: float) -> tuple[float, float]:
+    """(I0, I2) of `_envelope_shell_inertia` for eccentricity 0 <= e < 1.
+
+    Closed form: I0 = sqrt(1 - e^2) + arcsin(e)/e, I2 = (arcsin e - e sqrt(1 - e^2)(1 - 2 e^2)) / (4 e^3)
+    (the antiderivatives of sqrt(1 - u^2) and u^2 sqrt(1 - u^2)). Near a sphere the second loses
+    digits to cancellation, so there the binomial series sqrt(1 - y) = sum c_j y^j, c_0 = 1,
+    c_j = c_(j-1) (2j - 3) / (2j), integrated term by term: I0 = sum 2 c_j e^2j / (2j + 1),
+    I2 = sum 2 c_j e^2j / (2j + 3). A sphere (e = 0) has I0 = 2, I2 = 2/3.
+    """
+    if e < _SERIES_MAX_ECCENTRICITY:
+        i0 = i2 = 0.0
+        c, e2j = 1.0, 1.0
+        for j in range(_SERIES_TERMS):
+            if j:
+                c *= (2.0 * j - 3.0) / (2.0 * j)
+                e2j *= e * e
+            i0 += 2.0 * c * e2j / (2 * j + 1)
+            i2 += 2.0 * c * e2j / (2 * j + 3)
+        return i0, i2
+    root = math.sqrt(1.0 - e * e)
+    asin_e = math.asin(e)
+    return root + asin_e / e, (asin_e - e * root * (1.0 - 2.0 * e * e)) / (4.0 * e**3)
 
 
 def _xyz(r: np.ndarray) -> tuple[float, float, float]:
@@ -410,7 +438,7 @@ def predicted_pendulum_periods_s(p: AirshipParams) -> tuple[float, float]:
     return periods[0], periods[1]
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def propeller_thrust_limit_n(
     static_thrust_n: float, zero_thrust_inflow_mps: float, axial_inflow_mps: float
 ) -> float:

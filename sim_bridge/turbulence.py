@@ -108,10 +108,11 @@ from __future__ import annotations
 import enum
 import math
 
-import numba
 import numpy as np
 
-_jit = numba.njit(cache=True, fastmath=False)
+from sim_bridge.jit import njit
+
+_jit = njit(cache=True, fastmath=False)
 
 # Units. Both are exact by definition.
 FT_TO_M = 0.3048  # m/ft, international foot (1959)

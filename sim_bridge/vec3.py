@@ -7,11 +7,11 @@ a 6-DOF step before this module existed). Never use ``+`` on these tuples: that 
 
 from __future__ import annotations
 
-import numba
+from sim_bridge.jit import njit
 
 Vec3 = tuple[float, float, float]
 
-_jit = numba.njit(cache=True, inline="always")
+_jit = njit(cache=True, inline="always")
 
 
 @_jit

@@ -16,7 +16,6 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
-import numba
 import numpy as np
 
 from sim_bridge import kinematic
@@ -32,6 +31,7 @@ from sim_bridge.dynamics import (
     rows_t_vec,
 )
 from sim_bridge.frames import euler_to_quat, quat_to_dcm
+from sim_bridge.jit import njit, prange, python_function
 from sim_bridge.messages import AirshipSensors
 from sim_bridge.noamay import N_ACTUATORS, AirshipParams, noamay_params
 from sim_bridge.targets import TargetPlan, TargetState, target_init, target_step
@@ -79,7 +79,7 @@ class WorldConfig:
     kinematic_params: kinematic.KinematicParams = kinematic.DEFAULT_PARAMS
 
 
-@numba.njit(cache=True, inline="always")
+@njit(cache=True, inline="always")
 def _turbulence_axes(wind_mean_ned, R_frd2ned) -> tuple[float, float]:
     """(cos, sin) of the direction the low-altitude Dryden axes point: along the mean wind
     (MIL-F-8785C), or along the airship's heading when there is no mean wind to speak of.
@@ -91,7 +91,7 @@ def _turbulence_axes(wind_mean_ned, R_frd2ned) -> tuple[float, float]:
     return (R_frd2ned[0][0] / h, R_frd2ned[1][0] / h) if h > 1e-9 else (1.0, 0.0)
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _advance_one(
     i, X, A, U_cmd, wind_mean_ned, turb, noise_k, wind_out, dt_s, w20_mps, v_min_mps, p, work
 ):
@@ -125,10 +125,10 @@ def _advance_one(
 
 # The serial driver takes the body inlined (no call, with the parameter record, per airship and
 # step); the parallel one calls it, as numba's parfor analysis cannot take the inlined tuples.
-_advance_one_inlined = numba.njit(cache=True, inline="always")(_advance_one.py_func)
+_advance_one_inlined = njit(cache=True, inline="always")(python_function(_advance_one))
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _advance_serial(
     X, A, U_cmd, wind_mean_ned, turb, noise, wind_out, dt_s, n_steps, w20_mps, v_min_mps, p, work
 ):
@@ -151,12 +151,12 @@ def _advance_serial(
             )
 
 
-@numba.njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True)
 def _advance_parallel(
     X, A, U_cmd, wind_mean_ned, turb, noise, wind_out, dt_s, n_steps, w20_mps, v_min_mps, p, work
 ):
     for k in range(n_steps):
-        for i in numba.prange(X.shape[0]):
+        for i in prange(X.shape[0]):
             _advance_one(
                 i,
                 X,
@@ -174,7 +174,7 @@ def _advance_parallel(
             )
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _sensor_block_6dof(x, wind_ned, actuators):
     """p_ned, v_ned, q_wxyz, w_frd, v_air_frd, wind_ned, actuators: the 29 numbers of a 6-DOF message."""
     out = np.empty(29)
@@ -195,7 +195,7 @@ def _sensor_block_6dof(x, wind_ned, actuators):
     return out
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _sensor_blocks_6dof(X, wind_ned, A):
     """`_sensor_block_6dof` of every airship, one row each (one call per frame, not per airship)."""
     out = np.empty((X.shape[0], 29))

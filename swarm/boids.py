@@ -144,7 +144,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from sim_bridge.param_schema import check_bounds, spec
 from swarm.types import MemberState, SwarmGoal
@@ -567,6 +566,9 @@ def boids_step(
     if n == 0:
         return np.zeros((0, 2))
     w, p_goal, v_goal, v_goal_ff = _goal_arrays(goal, params)
+
+    # imported here: an airship's own agent (boids_agent_velocity) needs no tree, nor scipy
+    from scipy.spatial import cKDTree
 
     tree = cKDTree(P) if n > 1 else None
 

@@ -66,11 +66,12 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-_jit = numba.njit(cache=True)
+from sim_bridge.jit import njit
+
+_jit = njit(cache=True)
 
 
 def _as_positions(positions: ArrayLike) -> NDArray[np.float64]:

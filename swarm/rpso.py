@@ -69,10 +69,10 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
-import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from sim_bridge.jit import njit, prange
 from sim_bridge.param_schema import check_bounds, spec
 from swarm.entropy import hse_kernel
 from swarm.types import MemberState, SwarmGoal
@@ -80,7 +80,7 @@ from swarm.types import MemberState, SwarmGoal
 PARALLEL_MIN_MEMBERS = 32  # below this a whole-swarm step runs serially (thread start-up)
 N_TERMS = 3  # random factors per member and axis: r1 (cognitive), r2 (social), r3 (obstacle)
 
-_jit = numba.njit(cache=True)
+_jit = njit(cache=True)
 
 
 @dataclass(frozen=True, slots=True)
@@ -336,14 +336,14 @@ def _swarm_kernel_serial(P, V, V_prev, P_best, F_best, goal_n, goal_e, prm, R):
     return out_v, out_pb, out_f
 
 
-@numba.njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True)
 def _swarm_kernel_parallel(P, V, V_prev, P_best, F_best, goal_n, goal_e, prm, R):
     n = P.shape[0]
     out_v = np.empty((n, 2))
     out_pb = np.empty((n, 2))
     out_f = np.empty(n)
     S_now = hse_kernel(P)
-    for i in numba.prange(n):
+    for i in prange(n):
         _member_step(
             P, V, V_prev, P_best, F_best, i, goal_n, goal_e, S_now, prm, R[i], out_v, out_pb, out_f
         )

@@ -9,6 +9,7 @@ import pytest
 
 from sim_bridge.noamay import (
     NoamayDesign,
+    _envelope_shell_inertia,
     flap_effectiveness,
     helmbold_lift_slope,
     lamb_factors,
@@ -77,6 +78,38 @@ def test_cg_directly_below_cv_and_mass_matrix_is_symmetric_positive_definite():
     np.testing.assert_allclose(M, M.T, atol=1e-12)
     assert np.all(np.linalg.eigvalsh(M) > 0)
     np.testing.assert_allclose(p.M_inv @ M, np.eye(6), atol=1e-10)
+
+
+@pytest.mark.parametrize("fineness", [1.0, 1.0001, 1.1547, 1.16, 2.0, 4.0, 10.0])
+def test_envelope_shell_closed_form_matches_quadrature(fineness):
+    """The shell's area and moments in closed form (series near a sphere, e < 0.5 at fineness
+    1.1547) against scipy's adaptive quadrature of the surface integrals as first written."""
+    from scipy import integrate
+
+    a = 5.0
+    b = a / fineness
+
+    def radius(x):
+        return b * math.sqrt(max(0.0, 1.0 - (x / a) ** 2))
+
+    def area_element(x):
+        dr_dx = -b * x / (a * a * math.sqrt(max(1e-12, 1.0 - (x / a) ** 2)))
+        return 2.0 * math.pi * radius(x) * math.sqrt(1.0 + dr_dx**2)
+
+    quad = [
+        integrate.quad(f, -a, a, limit=200, epsabs=0.0, epsrel=1e-13)[0]
+        for f in (
+            area_element,
+            lambda x: radius(x) ** 2 * area_element(x),
+            lambda x: (x * x + 0.5 * radius(x) ** 2) * area_element(x),
+        )
+    ]
+    got = _envelope_shell_inertia(a, b, 1.0)
+    np.testing.assert_allclose(got, quad, rtol=1e-12)
+    if fineness == 1.0:  # a spherical shell: area 4 pi R^2, every moment (2/3) m R^2
+        np.testing.assert_allclose(
+            got, [4.0 * math.pi * a**2, *(2.0 / 3.0 * 4.0 * math.pi * a**4,) * 2]
+        )
 
 
 def test_inertia_is_physical():
