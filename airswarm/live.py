@@ -22,9 +22,12 @@ import signal
 import sys
 import threading
 import time
+from typing import TYPE_CHECKING
 
-from airswarm.scenario import Scenario, ScenarioError, load_scenario
-from autopilot.params import PARAM_DEFS
+from sim_bridge import jit
+
+if TYPE_CHECKING:  # imported where used: an autopilot picks its kernels' mode first (main)
+    from airswarm.scenario import Scenario
 
 DEFAULT_WORLD_ID = "default"
 ROUTER_LISTEN = "tcp/0.0.0.0:7460"  # a router's default: every interface (7447 is the world's)
@@ -51,6 +54,8 @@ def _stop_on_signals(stop) -> None:
 def _load(path: str | None) -> Scenario | None:
     if path is None:
         return None
+    from airswarm.scenario import ScenarioError, load_scenario
+
     try:
         return load_scenario(path)
     except ScenarioError as e:
@@ -88,7 +93,7 @@ def autopilot_main(args: argparse.Namespace) -> int:
 
     from autopilot.core import Autopilot, FlightMode, InnerLoop
     from autopilot.node import AutopilotNode
-    from autopilot.params import AutopilotParams
+    from autopilot.params import PARAM_DEFS, AutopilotParams
     from autopilot.trim import load_trim_table
     from sim_bridge.noamay import noamay_params
     from sim_bridge.world import AirshipModel
@@ -519,6 +524,8 @@ def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     die_with_parent()
     args = build_parser().parse_args(join_negative_values(argv))
+    if args.role == "autopilot":  # one airship at 10 Hz: plain Python, no numba (sim_bridge/jit.py)
+        jit.prefer(False)
     return args.func(args)
 
 

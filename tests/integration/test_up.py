@@ -18,6 +18,36 @@ from tests.ports import free_udp_range
 ROOT = Path(__file__).resolve().parents[2]
 
 
+AUTOPILOT_RSS_MAX_MIB = 80.0  # measured 63-65 MiB in fleets of 3 to 10 (209 MiB with numba)
+
+
+def compiled_libraries(pid: int) -> set[str]:
+    """The shared objects of numba, llvmlite or scipy mapped into a process."""
+    maps = Path(f"/proc/{pid}/maps").read_text().split("\n")
+    paths = {line.split()[-1] for line in maps if line.count(" ") >= 5 and "/" in line}
+    return {p for p in paths if any(f"/{pkg}/" in p for pkg in ("numba", "llvmlite", "scipy"))}
+
+
+def resident_mib(pid: int) -> float:
+    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1]) / 1024.0
+    raise AssertionError(f"process {pid} has no VmRSS")
+
+
+def _children(pid: int) -> list[int]:
+    out = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                ppid = int((entry / "stat").read_text().rsplit(")", 1)[1].split()[1])
+            except OSError:
+                continue
+            if ppid == pid:
+                out.append(int(entry.name))
+    return out
+
+
 def _alive(pid: int) -> bool:
     try:
         os.kill(pid, 0)
@@ -70,6 +100,17 @@ def test_up_starts_three_distinct_vehicles_and_stops_every_child(tmp_path):
             if msg is not None and msg.get_srcComponent() == 1:
                 seen.add(msg.get_srcSystem())
         assert seen == {1, 2, 3}
+        # the autopilots run their kernels as plain Python: neither numba (nor LLVM) nor scipy is
+        # loaded in them (sim_bridge/jit.py), which keeps each one small
+        world = [
+            c for c in _children(up.pid) if b"world" in Path(f"/proc/{c}/cmdline").read_bytes()
+        ]
+        assert len(world) == 1 and any("/numba/" in p for p in compiled_libraries(world[0]))
+        for pid in pids:
+            assert not compiled_libraries(pid), f"autopilot {pid} loaded {compiled_libraries(pid)}"
+            assert resident_mib(pid) < AUTOPILOT_RSS_MAX_MIB, (
+                f"autopilot {pid}: {resident_mib(pid)}"
+            )
     finally:
         gcs.close()
         up.send_signal(signal.SIGTERM)

@@ -388,8 +388,10 @@ def test_the_main_job_flies_the_paper_plan_to_the_end(tmp_path):
 
 
 def test_a_fleet_started_with_empty_compile_caches_answers_mavlink(tmp_path):
-    """A fresh machine: no numba cache, no trim cache. up compiles once, then every autopilot
-    answers MAVLink (the budget is the safety net; on two idle cores it takes about two minutes)."""
+    """A fresh machine: no numba cache, no trim cache. up compiles the world's kernels and
+    computes the trim table once, then every autopilot answers MAVLink (the budget is the safety
+    net; on two idle cores it takes about two minutes) without compiling anything itself: no
+    autopilot loads numba (sim_bridge/jit.py)."""
     env = dict(
         os.environ, NUMBA_CACHE_DIR=str(tmp_path / "numba"), AIRSWARM_CACHE=str(tmp_path / "trim")
     )
@@ -405,4 +407,6 @@ def test_a_fleet_started_with_empty_compile_caches_answers_mavlink(tmp_path):
                 assert _recv(link, "HEARTBEAT") is not None
             finally:
                 link.close()
+            maps = Path(f"/proc/{line['pid']}/maps").read_text()
+            assert "/numba/" not in maps and "/llvmlite/" not in maps, f"airship {line['sysid']}"
     assert list((tmp_path / "numba").rglob("*.nbi")), "nothing was cached"
