@@ -1,17 +1,20 @@
-"""Compile the airship's kernels once, before any live process needs them.
+"""Compile the world's kernels and compute the trim table once, before any live process needs them.
 
-The world's physics and the autopilot's inner loop are numba kernels, cached on disk
-(``cache=True``: beside their modules in ``__pycache__``, or in ``$NUMBA_CACHE_DIR``), and the
-trim table is cached under ``$AIRSWARM_CACHE`` (autopilot/trim.py). On a fresh machine nothing is
-cached yet, and a world and N autopilots started together would each compile the same kernels at
-once, for minutes on two cores. So the set-up script runs this once, and ``airswarm up`` runs it
-before it starts anything whenever the stamp below is missing or stale:
+The world's physics are numba kernels, cached on disk (``cache=True``: beside their modules in
+``__pycache__``, or in ``$NUMBA_CACHE_DIR``), and the trim table is cached under
+``$AIRSWARM_CACHE`` (autopilot/trim.py). The live autopilots compile nothing: they run the same
+kernels as plain Python (sim_bridge/jit.py), but they load the trim table, which takes thousands
+of compiled model evaluations to compute. On a fresh machine nothing is cached yet, and a world and
+N autopilots started together would each compute the same things at once, for minutes on two
+cores. So the set-up script runs this once, and ``airswarm up`` runs it before it starts anything
+whenever the stamp below is missing or stale:
 
     python -m airswarm.warmup [--if-cold] [--quiet]
 
-It flies a few frames of each kind of airship the live processes fly (6-DOF and kinematic, one
-and 16 at a time, with the autopilot's sliding-mode and kinematic loops, the swarm agents' entropy),
-which compiles and caches every kernel they call, and loads (or computes and caches) the trim table.
+It loads (or computes and caches) the trim table and flies a few frames of each kind of world the
+world server flies (6-DOF and kinematic, one and 16 airships, serial and parallel drivers), which
+compiles and caches every kernel it calls. The autopilot's kernels (SMC, allocation, guidance, the
+swarm's entropy) are left to the batch host, which compiles them on its first run.
 Then it writes the stamp, named after a fingerprint of the kernels' sources and of numba's
 version: a change to either makes the stamp stale.
 """
@@ -27,7 +30,7 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-KERNEL_PACKAGES = ("sim_bridge", "autopilot", "swarm")  # every module with a numba kernel is here
+KERNEL_PACKAGES = ("sim_bridge", "autopilot", "swarm")  # every module with a numba kernel, and trim
 
 
 def fingerprint() -> str:
@@ -60,12 +63,13 @@ def is_warm() -> bool:
 
 
 def warm_up() -> float:
-    """Compile (or load) every kernel the live processes use; returns the seconds it took."""
+    """Compile (or load) every kernel the world server uses and the trim table the autopilots load;
+    returns the seconds it took."""
     import numpy as np
 
-    from autopilot.core import Autopilot, InnerLoop, Measurement
     from autopilot.trim import cache_path, load_trim_table
-    from sim_bridge.noamay import noamay_params
+    from sim_bridge.kinematic import CMD_AIRSPEED_MPS
+    from sim_bridge.noamay import U_THRUST, noamay_params
     from sim_bridge.turbulence import TurbulenceSeverity, w20_for
     from sim_bridge.world import (
         PARALLEL_MIN_AIRSHIPS,
@@ -74,30 +78,25 @@ def warm_up() -> float:
         World,
         WorldConfig,
     )
-    from swarm.entropy import hierarchic_social_entropy
 
     started = time.monotonic()
     params = noamay_params()
-    table = load_trim_table(params)
-    for model, inner in (
-        (AirshipModel.SIX_DOF, InnerLoop.SMC),
-        (AirshipModel.KINEMATIC, InnerLoop.KINEMATIC),
-    ):
+    load_trim_table(params)
+    for model in (AirshipModel.SIX_DOF, AirshipModel.KINEMATIC):
         for n in (1, PARALLEL_MIN_AIRSHIPS):
             starts = tuple(AirshipStart((0.0, 60.0 * k, -150.0), 0.0, 5.0) for k in range(n))
             world = World(WorldConfig(starts=starts, model=model, mean_wind_ned_mps=(0.0, 3.0, 0.0),
                                       w20_mps=w20_for(TurbulenceSeverity.LIGHT), seed=0))  # fmt: skip
-            autopilot = Autopilot(params, table, None, inner)
+            u = np.zeros(world.U_cmd.shape[1])  # cruise: four thrusts of 5 N, or 5 m/s airspeed
+            if model is AirshipModel.SIX_DOF:
+                u[U_THRUST] = 5.0
+            else:
+                u[CMD_AIRSPEED_MPS] = 5.0
             for frame in range(3):
-                out = autopilot.update(Measurement.from_sensors(world.sensors(0)), 0.1)
-                if out.command is not None:
-                    u = out.command.to_array()
-                else:
-                    u = np.asarray(out.kinematic_command, dtype=float)
+                world.sensors(0)
                 for i in range(n):
                     world.command(i, u)
                 world.step(10 if frame else 1)
-    hierarchic_social_entropy(np.random.default_rng(0).normal(size=(7, 3)) * 50.0)
     stamp = stamp_path()
     try:
         stamp.parent.mkdir(parents=True, exist_ok=True)
