@@ -657,6 +657,10 @@ class MavlinkEndpoint:
             return
         self._heartbeat_wall_s = self.clock()
         self._send_all(Outcome((self.telemetry.heartbeat(self._last_m, autopilot),)))
+        # The sim's next heartbeat is an interval after this one: at real time, a frame that came
+        # a little late would otherwise send this one and the sim's a few frames apart, and a
+        # ground station would count 1.2 Hz from a loaded machine.
+        self.schedule.restart(mavlink.MAVLINK_MSG_ID_HEARTBEAT, self._last_m.t_s)
 
     def send_event(self, severity: int, text: str, kind: str = "", seq: int = -1) -> None:
         """An autopilot event as STATUSTEXT (and MISSION_ITEM_REACHED for a reached item)."""

@@ -98,6 +98,12 @@ class TelemetrySchedule:
             self.intervals_s[msg_id] = interval_us * 1e-6
         self._next_s.pop(msg_id, None)
 
+    def restart(self, msg_id: int, sent_s: float) -> None:
+        """``msg_id`` went out at sim time ``sent_s`` outside the schedule: next due an interval on."""
+        interval = self.intervals_s.get(msg_id, -1.0)
+        if interval > 0:
+            self._next_s[msg_id] = sent_s + interval - 1e-9
+
     def due(self, now_s: float) -> list[int]:
         out = []
         for msg_id, interval in self.intervals_s.items():

@@ -287,6 +287,26 @@ def test_a_failed_thruster_shows_in_sys_status_health(rig):
     assert not status.onboard_control_sensors_health & motors
 
 
+def test_a_late_frame_at_real_time_costs_no_second_heartbeat(rig):
+    """At real time a frame a little late lets the wall-clock heartbeat go first; the sim's is
+    then due an interval after it, not a few frames later (1 Hz stays 1 Hz on a loaded machine)."""
+    clock, gcs, endpoint, ap, _ = rig
+    endpoint.send_telemetry(AT_REST, ap)  # sim 0 s: every stream due, a heartbeat among them
+    assert len(of_type(gcs.received(), "HEARTBEAT")) == 1
+    clock.t += 1.05  # the frame of sim 1.0 s is 50 ms late: the wall clock's heartbeat goes
+    endpoint.send_telemetry(replace(AT_REST, t_s=0.9), ap)
+    endpoint.heartbeat_if_quiet(ap)
+    assert len(of_type(gcs.received(), "HEARTBEAT")) == 1
+    for k in range(10, 19):  # sim 1.0 to 1.8 s, at real time: no heartbeat so soon after that one
+        clock.t += 0.1
+        endpoint.send_telemetry(replace(AT_REST, t_s=k / 10), ap)
+        endpoint.heartbeat_if_quiet(ap)
+    assert of_type(gcs.received(), "HEARTBEAT") == []
+    clock.t += 0.1
+    endpoint.send_telemetry(replace(AT_REST, t_s=1.9), ap)  # an interval after the last one
+    assert len(of_type(gcs.received(), "HEARTBEAT")) == 1
+
+
 def test_a_heartbeat_goes_out_every_wall_second_when_the_sim_is_slow(rig):
     clock, gcs, endpoint, ap, _ = rig
     m = AT_REST
