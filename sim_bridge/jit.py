@@ -7,9 +7,9 @@ Every kernel is written once, in the subset of Python that numba compiles, and d
 which step thousands of frames a second, run machine code. When it is off, ``njit`` returns the
 function itself and ``prange`` is ``range``: the same code runs as plain Python on numpy, and numba
 is never imported. That is the live autopilot's way: it runs one airship at 10 Hz, where the plain
-path takes well under a millisecond a step, and without numba the process starts at once (no JIT,
+path takes about 0.4 ms a step (SMC and guidance), and without numba the process starts at once (no JIT,
 no compile cache to warm, nothing to go stale) in a third of the memory (``import numba`` alone is
-about 80 MB resident, numpy 15 MB). docs/architecture.md has the figures.
+about 65 MiB resident). docs/installation.md has the figures.
 
 Which way a process goes is decided once, the first time a kernel module asks (an ``njit`` or a
 ``prange``):
