@@ -27,7 +27,8 @@ def free_udp_range(n: int, start: int = 20000, stop: int = 60000, step: int = 97
     for base in range(start, stop - n - max(offsets), step):
         socks = []
         try:
-            for port in (base + off + k for off in offsets for k in range(n)):
+            # a set: past 40 airships the API ports and the autopilots' ends overlap
+            for port in sorted({base + off + k for off in offsets for k in range(n)}):
                 s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
                 socks.append(s)
                 s.bind(("127.0.0.1", port))
