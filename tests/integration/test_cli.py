@@ -21,6 +21,7 @@ from pathlib import Path
 import pytest
 
 from airswarm.cli import main
+from bench import live as bench_live
 
 ROOT = Path(__file__).resolve().parents[2]
 REQUIRED_COLUMNS = {
@@ -104,7 +105,7 @@ def test_bench_json_prints_every_documented_figure_and_they_are_sane():
     assert r.returncode == 0, r.stderr
     figures = json.loads(r.stdout)
     # --quick leaves out only the fleet sweep; every other figure is the README's, and vice versa
-    assert set(figures) == _documented_figures() - {"max_airships_realtime"}, figures
+    assert set(figures) == _documented_figures() - set(bench_live.FULL_ONLY_FIGURES), figures
     assert all(math.isfinite(v) and v > 0.0 for v in figures.values()), figures
     # a world of 100 airships costs more per sim second than one of 7 (on at most two cores)
     assert figures["world_rtf_6dof_100"] < figures["world_rtf_6dof_7"] / 2.0, figures
@@ -113,3 +114,4 @@ def test_bench_json_prints_every_documented_figure_and_they_are_sane():
     # an autopilot at real time uses a fraction of one core, and answers a command in under 1 s
     assert figures["autopilot_cpu_pct_realtime"] < 100.0, figures
     assert figures["command_rtt_ms"] < 1000.0, figures
+    assert figures["autopilot_rss_mb"] < 100.0, figures  # 209 MiB when autopilots loaded numba
