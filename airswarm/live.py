@@ -22,11 +22,14 @@ import signal
 import sys
 import threading
 import time
+from typing import TYPE_CHECKING
 
-from airswarm.scenario import Scenario, ScenarioError, load_scenario
 from autopilot.mavlink.geo import Home
-from autopilot.params import PARAM_DEFS
+from sim_bridge import jit
 from sim_bridge.param_schema import SchemaError
+
+if TYPE_CHECKING:  # imported where used: an autopilot picks its kernels' mode first (main)
+    from airswarm.scenario import Scenario
 
 DEFAULT_WORLD_ID = "default"
 ROUTER_LISTEN = "tcp/0.0.0.0:7460"  # a router's default: every interface (7447 is the world's)
@@ -53,6 +56,8 @@ def _stop_on_signals(stop) -> None:
 def _load(path: str | None) -> Scenario | None:
     if path is None:
         return None
+    from airswarm.scenario import ScenarioError, load_scenario
+
     try:
         return load_scenario(path)
     except ScenarioError as e:
@@ -103,7 +108,7 @@ def autopilot_main(args: argparse.Namespace) -> int:
 
     from autopilot.core import Autopilot, InnerLoop
     from autopilot.node import AutopilotNode, TargetFeed, kill_this_process
-    from autopilot.params import AutopilotParams
+    from autopilot.params import PARAM_DEFS, AutopilotParams
     from autopilot.stack import AirshipStack
     from autopilot.trim import load_trim_table
     from sim_bridge.noamay import noamay_params
@@ -383,6 +388,8 @@ def _stack_plan(args: argparse.Namespace, scenario: Scenario | None):
                 f"only the batch host plays (airswarm run); an autopilot cannot")  # fmt: skip
     if args.lockstep_swarm and not scenario.controller.is_swarm:
         _refuse("--lockstep-swarm needs a swarm scenario")
+    from airswarm.scenario import ScenarioError
+
     try:
         return scenario.stack_plan(args.sysid, ground_start=args.ground_start)
     except ScenarioError as e:
@@ -593,6 +600,8 @@ def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     die_with_parent()
     args = build_parser().parse_args(join_negative_values(argv))
+    if args.role == "autopilot":  # one airship at 10 Hz: plain Python, no numba (sim_bridge/jit.py)
+        jit.prefer(False)
     return args.func(args)
 
 

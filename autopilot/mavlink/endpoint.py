@@ -737,6 +737,10 @@ class MavlinkEndpoint:
             return
         self._heartbeat_wall_s = self.clock()
         self._send_all(Outcome((self.telemetry.heartbeat(self._last_m, autopilot),)))
+        # The sim's next heartbeat is an interval after this one: at real time, a frame that came
+        # a little late would otherwise send this one and the sim's a few frames apart, and a
+        # ground station would count 1.2 Hz from a loaded machine.
+        self.schedule.restart(mavlink.MAVLINK_MSG_ID_HEARTBEAT, self._last_m.t_s)
 
     def _open_ulog(self, t_us: int) -> None:
         """This run's ULog file in ``log_dir``: named by the UTC time it begins (as PX4 names its
