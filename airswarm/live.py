@@ -215,10 +215,24 @@ DUPLICATE_WINDOW_S = 1.0  # how long a starting autopilot looks for another of i
 READY_EVENT = "ready"  # the autopilot's line on stdout once it flies and answers MAVLink
 
 
+def release_freed_memory() -> None:
+    """Give the C heap's free memory back to the system (glibc's malloc_trim). Start-up (the trim
+    table, the parameter metadata, the first frames) leaves about 17 MiB freed but kept in the
+    heap of a process that then stays small: measured 77 MiB resident before, 59 MiB after, in an
+    autopilot at real time. Nothing where the C library is not glibc."""
+    if not sys.platform.startswith("linux"):
+        return
+    import ctypes
+
+    with contextlib.suppress(OSError, AttributeError):  # musl and others: no malloc_trim
+        ctypes.CDLL("libc.so.6").malloc_trim(0)
+
+
 def _say_ready(sysid: int, endpoint) -> None:
     """One JSON line on stdout: this airship has its first frame answered and MAVLink polled.
 
     ``airswarm up`` waits for it, then asks the airship over MAVLink before it reports it up."""
+    release_freed_memory()
     local = endpoint.links[0].local
     print(json.dumps({"event": READY_EVENT, "sysid": sysid, "mavlink_local": [local[0], local[1]]}),
           flush=True)  # fmt: skip
