@@ -22,11 +22,13 @@ version: a change to either makes the stamp stale.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import hashlib
 import importlib.metadata
 import os
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -108,13 +110,48 @@ def warm_up() -> float:
     return time.monotonic() - started
 
 
+BATCH_SCENARIOS = ("waypoint_route.toml", "paper/boids_waypoint.toml", "paper/rpso_target.toml")
+
+
+def batch_stamp_path() -> Path:
+    return stamp_path().with_name(stamp_path().name.replace("kernels", "batch"))
+
+
+def warm_up_batch() -> float:
+    """Compile the batch host's own kernels too (the sliding-mode loop, allocation, guidance, the
+    swarms' entropy and RPSO), by flying a second of a scenario of each kind: what the test suite
+    and a first ``airswarm run`` would otherwise compile while they run."""
+    from airswarm.batch import run_scenario
+    from airswarm.scenario import load_scenario
+
+    started = time.monotonic()
+    for name in BATCH_SCENARIOS:
+        scenario = load_scenario(ROOT / "scenarios" / name)
+        run_scenario(replace(scenario, duration_s=1.0), progress=False)
+    with contextlib.suppress(OSError):  # read-only: the next run warms up again, which works
+        batch_stamp_path().write_text("batch\n", encoding="utf-8")
+    return time.monotonic() - started
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m airswarm.warmup", description=__doc__.split("\n\n")[0]
     )
     parser.add_argument("--if-cold", action="store_true", help="do nothing if the stamp is current")
     parser.add_argument("--quiet", action="store_true", help="no line when done")
+    parser.add_argument("--batch", action="store_true",
+                        help="also the batch host's kernels (the autopilot's, compiled), as the "
+                        "test suite and airswarm run use them")  # fmt: skip
     args = parser.parse_args(argv)
+    if args.batch and not (args.if_cold and is_warm() and batch_stamp_path().exists()):
+        if not args.quiet:
+            print("airswarm: compiling the batch host's kernels once", file=sys.stderr, flush=True)
+        if not is_warm():
+            warm_up()
+        took = warm_up_batch()
+        if not args.quiet:
+            print(f"airswarm: batch kernels ready in {took:.0f} s", file=sys.stderr, flush=True)
+        return 0
     if args.if_cold and is_warm():
         return 0
     if not args.quiet:

@@ -6,6 +6,8 @@ set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 source "$root/scripts/setup.sh"
 cd "$root"
+# the batch host's compiled kernels too, once (the tests fly it; airswarm/warmup.py)
+.venv/bin/python -m airswarm.warmup --if-cold --batch
 .venv/bin/ruff check .
 .venv/bin/ruff format --check .
 .venv/bin/python -m pytest "$@"
