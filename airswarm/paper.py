@@ -24,6 +24,10 @@ import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
+# --turbulence: airswarm/scenario.py's TURBULENCE_CHOICES but none (kept here, not imported, so
+# that the command line starts without loading the world; a test keeps the two the same)
+TURBULENCE_LEVELS = ("mean_wind", "light", "moderate", "severe")
+
 
 def _paper_scenarios() -> Path:
     """scenarios/paper of the source tree this package runs from, else of the working folder (an
@@ -86,13 +90,20 @@ def parse_seeds(text: str) -> tuple[int, ...]:
     return tuple(seeds)
 
 
-def run_experiment(path: str, out_dir: str, seed: int | None) -> dict:
-    """One scenario, in this process; returns its metrics (as written to metrics.json)."""
+def run_experiment(
+    path: str, out_dir: str, seed: int | None, turbulence: str | None = None
+) -> dict:
+    """One scenario, in this process; returns its metrics (as written to metrics.json).
+
+    ``turbulence``: fly it at this level instead of its own (airswarm/scenario.py,
+    TURBULENCE_CHOICES: ``mean_wind`` or a MIL-F-8785C preset)."""
     from airswarm.batch import run_scenario
     from airswarm.report import write_outputs
     from airswarm.scenario import load_scenario
 
     scenario = load_scenario(path)
+    if turbulence is not None:
+        scenario = scenario.with_turbulence(turbulence)
     result = run_scenario(scenario, seed=seed, progress=False)
     metrics = write_outputs(result, Path(out_dir))
     metrics["wall_s"] = result.wall_s
@@ -101,7 +112,8 @@ def run_experiment(path: str, out_dir: str, seed: int | None) -> dict:
 
 def run_paper(out: Path, seed: int | None = None, jobs: int | None = None, log=sys.stderr,
               folder: Path = PAPER_SCENARIOS, *, seeds: tuple[int, ...] | None = None,
-              beyond: Path | None = None, only: frozenset[str] | None = None) -> dict:  # fmt: skip
+              beyond: Path | None = None, only: frozenset[str] | None = None,
+              turbulence: str | None = None) -> dict:  # fmt: skip
     """Run every experiment (the scenarios in ``folder``), write the tables; returns ours.
 
     ``seeds``: every experiment at each of these seeds, the tables giving the means over them
@@ -109,7 +121,9 @@ def run_paper(out: Path, seed: int | None = None, jobs: int | None = None, log=s
     scenario's own. ``beyond``: a folder of more experiments (scenarios/beyond/), flown the same
     way and tabled apart in ``beyond_table.json`` and the Markdown's last section. ``only``: the
     names of the experiments to fly (``formation_waypoint``, ``boids_target_6dof``, ...), the
-    tables then holding just those; an unknown name is a ``FileNotFoundError``.
+    tables then holding just those; an unknown name is a ``FileNotFoundError``. ``turbulence``:
+    every experiment at this level instead of its own (``mean_wind``, ``moderate``, ...); the
+    Markdown names the level each experiment flew at.
     """
     out.mkdir(parents=True, exist_ok=True)
     paths = {f"{c}_{t}": scenario_path(c, t, folder) for c, t in EXPERIMENTS}
@@ -133,7 +147,7 @@ def run_paper(out: Path, seed: int | None = None, jobs: int | None = None, log=s
     with ProcessPoolExecutor(max_workers=jobs) as pool:
         futures = {
             pool.submit(run_experiment, str(path), str(out / name / f"seed_{k}" if seeds
-                        else out / name), k): name
+                        else out / name), k, turbulence): name
             for name, path, k in todo
         }  # fmt: skip
         for done, future in enumerate(as_completed(futures), start=1):
@@ -163,6 +177,18 @@ def run_paper(out: Path, seed: int | None = None, jobs: int | None = None, log=s
     return table
 
 
+def _closest_m(runs: list[dict]) -> float | None:
+    """The closest approach of two hull centres over the runs (each run's metrics.json
+    ``min_separation_m``, computed from the logged positions), m; None for one airship."""
+    seps = [m["min_separation_m"] for m in runs if m.get("min_separation_m") is not None]
+    return min(seps) if seps else None
+
+
+def _levels(metrics: dict[str, list[dict]]) -> list[str]:
+    """The turbulence levels the runs flew at, each once, as their reports name them."""
+    return sorted({m["turbulence"] for runs in metrics.values() for m in runs})
+
+
 def _stats(runs: list[dict], role: str) -> dict[str, float]:
     """One role over the runs: the means of the runs' mean and std, the range of the means."""
     means = [m["errors_m"][role]["mean"] for m in runs]
@@ -180,7 +206,8 @@ def _roles(runs: list[dict], controller: str) -> list[str]:
 
 
 def _ours(runs: list[dict], controller: str) -> dict[str, dict[str, float]]:
-    return {r: _stats(runs, r) for r in _roles(runs, controller)}
+    closest = _closest_m(runs)
+    return {r: _stats(runs, r) | {"closest_approach_m": closest} for r in _roles(runs, controller)}
 
 
 def _beyond(runs: list[dict]) -> dict:
@@ -211,8 +238,12 @@ def _markdown(table: dict, metrics: dict, seed: int | None, seeds: tuple[int, ..
         "swarm centre's distance off the route or to the target (Boids, RPSO). Paper: Table I (mean)",
         f"and Table II (std) of Artaxo et al. Ours: {runs}",
         "",
-        "| controller | task | role | airships | model | ours mean | ours std | paper mean | paper std |",
-        "|---|---|---|---|---|---|---|---|---|",
+        f"Turbulence: {'; '.join(_levels(metrics))}. Closest approach: the least distance between",
+        "two hull centres over the experiment's runs (10 m hulls; the separation layer keeps 15 m).",
+        "",
+        "| controller | task | role | airships | model | ours mean | ours std | paper mean | paper std "
+        "| closest approach [m] |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for c, tasks in table.items():
         for t, roles in tasks.items():
@@ -220,8 +251,10 @@ def _markdown(table: dict, metrics: dict, seed: int | None, seeds: tuple[int, ..
             for role, ours in roles.items():
                 paper = PAPER_TABLE[c][t].get(role)
                 pm, ps = (f"{paper['mean']:.2f}", f"{paper['std']:.2f}") if paper else ("-", "-")
+                closest = ours.get("closest_approach_m")
                 lines.append(f"| {c} | {t} | {role} | {m['airships']} | {m['model']} | "
-                             f"{_cells(ours)} | {pm} | {ps} |")  # fmt: skip
+                             f"{_cells(ours)} | {pm} | {ps} | "
+                             f"{'-' if closest is None else f'{closest:.1f}'} |")  # fmt: skip
     lines += ["", "## Runs", "", "| experiment | seed | duration [s] | wall [s] | min separation [m] | "
               "swarm entropy, Balch [m] |", "|---|---|---|---|---|---|"]  # fmt: skip
     for name, runs in sorted(metrics.items()):
@@ -277,6 +310,10 @@ def add_parser(sub) -> None:
                    help="also the experiments of scenarios/beyond/ (the paper's setups taken further)")  # fmt: skip
     p.add_argument("--only", default=None, metavar="NAMES",
                    help="just these experiments, comma-separated (e.g. boids_target,formation_waypoint)")  # fmt: skip
+    p.add_argument("--turbulence", default=None, choices=TURBULENCE_LEVELS,
+                   help="fly every experiment at this turbulence level instead of its own "
+                   "(mean_wind: W20 from the mean wind; light, moderate, severe: MIL-F-8785C's "
+                   "presets, moderate being W20 = 15.4 m/s)")  # fmt: skip
     p.add_argument("--jobs", type=int, default=None, help="processes (default: one per core)")
     p.set_defaults(func=_cmd_paper)
 
@@ -286,20 +323,22 @@ def _cmd_paper(args) -> int:
         seeds = parse_seeds(args.seeds) if args.seeds else None
         only = frozenset(n.strip() for n in args.only.split(",")) if args.only else None
         table = run_paper(Path(args.out), args.seed, args.jobs, seeds=seeds, only=only,
-                          beyond=BEYOND_SCENARIOS if args.beyond else None)  # fmt: skip
+                          beyond=BEYOND_SCENARIOS if args.beyond else None,
+                          turbulence=args.turbulence)  # fmt: skip
     except (FileNotFoundError, SeedsError) as e:
         print(f"airswarm paper: {e}", file=sys.stderr)
         return 2
     if table:
-        print(f"{'controller':10s} {'task':9s} {'role':13s} {'ours':>14s} {'paper':>14s}")
+        print(f"{'controller':10s} {'task':9s} {'role':13s} {'ours':>14s} {'paper':>14s} "
+              f"{'closest [m]':>11s}")  # fmt: skip
     for c, tasks in table.items():
         for t, roles in tasks.items():
             for role, ours in roles.items():
                 paper = PAPER_TABLE[c][t].get(role)
                 p = f"{paper['mean']:6.2f} / {paper['std']:5.2f}" if paper else "-"
-                print(
-                    f"{c:10s} {t:9s} {role:13s} {ours['mean']:6.2f} / {ours['std']:5.2f} {p:>14s}"
-                )
+                closest = ours.get("closest_approach_m")
+                print(f"{c:10s} {t:9s} {role:13s} {ours['mean']:6.2f} / {ours['std']:5.2f} "
+                      f"{p:>14s} {'-' if closest is None else f'{closest:11.1f}'}")  # fmt: skip
     beyond = Path(args.out) / "beyond_table.json"
     if args.beyond and beyond.is_file():
         print(f"beyond the paper: {'experiment':24s} {'role':13s} {'ours':>14s}")

@@ -20,7 +20,12 @@ from autopilot.mission import MissionCommand, MissionItem
 from autopilot.params import PARAM_DEFS
 from sim_bridge import targets as tg
 from sim_bridge.noamay import noamay_params
-from sim_bridge.turbulence import TurbulenceSeverity, w20_for
+from sim_bridge.turbulence import (
+    OPEN_TERRAIN_ROUGHNESS_M,
+    TurbulenceSeverity,
+    w20_for,
+    w20_from_mean_wind,
+)
 from sim_bridge.wind import WindFromDirection
 from sim_bridge.world import AirshipModel, AirshipStart, WorldConfig
 
@@ -86,10 +91,42 @@ HOME_FIELDS = (
         "alt_amsl_m", float, 600.0, -400.0, 9000.0, "m", "home ground altitude above mean sea level"
     ),
 )
+# [wind] turbulence = "mean_wind": W20 from the mean wind's log profile (sim_bridge/turbulence.py,
+# w20_from_mean_wind); the other choices are MIL-F-8785C's presets, explicit intensities.
+MEAN_WIND_TURBULENCE = "mean_wind"
+TURBULENCE_CHOICES = (
+    "none",
+    MEAN_WIND_TURBULENCE,
+    *(s.name.lower() for s in TurbulenceSeverity if s is not TurbulenceSeverity.NONE),
+)
 WIND_FIELDS = (
-    Field("speed_mps", float, 0.0, 0.0, 30.0, "m/s", "mean wind speed"),
+    Field("speed_mps", float, 0.0, 0.0, 30.0, "m/s", "mean wind speed, at height_m"),
     Field("from_deg", float, 0.0, 0.0, 360.0, "deg", "direction the mean wind blows from"),
-    Field("turbulence", str, "none", choices=tuple(s.name.lower() for s in TurbulenceSeverity)),
+    Field(
+        "height_m",
+        float,
+        -1.0,
+        -1.0,
+        3000.0,
+        "m",
+        "height above ground speed_mps is given at; -1: the airships' mean start height",
+    ),
+    Field(
+        "roughness_m",
+        float,
+        OPEN_TERRAIN_ROUGHNESS_M,
+        1e-4,
+        2.0,
+        "m",
+        "terrain roughness length z0 of the log profile (0.03: open grassland)",
+    ),
+    Field(
+        "turbulence",
+        str,
+        "none",
+        choices=TURBULENCE_CHOICES,
+        description="mean_wind: W20 from the mean wind; light | moderate | severe: the presets",
+    ),
     Field(
         "w20_mps", float, -1.0, -1.0, 40.0, "m/s", "MIL-F-8785C W20; overrides turbulence if >= 0"
     ),
@@ -283,7 +320,7 @@ class Scenario:
     home: Home
     mean_wind_ned_mps: tuple[float, float, float]
     w20_mps: float
-    turbulence_label: str
+    turbulence_label: str  # the level, as every report and table names it
     turbulence_v_min_mps: float
     airships: tuple[AirshipSpec, ...]
     targets: tuple[tg.TargetPlan, ...]
@@ -293,6 +330,17 @@ class Scenario:
     mission: tuple[MissionItem, ...] = ()
     autopilot_params: tuple[tuple[str, float], ...] = ()  # overrides of the parameter schema
     faults: tuple[Fault, ...] = ()
+    wind_height_m: float = 100.0  # the height above ground the mean wind is given at
+    wind_roughness_m: float = OPEN_TERRAIN_ROUGHNESS_M
+
+    def with_turbulence(self, level: str) -> Scenario:
+        """This scenario at another turbulence level: one of TURBULENCE_CHOICES (mean_wind takes
+        W20 from this scenario's own mean wind). ValueError for any other."""
+        w20, label = turbulence_level(
+            level, math.hypot(*self.mean_wind_ned_mps[:2]), self.wind_height_m,
+            self.wind_roughness_m,
+        )  # fmt: skip
+        return replace(self, w20_mps=w20, turbulence_label=label)
 
     def failure_schedule(self, sysid: int) -> fi.FailureSchedule:
         """Airship sysid's injected failures (every [[fault]] of it but kill), at sim times."""
@@ -350,12 +398,6 @@ def _parse(raw: dict[str, Any], path: str) -> Scenario:
     mean_wind = WindFromDirection(wind["speed_mps"], wind["from_deg"]).wind_ned(
         0.0, (0.0, 0.0, 0.0)
     )
-    if wind["w20_mps"] >= 0.0:
-        w20, label = wind["w20_mps"], f"W20 = {wind['w20_mps']:g} m/s"
-    else:
-        severity = TurbulenceSeverity[wind["turbulence"].upper()]
-        w20, label = w20_for(severity), severity.name.lower()
-
     raw_airships = raw.get("airship")
     if not isinstance(raw_airships, list) or not raw_airships:
         raise SchemaError("airship", "at least one [[airship]] table is needed")
@@ -399,6 +441,16 @@ def _parse(raw: dict[str, Any], path: str) -> Scenario:
     for k, entry in enumerate(raw_targets):
         targets.append(_parse_target(entry, f"target[{k}]"))
 
+    wind_height_m = wind["height_m"]
+    if wind_height_m < 0.0:
+        wind_height_m = sum(-a.start.p_ned_m[2] for a in airships) / len(airships)
+    if wind["w20_mps"] >= 0.0:
+        w20, label = wind["w20_mps"], f"W20 = {wind['w20_mps']:g} m/s (set)"
+    else:
+        w20, label = turbulence_level(
+            wind["turbulence"], wind["speed_mps"], wind_height_m, wind["roughness_m"]
+        )
+
     mission = _parse_mission(raw.get("mission", []))
     autopilot_params = _parse_autopilot_params(raw.get("autopilot", {}))
     controller = Controller(sc["controller"])
@@ -437,7 +489,35 @@ def _parse(raw: dict[str, Any], path: str) -> Scenario:
         turbulence_v_min_mps=wind["v_min_mps"],
         airships=tuple(airships),
         targets=tuple(targets),
+        wind_height_m=wind_height_m,
+        wind_roughness_m=wind["roughness_m"],
     )
+
+
+def turbulence_level(
+    level: str, speed_mps: float, height_m: float, roughness_m: float = OPEN_TERRAIN_ROUGHNESS_M
+) -> tuple[float, str]:
+    """(W20 in m/s, the level's name for reports) of a turbulence level (TURBULENCE_CHOICES).
+
+    ``mean_wind`` takes W20 down the log profile from a mean wind of speed_mps at height_m
+    (sim_bridge/turbulence.py, w20_from_mean_wind); the presets are MIL-F-8785C's W20 of 15, 30
+    and 45 kt, whatever the mean wind. ValueError for an unknown level.
+    """
+    if level == MEAN_WIND_TURBULENCE:
+        w20 = w20_from_mean_wind(speed_mps, max(height_m, 0.0), roughness_m)
+        return w20, (
+            f"mean_wind (W20 = {w20:.2f} m/s from {speed_mps:g} m/s at {height_m:.0f} m, "
+            f"z0 = {roughness_m:g} m)"
+        )
+    if level not in TURBULENCE_CHOICES:
+        raise ValueError(
+            f"turbulence must be one of {', '.join(TURBULENCE_CHOICES)}, got {level!r}"
+        )
+    severity = TurbulenceSeverity[level.upper()]
+    w20 = w20_for(severity)
+    if severity is TurbulenceSeverity.NONE:
+        return w20, "none"
+    return w20, f"{severity.name.lower()} (W20 = {w20:.1f} m/s, MIL-F-8785C preset)"
 
 
 def _swarm_role(controller: Controller, sysid: int) -> str:

@@ -161,6 +161,40 @@ def w20_for(severity: TurbulenceSeverity) -> float:
     return _W20_KT[TurbulenceSeverity(severity)] * KT_TO_MPS
 
 
+W20_HEIGHT_M = 20.0 * FT_TO_M  # m; 6.096, the height W20 is measured at (MIL-F-8785C §3.7.2.3)
+# m; aerodynamic roughness length of open flat terrain, grass with isolated obstacles (class "open"
+# of the Davenport-Wieringa classification, WMO-No. 8, Part I, ch. 5, annex): the same default as
+# sim_bridge.wind.LogProfileWind. MIL-F-8785C's own mean-wind profile (the one its wind-shear model
+# uses, u = W20 ln(h / z0) / ln(20 ft / z0)) takes z0 = 0.15 ft = 0.046 m for terminal flight
+# phases, which gives a W20 3 % lower at 150 m.
+OPEN_TERRAIN_ROUGHNESS_M = 0.03
+
+
+def w20_from_mean_wind(
+    speed_mps: float, height_m: float, roughness_m: float = OPEN_TERRAIN_ROUGHNESS_M
+) -> float:
+    """W20 in m/s of a mean wind of ``speed_mps`` blowing at ``height_m`` above ground.
+
+    The neutral surface-layer log profile u(h) = u* / kappa ln(h / z0), taken down from height_m
+    to 20 ft: ``W20 = speed ln(6.096 m / z0) / ln(height_m / z0)``. This is what ties the Dryden
+    intensities to the scenario's own wind: a 3 m/s wind at 150 m over open ground (z0 = 0.03 m)
+    gives W20 = 3 x ln(203.2) / ln(5000) = 1.87 m/s, hence sigma_w = 0.19 m/s and sigma_u =
+    0.23 m/s at 150 m, 0.08 of the mean wind there (the presets' "moderate", W20 = 15.4 m/s,
+    gives sigma_u = 1.9 m/s, 0.64 of it). A height below 20 ft counts as 20 ft (W20 is then the
+    wind given): the log profile would only extrapolate upward from a wind measured too low.
+    """
+    for name, value in (("speed_mps", speed_mps), ("height_m", height_m),
+                        ("roughness_m", roughness_m)):  # fmt: skip
+        if not math.isfinite(value):
+            raise ValueError(f"{name} must be finite, got {value}")
+    if speed_mps < 0.0:
+        raise ValueError(f"speed_mps must be >= 0, got {speed_mps}")
+    if not 0.0 < roughness_m < W20_HEIGHT_M:
+        raise ValueError(f"roughness_m must be in (0, {W20_HEIGHT_M:g}) m, got {roughness_m}")
+    height_m = max(height_m, W20_HEIGHT_M)
+    return speed_mps * math.log(W20_HEIGHT_M / roughness_m) / math.log(height_m / roughness_m)
+
+
 @_jit
 def turbulence_scales(
     altitude_m: float, w20_mps: float

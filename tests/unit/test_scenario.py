@@ -53,13 +53,39 @@ def test_a_good_file_loads_with_units_converted(tmp_path):
     assert s.airships[0].start.p_ned_m == (1.0, 0.0, -100.0)
 
 
+def test_turbulence_from_the_mean_wind_takes_w20_down_the_log_profile(tmp_path):
+    text = GOOD.replace('turbulence = "light"', 'turbulence = "mean_wind"')
+    s = load_scenario(_write(tmp_path, text.replace("[[airship]]", "[[airship]]\nalt_m = 150.0")))
+    # 3 m/s at the airship's 150 m over open ground (z0 = 0.03 m): 3 ln(203.2) / ln(5000)
+    assert s.wind_height_m == 150.0
+    assert s.w20_mps == pytest.approx(1.871811, rel=1e-6)
+    assert s.turbulence_label.startswith("mean_wind (W20 = 1.87 m/s from 3 m/s at 150 m")
+    # the old level stays reachable, named as such, and so does the derived one from a preset
+    moderate = s.with_turbulence("moderate")
+    assert moderate.w20_mps == pytest.approx(30 * 1852 / 3600)
+    assert moderate.turbulence_label == "moderate (W20 = 15.4 m/s, MIL-F-8785C preset)"
+    assert moderate.with_turbulence("mean_wind").w20_mps == s.w20_mps
+    with pytest.raises(ValueError, match="turbulence must be one of"):
+        s.with_turbulence("gale")
+    rough = load_scenario(_write(tmp_path, text.replace(
+        "[wind]", "[wind]\nheight_m = 150.0\nroughness_m = 0.3")))  # fmt: skip
+    assert rough.w20_mps == pytest.approx(3 * math.log(6.096 / 0.3) / math.log(500.0), rel=1e-9)
+
+
+def test_paper_turbulence_levels_are_the_scenarios():
+    from airswarm.paper import TURBULENCE_LEVELS
+    from airswarm.scenario import TURBULENCE_CHOICES
+
+    assert tuple(c for c in TURBULENCE_CHOICES if c != "none") == TURBULENCE_LEVELS
+
+
 BROKEN = [
     ("duration_s = 10.0", "duration_s = -1.0", "scenario.duration_s: -1 is outside [0.1, 86400] s"),
     ('name = "t"', "", "scenario.name: missing"),
     (
         'turbulence = "light"',
         'turbulence = "gale"',
-        "wind.turbulence: expected one of none, light, moderate, severe",
+        "wind.turbulence: expected one of none, mean_wind, light, moderate, severe",
     ),
     (
         "thrust_n = [1.0, 2.0, 3.0, 4.0]",

@@ -24,6 +24,7 @@ from sim_bridge.turbulence import (
     dryden_step_many,
     turbulence_scales,
     w20_for,
+    w20_from_mean_wind,
 )
 
 W20_MODERATE_MPS = 30.0 * KT_TO_MPS  # 15.4333 m/s
@@ -170,6 +171,52 @@ def test_w20_presets_in_mps():
     assert w20_for(TurbulenceSeverity.MODERATE) == pytest.approx(30 * 0.514444, rel=1e-6)
     assert w20_for(TurbulenceSeverity.SEVERE) == pytest.approx(45 * 0.514444, rel=1e-6)
     assert w20_for(TurbulenceSeverity("moderate")) == w20_for(TurbulenceSeverity.MODERATE)
+
+
+def test_w20_from_a_3_mps_wind_at_150_m_is_the_hand_computed_one():
+    # ln(6.096 / 0.03) = ln(203.2) = 5.314191; ln(150 / 0.03) = ln(5000) = 8.517193;
+    # W20 = 3 x 5.314191 / 8.517193 = 1.871811 m/s (3.64 kt, below the light preset's 15 kt)
+    assert w20_from_mean_wind(3.0, 150.0, 0.03) == pytest.approx(1.871811, rel=1e-6)
+    # the default roughness is open grassland, 0.03 m
+    assert w20_from_mean_wind(3.0, 150.0) == w20_from_mean_wind(3.0, 150.0, 0.03)
+    # at 20 ft the wind is W20; below it counts as 20 ft; no wind, no W20
+    assert w20_from_mean_wind(3.0, 20 * FT_TO_M) == pytest.approx(3.0, rel=1e-12)
+    assert w20_from_mean_wind(3.0, 2.0) == pytest.approx(3.0, rel=1e-12)
+    assert w20_from_mean_wind(0.0, 150.0) == 0.0
+    # rougher ground slows the wind near the surface more: a lower W20 for the same wind aloft
+    assert w20_from_mean_wind(3.0, 150.0, 0.3) < w20_from_mean_wind(3.0, 150.0, 0.03)
+
+
+def test_turbulence_from_the_mean_wind_is_in_the_standards_proportion():
+    """MIL-F-8785C low altitude: sigma_w = 0.1 W20 and sigma_u = sigma_w / (0.177 + 0.000823
+    h)^0.4, so sigma_u / W20 runs from 0.1 (1000 ft) to 0.2 (near 20 ft). With W20 taken from a
+    3 m/s wind at 150 m: h = 492.1 ft, d = 0.582020, d^0.4 = 0.805332, sigma_u = 0.187181 /
+    0.805332 = 0.232427 m/s, 0.0775 of the 3 m/s mean wind there (the wind grows with height, so
+    below the 0.1-0.2 of W20). The preset moderate (W20 = 15.4 m/s) gives 0.64 of it."""
+    w20 = w20_from_mean_wind(3.0, 150.0)
+    for h_m in (20 * FT_TO_M, 50.0, 150.0, 1000 * FT_TO_M):
+        s_u = turbulence_scales(h_m, w20_from_mean_wind(3.0, h_m))[3]
+        assert 0.1 - 1e-9 <= s_u / w20_from_mean_wind(3.0, h_m) <= 0.2 + 1e-9
+    _, _, _, s_u, s_v, s_w = turbulence_scales(150.0, w20)
+    assert s_w == pytest.approx(0.1 * 1.871811, rel=1e-6)
+    assert s_u == pytest.approx(0.232427, rel=1e-5) and s_v == s_u
+    assert 0.05 < s_u / 3.0 < 0.1
+    assert turbulence_scales(150.0, W20_MODERATE_MPS)[3] / 3.0 == pytest.approx(0.639, abs=0.001)
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        {"speed_mps": -1.0, "height_m": 150.0},
+        {"speed_mps": math.nan, "height_m": 150.0},
+        {"speed_mps": 3.0, "height_m": math.inf},
+        {"speed_mps": 3.0, "height_m": 150.0, "roughness_m": 0.0},
+        {"speed_mps": 3.0, "height_m": 150.0, "roughness_m": 7.0},
+    ],
+)
+def test_w20_from_mean_wind_refuses_bad_arguments(kwargs):
+    with pytest.raises(ValueError):
+        w20_from_mean_wind(**kwargs)
 
 
 def test_negative_w20_is_refused():
