@@ -466,8 +466,11 @@ def parameter_table_markdown(design: NoamayDesign | None = None) -> str:
         ),
         ("CG below the CV", f"{p.r_cg_frd_m[2]:.3f} m"),
         (
-            "I_xx, I_yy, I_zz, I_xz about the CV",
-            f"{i_cv[0, 0]:.1f}, {i_cv[1, 1]:.1f}, {i_cv[2, 2]:.1f}, {i_cv[0, 2]:.1f} kg m^2",
+            # the product of inertia I_xz = integral of x z dm is positive (the gondola is forward
+            # and below the CV); the inertia matrix holds -I_xz off its diagonal
+            "I_xx, I_yy, I_zz about the CV; product I_xz = integral x z dm (matrix entry -I_xz)",
+            f"{i_cv[0, 0]:.1f}, {i_cv[1, 1]:.1f}, {i_cv[2, 2]:.1f} kg m^2; "
+            f"I_xz = {-i_cv[0, 2]:.1f} kg m^2 (entry {i_cv[0, 2]:.1f})",
         ),
         ("Lamb k1, k2, k'", f"{k1:.4f}, {k2:.4f}, {k_rot:.4f}"),
         (
