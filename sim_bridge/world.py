@@ -36,6 +36,7 @@ from sim_bridge.messages import AirshipSensors
 from sim_bridge.noamay import N_ACTUATORS, AirshipParams, noamay_params
 from sim_bridge.targets import TargetPlan, TargetState, target_init, target_step
 from sim_bridge.turbulence import (
+    DRYDEN_STATE_SIZE,
     dryden_stationary_state,
     dryden_step_at_altitude_kernel,
     dryden_step_many,
@@ -43,7 +44,23 @@ from sim_bridge.turbulence import (
 from sim_bridge.vec3 import mat_t_vec, mat_vec
 
 PARALLEL_MIN_AIRSHIPS = 16  # below this the thread start-up costs more than it saves (measured)
-N_TURBULENCE_STATES = 5
+N_TURBULENCE_STATES = DRYDEN_STATE_SIZE  # the Dryden filter's 5 normalised states per airship
+# Each airship's turbulence row holds the 5 filter states and then the speed the filter's time
+# constants tau = L / V use (6-DOF airships; the kinematic ones use their airspeed state, which
+# no gust moves): the airship's speed relative to the mean wind, low-passed with this time constant.
+# Why: the gust itself moves the airship through the air mass. Fed the raw speed, a strong gust
+# speeds the airship up, shortens tau and so makes the filter forget that very gust sooner: the
+# state-dependent decay skews the stationary distribution (for dx = -x dt / tau + sqrt(2 / tau) dW
+# with tau depending on x, the density is proportional to tau(x) exp(-x^2 / 2): thin where the
+# speed is high), so that a hovering airship in severe turbulence saw sigma_u and sigma_v about
+# 10 % low. The low-pass must be slower than every gust it would otherwise follow: below 1000 ft
+# the longest Dryden time scale with the 3 m/s floor (v_min_mps) is L_u / v_min ~ 300 m / 3 m/s
+# = 100 s, hence 300 s. Measured on the kernel alone, with the speed equal to the gust's own (an
+# airship carried along entirely, the worst case), severe turbulence at 150 m: sigma_u 13 % low
+# unfiltered, 4 % low with 120 s, 2.2 % low with 300 s. The price: after a change of cruise speed
+# the gusts take some minutes to quicken. It starts at the start airspeed.
+DRYDEN_SPEED_TIME_CONSTANT_S = 300.0
+COL_DRYDEN_SPEED = DRYDEN_STATE_SIZE  # the column of the low-passed speed in the turbulence rows
 MIN_MEAN_WIND_FOR_AXES_MPS = 0.1  # below this the mean wind has no direction to align gusts with
 
 
@@ -102,8 +119,11 @@ def _advance_one(
     airspeed = math.sqrt((x[0] - v_rel[0]) ** 2 + (x[1] - v_rel[1]) ** 2 + (x[2] - v_rel[2]) ** 2)
     height_m = max(-x[X_P + 2], 0.0)
     if w20_mps > 0.0:
+        # the filter's speed: low-passed (see DRYDEN_SPEED_TIME_CONSTANT_S), exact for a held input
+        gain = -math.expm1(-dt_s / DRYDEN_SPEED_TIME_CONSTANT_S)
+        turb[i, COL_DRYDEN_SPEED] += gain * (airspeed - turb[i, COL_DRYDEN_SPEED])
         u_g, v_g, w_g = dryden_step_at_altitude_kernel(
-            turb[i], airspeed, height_m, dt_s, w20_mps, v_min_mps, noise_k[i]
+            turb[i], turb[i, COL_DRYDEN_SPEED], height_m, dt_s, w20_mps, v_min_mps, noise_k[i]
         )
         c, s = _turbulence_axes(wind_mean, R)
         gust_ned = (c * u_g - s * v_g, s * u_g + c * v_g, w_g)
@@ -224,11 +244,13 @@ class World:
         self.wind_mean_ned_mps = np.tile(np.asarray(config.mean_wind_ned_mps, dtype=float), (n, 1))
         self.wind_ned_mps = self.wind_mean_ned_mps.copy()
         # Dryden filter states, one row per airship, drawn from the stationary distribution so the
-        # run starts in developed turbulence rather than in calm air.
-        self._turb = np.zeros((n, N_TURBULENCE_STATES))
+        # run starts in developed turbulence rather than in calm air; then the filter's low-passed
+        # speed (COL_DRYDEN_SPEED), from the start airspeed.
+        self._turb = np.zeros((n, N_TURBULENCE_STATES + 1))
+        self._turb[:, COL_DRYDEN_SPEED] = [s.airspeed_mps for s in config.starts]
         if config.w20_mps > 0.0:
             for i in range(n):
-                self._turb[i] = dryden_stationary_state(self._rng)
+                self._turb[i, :N_TURBULENCE_STATES] = dryden_stationary_state(self._rng)
         if self.model is AirshipModel.SIX_DOF:
             self.X = np.zeros((n, N_STATE))
             for i, s in enumerate(config.starts):

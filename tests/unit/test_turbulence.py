@@ -483,3 +483,46 @@ def test_slow_airship_autocorrelation_at_L_over_v_min_is_one_over_e():
     )[:, :, 0]
     rho = np.mean(run[lag:] * run[:-lag]) / np.mean(run * run)
     assert rho == pytest.approx(math.exp(-lag * dt_s * 3.0 / L_u), abs=0.05)
+
+
+# --------------------------------------------------------------------------------------------------
+# The filter's speed and the gust it drives (sim_bridge/world.py, DRYDEN_SPEED_TIME_CONSTANT_S).
+
+
+@numba.njit(cache=True)
+def _carried_along(h_m, w20_mps, dt_s, time_constant_s, noise, out):
+    """Series whose filter speed is the gust's own speed, low-passed (0: unfiltered): an airship
+    carried along by every gust, the worst case of the coupling. out (n, steps, 3)."""
+    state = np.zeros(DRYDEN_STATE_SIZE)
+    for i in range(noise.shape[0]):
+        state[:] = 0.0
+        speed_mps = 3.0
+        for k in range(noise.shape[1]):
+            u, v, w = dryden_step_at_altitude_kernel(
+                state, speed_mps, h_m, dt_s, w20_mps, 3.0, noise[i, k]
+            )
+            gust_speed = math.sqrt(u * u + v * v + w * w)
+            if time_constant_s > 0.0:
+                speed_mps += -math.expm1(-dt_s / time_constant_s) * (gust_speed - speed_mps)
+            else:
+                speed_mps = gust_speed
+            out[i, k, 0], out[i, k, 1], out[i, k, 2] = u, v, w
+
+
+def test_a_gust_that_drives_the_filter_speed_skews_sigma_unless_the_speed_is_low_passed():
+    """Fed the raw speed the gust gives an airship, the filter forgets strong gusts sooner and
+    sigma_u comes out more than 8 % low in severe turbulence at 150 m; through the world's low-pass
+    (300 s) it is within 5 %. 20 series of 3 h at 1 Hz, seeded (some 2000 correlation times:
+    relative error of the estimates about 1.5 %)."""
+    from sim_bridge.world import DRYDEN_SPEED_TIME_CONSTANT_S
+
+    w20 = w20_for(TurbulenceSeverity.SEVERE)
+    sigmas = np.array(turbulence_scales(150.0, w20)[3:])
+    noise = np.random.default_rng(1).standard_normal((20, 10800, DRYDEN_STATE_SIZE))
+    out = np.empty((20, 10800, 3))
+    ratios = {}
+    for time_constant_s in (0.0, DRYDEN_SPEED_TIME_CONSTANT_S):
+        _carried_along(150.0, w20, 1.0, time_constant_s, noise, out)
+        ratios[time_constant_s] = out[:, 300:].reshape(-1, 3).std(axis=0) / sigmas
+    assert ratios[0.0][0] < 0.92 and ratios[0.0][1] < 0.92
+    np.testing.assert_allclose(ratios[DRYDEN_SPEED_TIME_CONSTANT_S], 1.0, atol=0.05)
