@@ -46,6 +46,14 @@ on, and a follower does not go back an item because its leader changed.
 advances when the swarm centre (the mean of the live members' positions) is inside the item's
 radius and has spent its hold time there; each member takes the highest item any member published,
 so the swarm moves on together.
+
+**Separation** (swarm/separation.py) sits under all three: after the controller has made its
+choice, the layer checks the velocity it asks for (in FOLLOW, MISSION or TARGET, where the autopilot
+flies its own guidance, the airship's own velocity) against every neighbour the mesh reports, and
+every member it has lost (kept as a ghost drifting with the wind from its last state). When that
+velocity would close on one faster than the barrier allows, the layer flies the nearest velocity
+that does not, in VELOCITY mode, and the controller's own mode and setpoint wait (they are kept,
+not flown) until the barrier lets them through again. It acts only while the swarm task runs.
 """
 
 from __future__ import annotations
@@ -76,6 +84,8 @@ from swarm.boids import boids_agent_velocity, leg_goal
 from swarm.formation import CourseFilter, Shape, formation_slots
 from swarm.rpso import DEFAULT_PARAMS as RPSO_PARAMS
 from swarm.rpso import RpsoMemory, rpso_agent_step
+from swarm.separation import DEFAULT_PARAMS as SEPARATION_PARAMS
+from swarm.separation import Neighbour, ghost_neighbours, separation_velocity
 from swarm.types import MemberState, SwarmGoal
 
 IDLE = -1  # mission_seq of a member with no running swarm task
@@ -172,6 +182,7 @@ class AgentStats:
     dropped_missions: int = 0  # not newer than the one held
     losses: int = 0
     leader_changes: int = 0
+    separation_steps: int = 0  # steps in which the separation layer flew instead of the controller
 
 
 @dataclass(frozen=True, slots=True)
@@ -280,6 +291,11 @@ class SwarmAgent:
         self._sim_t_s = math.nan  # this airship's own sim time (its latest measurement)
         self._last_step_s = math.nan  # when the last step ran (the host's clock)
         self._catch_up_until_s = -math.inf  # gained members: progress is the swarm's highest
+        self._ghosts: dict[int, MemberState] = {}  # lost members, as last heard (separation)
+        self._separating = False  # the separation layer flies (the controller's choice waits)
+        self._separation_down_m = math.nan  # the height held while it does
+        self._wanted: tuple[FlightMode, object] | None = None  # the controller's choice meanwhile
+        self._asked_velocity: VelocitySetpoint | None = None  # this step's VELOCITY setpoint
 
     # --- what arrives from the mesh --------------------------------------------------------------
     def member_alive(self, sysid: int) -> None:
@@ -292,7 +308,9 @@ class SwarmAgent:
     def member_lost(self, sysid: int) -> None:
         if sysid in self._alive:
             self._alive.discard(sysid)
-            self._heard.pop(sysid, None)
+            heard = self._heard.pop(sysid, None)
+            if heard is not None:
+                self._ghosts[sysid] = heard.state  # it is still out there: keep clear of it
             self.stats.losses += 1
             self._texts.append(f"swarm: lost airship {sysid}")
 
@@ -324,6 +342,7 @@ class SwarmAgent:
         heard = self._heard.get(state.sysid)
         if heard is None:
             self._heard[state.sysid] = _Heard(state, now_s)
+            self._ghosts.pop(state.sysid, None)
             self.stats.states += 1
             return True
         last, before = heard.state, heard.before
@@ -344,6 +363,7 @@ class SwarmAgent:
             self.stats.dropped_implausible += 1
             return False
         self._heard[state.sysid] = _Heard(state, now_s, ref)
+        self._ghosts.pop(state.sysid, None)
         self.stats.states += 1
         return True
 
@@ -404,17 +424,21 @@ class SwarmAgent:
         self._last_step_s = now_s
         publish = self._local_changes(autopilot)
         changed = self._apply_incoming(autopilot)
-        others = [s for s in self.others(now_s) if s.mission_seq != LEFT]
+        heard = self.others(now_s)
+        others = [s for s in heard if s.mission_seq != LEFT]
         error = frame = math.nan
         leader = 0
         own = self._own_state(m, IDLE)
+        self._asked_velocity = None
         if self._engaged and self.mission is not None and self.mission.active:
             if self.config.controller is SwarmController.FORMATION:
                 error, leader, frame = self._formation(autopilot, m, others, now_s, dt_s)
             else:
                 error = self._flock(autopilot, m, own, others, now_s, dt_s)
+            self._separate(autopilot, m, heard)
         else:
             self._role = Role.LEFT if self._left else Role.IDLE
+            self._separating, self._wanted = False, None
         self._last_mode = autopilot.mode
         seq = LEFT if self._left else (self._task.seq if self._engaged else IDLE)
         if self._engaged and self._task.finished and self.mission is not None:
@@ -710,14 +734,57 @@ class SwarmAgent:
         return {"best_north_m": mem.best_ne_m[0], "best_east_m": mem.best_ne_m[1],
                 "best_fitness": mem.best_fitness}  # fmt: skip
 
+    # --- separation ------------------------------------------------------------------------------
+    def _separate(self, ap: Autopilot, m: Measurement, heard: list[MemberState]) -> None:
+        """The separation layer (swarm/separation.py): fly the barrier's velocity while the one
+        the controller asks for (or, in a mode of the autopilot's own guidance, the one it flies)
+        would close on a neighbour or a ghost too fast; hand back when it would not."""
+        neighbours = [Neighbour((*_extrapolated_ne(s, m.t_s), s.p_ned_m[2]), s.v_ne_mps)
+                      for s in heard]  # fmt: skip
+        wind_ne = (m.wind_ned_mps[0], m.wind_ned_mps[1])
+        for ghost in self._ghosts.values():
+            neighbours += ghost_neighbours(ghost.p_ned_m, ghost.v_ne_mps, wind_ne,
+                                           m.t_s - ghost.t_s, SEPARATION_PARAMS)  # fmt: skip
+        asked = self._asked_velocity
+        wanted_v = (asked.v_north_mps, asked.v_east_mps) if asked else m.v_ned_mps[:2]
+        v, acting = separation_velocity(m.p_ned_m, wanted_v, neighbours, SEPARATION_PARAMS)
+        if acting:
+            if not self._separating:
+                self._separating = True
+                self._separation_down_m = m.p_ned_m[2]
+                if ap.mode is not FlightMode.VELOCITY:
+                    # what to go back to; a mode with a setpoint (FOLLOW, TARGET) is asked for
+                    # again at every step, and the latest ask replaces this
+                    self._wanted = (ap.mode, None)
+            down = asked.down_m if asked is not None else self._separation_down_m
+            sp = VelocitySetpoint(v[0], v[1], down)
+            self.stats.separation_steps += 1
+            if ap.mode is FlightMode.VELOCITY:
+                ap.update_setpoint(sp)
+            elif ap.set_mode(FlightMode.VELOCITY, sp):
+                self._commanded = FlightMode.VELOCITY
+            return
+        if self._separating:
+            self._separating = False
+            wanted, self._wanted = self._wanted, None
+            if wanted is not None:
+                self._fly(ap, *wanted)
+
     # --- helpers -----------------------------------------------------------------------------------
     def _set_mode(self, ap: Autopilot, mode: FlightMode, setpoint=None) -> None:
+        if self._separating:  # the separation layer flies: this is what to fly after it
+            self._wanted = (mode, setpoint)
+            return
         if ap.set_mode(mode, setpoint):
             self._commanded = mode
 
     def _fly(self, ap: Autopilot, mode: FlightMode, setpoint) -> None:
         """This step's setpoint: a new one for the mode being flown, or enter the mode with it."""
-        if ap.mode is mode:
+        if mode is FlightMode.VELOCITY:
+            self._asked_velocity = setpoint
+        if self._separating:
+            self._wanted = (mode, setpoint)
+        elif ap.mode is mode:
             ap.update_setpoint(setpoint)
         else:
             self._set_mode(ap, mode, setpoint)

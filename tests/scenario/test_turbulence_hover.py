@@ -3,11 +3,14 @@
 The Dryden filter's time constants take the airship's speed relative to the mean wind, which the
 gust itself moves; the world low-passes that speed (sim_bridge/world.py,
 DRYDEN_SPEED_TIME_CONSTANT_S) so that the statistics do not depend on how the airship answers the
-gusts. Here eight airships hold their positions (autopilot HOLD) at 60 m, nose into a 3 m/s wind,
-for 15 minutes at each preset, and each gust component over the run, divided by the standard's
+gusts. Here 16 airships hold their positions (autopilot HOLD) at 60 m, nose into a 10 m/s wind,
+for 20 minutes at each preset, and each gust component over the run, divided by the standard's
 sigma at the height of the sample, has an RMS within 5 % of 1. Seeded; 20 Hz physics (the gust
-bandwidth is below 1 rad/s). Before the low-pass, severe turbulence gave sigma_u and sigma_v about
-10 % low.
+bandwidth is below 1 rad/s). The strong wind is for the statistics: holding station against it,
+an airship sweeps through the frozen field at 10 m/s, so that tau_u = L_u / V is 22 s at 60 m and
+the run holds some 900 correlation times of u (relative error of each sigma about 2.5 %; of sigma_w,
+with L_w = 60 m, about 1.3 %). Before the low-pass, severe turbulence gave sigma_u and sigma_v
+about 10 % low.
 """
 
 from __future__ import annotations
@@ -19,8 +22,9 @@ from airswarm.batch import run_scenario
 from airswarm.scenario import load_scenario
 from sim_bridge.turbulence import turbulence_scales
 
-AIRSHIPS = 8
-DURATION_S = 900.0
+AIRSHIPS = 16
+DURATION_S = 1200.0
+WIND_MPS = 10.0
 HEIGHT_M = 60.0
 SETTLE_S = 30.0  # samples from this time on
 SIGMA_TOLERANCE = 0.05  # the issue's figure
@@ -39,7 +43,7 @@ physics_rate_hz = 20.0
 log_rate_hz = 1.0
 
 [wind]
-speed_mps = 3.0
+speed_mps = {WIND_MPS}
 from_deg = 270.0
 turbulence = "{level}"
 """
