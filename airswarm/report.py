@@ -83,9 +83,16 @@ def compute_metrics(result: RunResult) -> dict:
     positions = np.stack(
         [result.data[c] for c in ("north_m", "east_m", "down_m")], axis=2
     )  # (T, N, 3)
-    min_sep = None
+    min_sep = closest = None
     if positions.shape[1] >= 2:
-        min_sep = float(min(pdist(p).min() for p in positions))
+        # the closest approach of two hull centres: when, and which pair (the swarm's separation
+        # layer keeps it at 15 m or more, swarm/separation.py)
+        seps = np.array([pdist(p) for p in positions])  # (T, pairs), pdist's pair order
+        k, pair = np.unravel_index(int(np.nanargmin(seps)), seps.shape)
+        i, j = np.triu_indices(positions.shape[1], k=1)
+        min_sep = float(seps[k, pair])
+        closest = {"m": min_sep, "t_s": float(result.t_s[k]),
+                   "sysids": [int(result.sysids[i[pair]]), int(result.sysids[j[pair]])]}  # fmt: skip
     airspeed = result.data["airspeed_mps"]
     task_metrics = _task_metrics(result)
     return {
@@ -100,6 +107,7 @@ def compute_metrics(result: RunResult) -> dict:
         "mean_wind_ned_mps": list(result.scenario.mean_wind_ned_mps),
         "errors_m": errors_m,
         "min_separation_m": min_sep,
+        "closest_approach": closest,
         "swarm_entropy_m": entropy,
         "task_metrics": task_metrics,
         "max_airspeed_mps": float(np.nanmax(airspeed)),
@@ -421,7 +429,14 @@ def write_report(
     sep = metrics["min_separation_m"]
     lines += [
         "",
-        f"Minimum separation between airships: {sep:.1f} m" if sep is not None else "",
+        f"Minimum separation between airships (closest approach of two hull centres): {sep:.1f} m"
+        + (
+            f", airships {c['sysids'][0]} and {c['sysids'][1]} at t = {c['t_s']:.1f} s"
+            if (c := metrics.get("closest_approach"))
+            else ""
+        )
+        if sep is not None
+        else "",
         "",
     ]
     lines += ["## Final states", "", "| sysid | role | north [m] | east [m] | height [m] | airspeed [m/s] |",
