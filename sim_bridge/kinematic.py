@@ -71,36 +71,41 @@ class KinematicParams:
     """Limits and time constants of the pseudo-kinematic NOAMAY model.
 
     The paper gives the airspeed range (SMC trim points 0.3..15 m/s, section IV-C) but not the
-    kinematic model's constants, so the other values are estimates for the 10 m NOAMAY, derived as
-    follows. Hull: prolate spheroid, length 10 m, fineness ratio about 4 (diameter 2.47 m,
-    volume 32 m^3); total mass 37 kg, neutrally buoyant at the default home (600 m AMSL, ISA air
-    density 1.156 kg/m^3, so the displaced air is also 37 kg). Four tilting electric thrusters,
-    60 N of thrust in total. Lamb's added-mass factors of a spheroid of fineness 4:
-    k1 = 0.082 (axial), k2 = 0.860 (transverse), k' = 0.61 (rotation).
+    kinematic model's constants. The limits below are the 6-DOF NOAMAY's own (sim_bridge/noamay.py:
+    37.5 kg, four 30 N thrusters at x = +-2 m, y = +-1.75 m, reversible to 15 N, tail surfaces
+    +-25 deg), measured by flying that model open loop in still air to a steady state (150 s of
+    sim time each, the figures in docs/airship-model.md, "Pseudo-kinematic model"):
 
-    * Surge virtual mass: 37 kg + 0.082 * 37 kg = 40 kg. With 80 % of the thrust available for
-      surge (20 % held back for yaw and height control), a_max = 0.8 * 60 N / 40 kg = 1.2 m/s^2 at
-      low airspeed, where the drag is negligible.
-    * Braking: the thrusters tilt or reverse, but a propeller gives about half its thrust in
-      reverse: a_brake = 0.5 * 60 N / 40 kg = 0.75, rounded to 0.8 m/s^2 for the hull drag that
-      helps at speed (drag is ignored here, so the estimate stays conservative).
+    * u_max = 15 m/s: full thrust straight ahead balances the drag at 15.9 m/s; 15 m/s is the
+      paper's top trim point and leaves thrust to steer with.
+    * Steady turns at full thrust on all four, rudder 1..18 deg: (V, r) = (15.8 m/s, 0.043 rad/s),
+      (14.9, 0.112), (13.4, 0.154), (11.9, 0.198), (10.5, 0.241), (9.2, 0.291), and with full
+      rudder (8.2, 0.336). A turn costs speed (the hull's cross-flow and the deflected rudder's
+      drag), so the fast end of the envelope is set by the thrust left over: the yaw rate may be at
+      most ``r_fade_per_m`` x (u_no_turn - u), 0.0386 rad/m x (16.9 m/s - u), a line through
+      (8.2, 0.336) and (15.8, 0.043) that lies under every measured turn.
+    * a_lat_max = 2.5 m/s^2: the largest lateral acceleration V r of those turns is 2.74 m/s^2
+      (8.2 m/s, full rudder, banked 15 deg); 2.5 keeps a margin for gusts. r <= a_lat_max / u.
+    * r_max = 0.3 rad/s: at low speed differential thrust (30 N on one side, the other reversed)
+      turns the hull at 0.67 rad/s at 1.4 m/s and 0.55 rad/s at 1.2 m/s; 0.3 rad/s is what the
+      rudder alone gives at 8 m/s (0.336) and leaves half the differential thrust for the speed.
+      The three limits together: r_lim(u) = min(r_max, a_lat_max / u, r_fade (u_no_turn - u)),
+      0.30 rad/s up to 8.3 m/s, 2.5 / u to 11 m/s, then the line (0.18 rad/s at 12.2 m/s,
+      0.073 at 15 m/s). The old limits (0.3 rad/s at any speed up to 15 m/s, 4.5 m/s^2 sideways)
+      were no turn the 6-DOF airship can fly.
+    * vz_max = 2 m/s: all four thrusters tilted up at full thrust lift the hovering airship at
+      3.2 m/s (3.1 m/s at 80 %, against its broadside drag); 2 m/s keeps thrust for the rest.
+    * Surge: virtual mass 37.5 kg + X_udot 3.1 kg = 40.5 kg; 80 % of 120 N of static thrust
+      would give 2.4 m/s^2 at low speed, where the drag is negligible; a_max = 1.2 m/s^2 is kept
+      (the thrust falls with the inflow, to none at 30 m/s, and the autopilot's speed loop does
+      not ask for more). Braking: the propellers reverse at half thrust, a_brake = 0.8 m/s^2.
     * tau_u = 4 s: the closed-loop speed response. The open-loop drag time constant
       m_v / (rho S C_D u) is over 20 s at 5 m/s; a speed loop a few times faster than that still
       leaves thrust margin, and with 4 s every speed step larger than a_max * tau_u = 4.8 m/s is
       acceleration-limited, as the thrust saturation of the real airship makes it.
-    * Yaw inertia: I_zz = 37 kg (5^2 + 1.24^2) m^2 / 5 = 196 kg m^2 for the hull mass, plus
-      k' * 196 = 120 kg m^2 added inertia: 320 kg m^2. Differential thrust of 2 x 15 N on a
-      1.5 m lateral arm gives 45 N m, a yaw acceleration of 0.14 rad/s^2.
-    * r_max = 0.3 rad/s: the yaw rate at which the cross-flow drag of the spinning hull,
-      rho C_dc D r^2 a^4 / 4 = 446 r^2 N m (cylinder of diameter 2.47 m, half-length 5 m,
-      C_dc = 1), balances the 45 N m of differential thrust: r = 0.32 rad/s.
-    * tau_r = 2.5 s: a full step to r_max then asks 0.3 / 2.5 = 0.12 rad/s^2 at most, within the
-      0.14 rad/s^2 the thrusters give.
-    * vz_max = 2 m/s: thrust vectored vertically (80 % of 60 N) against the broadside drag
-      0.5 rho w^2 C_D A with A = pi/4 L D = 19.4 m^2 and C_D = 0.8 gives 2.3 m/s; 2 m/s keeps a
-      margin (buoyancy trim is not modelled).
-    * tau_z = 3 s: heave virtual mass 37 kg (1 + 0.86) = 69 kg, so 48 N gives 0.7 m/s^2; a full
-      step to vz_max asks 2 / 3 = 0.67 m/s^2.
+    * tau_r = 2.5 s: a full step to r_max then asks 0.3 / 2.5 = 0.12 rad/s^2 at most.
+    * tau_z = 3 s: heave virtual mass 37.5 kg + Z_wdot 32.2 kg = 70 kg, so 96 N gives 1.4 m/s^2;
+      a full step to vz_max asks 2 / 3 = 0.67 m/s^2.
     """
 
     u_max_mps: float = field(
@@ -123,6 +128,18 @@ class KinematicParams:
         default=0.3,
         metadata=spec(1e-3, 3.0, "rad/s", "maximum yaw rate magnitude"),
     )
+    a_lat_max_mps2: float = field(
+        default=2.5,
+        metadata=spec(1e-3, 20.0, "m/s^2", "maximum lateral acceleration u r in a turn"),
+    )
+    r_fade_per_m: float = field(
+        default=0.0386,
+        metadata=spec(0.0, 1.0, "rad/m", "yaw-rate limit lost per m/s of airspeed at the top"),
+    )
+    u_no_turn_mps: float = field(
+        default=16.9,
+        metadata=spec(0.3, 40.0, "m/s", "airspeed at which no thrust is left for a turn"),
+    )
     tau_r_s: float = field(
         default=2.5,
         metadata=spec(1e-3, 60.0, "s", "time constant of the yaw-rate response"),
@@ -141,6 +158,18 @@ class KinematicParams:
 
 
 DEFAULT_PARAMS = KinematicParams()
+
+
+def yaw_rate_limit_radps(
+    airspeed_mps: np.ndarray | float, params: KinematicParams = DEFAULT_PARAMS
+) -> np.ndarray:
+    """The largest yaw rate the airship sustains at an airspeed (rad/s, >= 0): r_max, the lateral
+    acceleration a_lat_max / u, and the thrust left over at the top, r_fade (u_no_turn - u)."""
+    u = np.maximum(np.asarray(airspeed_mps, dtype=float), 0.0)
+    with np.errstate(divide="ignore"):
+        lateral = np.where(u > 0.0, params.a_lat_max_mps2 / np.where(u > 0.0, u, 1.0), np.inf)
+    fade = np.maximum(params.r_fade_per_m * (params.u_no_turn_mps - u), 0.0)
+    return np.minimum(np.minimum(params.r_max_radps, lateral), fade)
 
 
 def _frozen_vec3(v: Sequence[float] | np.ndarray, name: str) -> np.ndarray:
@@ -302,8 +331,9 @@ def kinematic_step(
     """Advance N airships by dt_s; returns the new (N, STATE_SIZE) states (inputs untouched).
 
     states: (N, STATE_SIZE) with the COL_* columns. commands: (N, COMMAND_SIZE) with the CMD_*
-    columns, clamped here to the airship's envelope (u in [0, u_max], |r| <= r_max,
-    |vd| <= vz_max); speeds of a state outside that envelope are first brought back onto it.
+    columns, clamped here to the airship's envelope (u in [0, u_max], |r| within
+    ``yaw_rate_limit_radps`` of the commanded airspeed, |vd| <= vz_max); speeds of a
+    state outside that envelope are first brought back onto it.
     wind_ned_mps: (N, 3), or (3,) for all, the air-mass velocity over the ground, constant over
     the step.
     """
@@ -322,6 +352,11 @@ def kinematic_step(
     lo = np.array([0.0, -p.r_max_radps, -p.vz_max_mps])
     c = np.minimum(np.maximum(c, lo), hi)
     s = np.minimum(np.maximum(x[:, _SPEED_COLS], lo), hi)
+    # the yaw rate within the turn envelope (yaw_rate_limit_radps) of the commanded airspeed: the
+    # command is held over the step, so the limit is too and the step stays exact for any dt
+    r_lim = yaw_rate_limit_radps(c[:, 0], p)
+    c[:, 1] = np.clip(c[:, 1], -r_lim, r_lim)
+    s[:, 1] = np.clip(s[:, 1], -r_lim, r_lim)
     u_cmd, r_cmd, vd_cmd = c[:, 0:1], c[:, 1:2], c[:, 2]
     u0, r0, vd0 = s[:, 0:1], s[:, 1:2], s[:, 2]
     yaw0 = x[:, COL_YAW_RAD][:, None]

@@ -119,7 +119,8 @@ def test_limits_respected():
 def test_state_outside_the_envelope_is_brought_back():
     x = kinematic_step(_state(u=20.0, r=1.0, vd=-5.0), _command(u=20.0), NO_WIND, 0.0)
     assert x[0, COL_AIRSPEED_MPS] == P.u_max_mps
-    assert x[0, COL_YAW_RATE_RADPS] == P.r_max_radps
+    # at the top speed the turn envelope allows 0.0386 x (16.9 - 15) = 0.0733 rad/s
+    assert x[0, COL_YAW_RATE_RADPS] == pytest.approx(0.0386 * (16.9 - 15.0), rel=1e-12)
     assert x[0, COL_VD_AIR_MPS] == -P.vz_max_mps
 
 
@@ -291,3 +292,18 @@ def test_shape_errors_are_named():
         kinematic_step(np.zeros((2, STATE_SIZE)), np.zeros((2, 3)), np.zeros((3, 3)), 0.1)
     with pytest.raises(ValueError, match="dt_s"):
         kinematic_step(np.zeros((2, STATE_SIZE)), np.zeros((2, 3)), NO_WIND, -0.1)
+
+
+def test_the_turn_envelope_is_the_6dof_airships():
+    """r_lim(u) = min(0.3, 2.5 / u, 0.0386 (16.9 - u)) rad/s (the KinematicParams docstring derives
+    it from steady turns of the 6-DOF model): 0.3 rad/s to 8.3 m/s, then the lateral acceleration,
+    then the thrust left over at the top."""
+    from sim_bridge.kinematic import yaw_rate_limit_radps
+
+    u = np.array([0.0, 5.0, 8.0, 10.0, 12.2, 15.0, 17.0])
+    expected = [0.3, 0.3, 0.3, 0.25, 0.0386 * 4.7, 0.0386 * 1.9, 0.0]
+    np.testing.assert_allclose(yaw_rate_limit_radps(u), expected, rtol=1e-12)
+    assert np.all(u * yaw_rate_limit_radps(u) <= P.a_lat_max_mps2 + 1e-12)
+    # the model flies it: commanded to 15 m/s and the largest turn, the yaw rate settles there
+    _, x = _run(_state(u=15.0), _command(u=15.0, r=3.0), NO_WIND, 30.0)
+    assert x[-1, 0, COL_YAW_RATE_RADPS] == pytest.approx(0.0386 * 1.9, rel=1e-4)
