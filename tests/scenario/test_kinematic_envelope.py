@@ -11,7 +11,6 @@ within 1 m/s of the one asked for (the climb: its mean climb rate within 10 % of
 
 from __future__ import annotations
 
-
 import numpy as np
 import pytest
 
