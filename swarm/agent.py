@@ -739,7 +739,9 @@ class SwarmAgent:
         """The separation layer (swarm/separation.py): fly the barrier's velocity while the one
         the controller asks for (or, in a mode of the autopilot's own guidance, the one it flies)
         would close on a neighbour or a ghost too fast; hand back when it would not."""
-        neighbours = [Neighbour((*_extrapolated_ne(s, m.t_s), s.p_ned_m[2]), s.v_ne_mps)
+        ranked = self.config.controller is SwarmController.FORMATION
+        neighbours = [Neighbour((*_extrapolated_ne(s, m.t_s), s.p_ned_m[2]), s.v_ne_mps,
+                                share=(1.0 if s.sysid < self.sysid else 0.0) if ranked else 0.5)
                       for s in heard]  # fmt: skip
         wind_ne = (m.wind_ned_mps[0], m.wind_ned_mps[1])
         for ghost in self._ghosts.values():

@@ -29,9 +29,12 @@ exact answer for one neighbour, close enough for several). Why the numbers:
 * ``gain_per_s`` = 0.2 1/s: an approach slows as e^{-0.2 t}: at 2 m/s of closing that is a
   deceleration of 0.4 m/s^2 (a_brake is 0.8 m/s^2), and formation members 30 m apart may close at
   up to 2 m/s before the layer acts.
-* Reciprocity: a live neighbour runs this layer too, so each of the two answers half of a
-  closing (``reciprocal_share``, as reciprocal velocity obstacles share it); a ghost answers
-  nothing, so its whole closing is this airship's. Sharing halved the Boids target run's added
+* Reciprocity: a live neighbour runs this layer too, so each of two equals (Boids, RPSO) answers
+  half of a closing (``reciprocal_share``, as reciprocal velocity obstacles share it); a ghost
+  answers nothing, so its whole closing is this airship's. In a formation the follower answers
+  all of a closing on an airship of a lower id (the leader side) and the leader none, until the
+  follower is inside the barrier's edge: a leader that made way for its followers stopped
+  tracking its target (60 m off, against 20 m). Sharing halved the Boids target run's added
   error (10.8 m against 9.5 m without the layer, 15.9 m answering it all).
 * A neighbour the mesh has lost (killed, or its radio gone) is still there: the agent keeps it as
   a ghost, the stretch it can have reached since (carried by the wind, between stopped and
@@ -58,7 +61,7 @@ class SeparationParams:
     sweeps: int = 8  # cyclic projections over the neighbours
     ghost_growth_mps: float = 0.25  # how fast a ghost's margin grows with the time since heard
     ghost_margin_max_m: float = 25.0
-    reciprocal_share: float = 0.5  # of a closing both airships answer, this one's share
+    reciprocal_share: float = 0.5  # of a closing between equals, this one's share
 
 
 DEFAULT_PARAMS = SeparationParams()
@@ -71,7 +74,10 @@ class Neighbour:
     p_ned_m: tuple[float, float, float]
     v_ne_mps: tuple[float, float]
     margin_m: float = 0.0
-    answers: bool = True  # it runs this layer too (a live member); a ghost does not
+    # the share of a closing on it that this airship answers: 1 for a ghost (it answers nothing),
+    # 0.5 between equals (both run this layer); a formation follower answers all of it on its
+    # leader, the leader none on its follower until the follower is inside the barrier's edge
+    share: float = 0.5
 
 
 # How far a lost airship coasts through the air before it stops, at most and at least. At most: the
@@ -110,7 +116,7 @@ def ghost_neighbours(
         s, v = f * coast_m, f * coast_speed
         out.append(Neighbour(
             (drift[0] + unit[0] * s, drift[1] + unit[1] * s, float(p_ned_m[2])),
-            (wind_ne_mps[0] + unit[0] * v, wind_ne_mps[1] + unit[1] * v), margin, answers=False,
+            (wind_ne_mps[0] + unit[0] * v, wind_ne_mps[1] + unit[1] * v), margin, share=1.0,
         ))  # fmt: skip
     return out
 
@@ -138,10 +144,11 @@ def separation_velocity(
         room = d - params.keep_m - j.margin_m
         # (v - v_j) . n >= -gain room, i.e. v . n >= bound
         bound = n[0] * j.v_ne_mps[0] + n[1] * j.v_ne_mps[1] - params.gain_per_s * room
-        if j.answers:
-            # both answer: this one takes its share of the shortfall of the velocity it asks
-            short = bound - (v[0] * n[0] + v[1] * n[1])
-            bound -= (1.0 - params.reciprocal_share) * max(short, 0.0)
+        # this one answers its share of the shortfall of the velocity it asks for; inside the
+        # barrier's edge at least an equal's share
+        share = j.share if room > 0.0 else max(j.share, params.reciprocal_share)
+        short = bound - (v[0] * n[0] + v[1] * n[1])
+        bound -= (1.0 - share) * max(short, 0.0)
         constraints.append((n, bound))
     acting = False
     for _ in range(params.sweeps if len(constraints) > 1 else 1):

@@ -42,7 +42,8 @@ def test_the_paper_table_has_every_experiment_beside_the_papers_numbers(tmp_path
             assert metrics["duration_s"] == 8.0  # the shortened copy was flown, not the original
             for role, stats in table[c][t].items():
                 # one seed: the table is that run's own figures, not numbers made up beside it
-                assert stats == {k: metrics["errors_m"][role][k] for k in ("mean", "std")}, role
+                assert stats == {**{k: metrics["errors_m"][role][k] for k in ("mean", "std")},
+                                 "closest_approach_m": metrics["min_separation_m"]}, role  # fmt: skip
                 if role == "swarm_centre":
                     continue  # a swarm figure, not a column of per-airship rows
                 # and those are the mean and std of the airships' logged errors in that role

@@ -105,20 +105,20 @@ def test_the_layer_lets_a_velocity_that_opens_or_holds_the_gap_through():
     (vn, ve), acting = separation_velocity(own, (0.0, 7.0), [other])
     assert acting and vn == 0.0 and ve == pytest.approx(2.0 + 0.5 * 5.0)
     # a ghost does not answer: the whole closing is this airship's
-    ghost = Neighbour(other.p_ned_m, other.v_ne_mps, answers=False)
+    ghost = Neighbour(other.p_ned_m, other.v_ne_mps, share=1.0)
     assert separation_velocity(own, (0.0, 7.0), [ghost])[0][1] == pytest.approx(2.0)
 
 
 def test_inside_the_barrier_the_layer_opens_the_gap_and_ignores_the_far_and_the_high():
     own = (0.0, 0.0, -100.0)
-    close = Neighbour((0.0, 10.0, -100.0), (0.0, 0.0), answers=False)
+    close = Neighbour((0.0, 10.0, -100.0), (0.0, 0.0), share=1.0)
     (vn, ve), acting = separation_velocity(own, (0.0, 0.0), [close])
     assert acting and vn == 0.0 and ve == pytest.approx(-DEFAULT_PARAMS.gain_per_s * 10.0)
     far = Neighbour((0.0, 500.0, -100.0), (0.0, 0.0))
     high = Neighbour((0.0, 10.0, -150.0), (0.0, 0.0))
     assert separation_velocity(own, (0.0, 7.0), [far, high]) == ((0.0, 7.0), False)
     # coincident, or NaN: still an answer, no crash
-    same = Neighbour(own, (0.0, 0.0), answers=False)
+    same = Neighbour(own, (0.0, 0.0), share=1.0)
     assert separation_velocity(own, (0.0, 0.0), [same])[1]
     assert separation_velocity(own, (math.nan, 1.0), [])[0] == (0.0, 0.0)
 
@@ -131,4 +131,4 @@ def test_a_ghost_stretches_from_stopped_to_coasting_and_drifts_with_the_wind():
     assert points[-1].p_ned_m[1] == pytest.approx(180.0 + 217.0, abs=1.0)
     gaps = np.diff([p.p_ned_m[1] for p in points])
     assert np.all(gaps <= 8.0 + 1e-9)
-    assert all(p.margin_m == pytest.approx(15.0) and not p.answers for p in points)
+    assert all(p.margin_m == pytest.approx(15.0) and p.share == 1.0 for p in points)
