@@ -69,6 +69,7 @@ from autopilot.core import (
     Autopilot,
     FlightMode,
     FollowSetpoint,
+    InnerLoop,
     Measurement,
     TargetSetpoint,
     VelocitySetpoint,
@@ -79,6 +80,7 @@ from autopilot.guidance import (
     slot_position,
 )
 from autopilot.mission import HOVER_COMMANDS, MissionCommand, MissionItem
+from sim_bridge.kinematic import DEFAULT_PARAMS as KINEMATIC_PARAMS
 from swarm.boids import DEFAULT_PARAMS as BOIDS_PARAMS
 from swarm.boids import boids_agent_velocity, leg_goal
 from swarm.formation import CourseFilter, Shape, formation_slots
@@ -294,8 +296,10 @@ class SwarmAgent:
         self._ghosts: dict[int, MemberState] = {}  # lost members, as last heard (separation)
         self._separating = False  # the separation layer flies (the controller's choice waits)
         self._separation_down_m = math.nan  # the height held while it does
+        self._clear_since_s = -math.inf  # when the barrier last had to act (sim time)
         self._wanted: tuple[FlightMode, object] | None = None  # the controller's choice meanwhile
         self._asked_velocity: VelocitySetpoint | None = None  # this step's VELOCITY setpoint
+        self._asked_setpoint: object | None = None  # this step's setpoint of any mode
 
     # --- what arrives from the mesh --------------------------------------------------------------
     def member_alive(self, sysid: int) -> None:
@@ -429,7 +433,7 @@ class SwarmAgent:
         error = frame = math.nan
         leader = 0
         own = self._own_state(m, IDLE)
-        self._asked_velocity = None
+        self._asked_velocity = self._asked_setpoint = None
         if self._engaged and self.mission is not None and self.mission.active:
             if self.config.controller is SwarmController.FORMATION:
                 error, leader, frame = self._formation(autopilot, m, others, now_s, dt_s)
@@ -580,7 +584,11 @@ class SwarmAgent:
                 self._task.finished = True
                 self._texts.append("swarm: mission finished")
                 self._commanded = ap.mode
-            if ap.mode is not FlightMode.MISSION and not self._task.finished:
+            if (
+                ap.mode is not FlightMode.MISSION
+                and not self._task.finished
+                and not self._separating
+            ):  # the layer hands MISSION back, at this item
                 seq = min(self._task.seq, len(items) - 1)
                 ap.set_current_item(seq)
                 self._set_mode(ap, FlightMode.MISSION)
@@ -744,12 +752,22 @@ class SwarmAgent:
                                 share=(1.0 if s.sysid < self.sysid else 0.0) if ranked else 0.5)
                       for s in heard]  # fmt: skip
         wind_ne = (m.wind_ned_mps[0], m.wind_ned_mps[1])
+        brake = KINEMATIC_PARAMS.a_brake_mps2 if ap.inner_loop is InnerLoop.KINEMATIC else None
         for ghost in self._ghosts.values():
             neighbours += ghost_neighbours(ghost.p_ned_m, ghost.v_ne_mps, wind_ne,
-                                           m.t_s - ghost.t_s, SEPARATION_PARAMS)  # fmt: skip
+                                           m.t_s - ghost.t_s, SEPARATION_PARAMS, brake)  # fmt: skip
         asked = self._asked_velocity
-        wanted_v = (asked.v_north_mps, asked.v_east_mps) if asked else m.v_ned_mps[:2]
+        if asked is not None:
+            wanted_v = (asked.v_north_mps, asked.v_east_mps)
+        elif self._separating:  # what the controller is after, to know when to hand back
+            wanted_v = self._intent_velocity(m)
+        else:  # what the autopilot's own guidance flies
+            wanted_v = (m.v_ned_mps[0], m.v_ned_mps[1])
         v, acting = separation_velocity(m.p_ned_m, wanted_v, neighbours, SEPARATION_PARAMS)
+        if not acting and self._separating and m.t_s - self._clear_since_s < HANDBACK_S:
+            acting = True  # clear, but not for long enough yet: keep flying it (no chatter)
+        elif acting:
+            self._clear_since_s = m.t_s
         if acting:
             if not self._separating:
                 self._separating = True
@@ -772,6 +790,23 @@ class SwarmAgent:
             if wanted is not None:
                 self._fly(ap, *wanted)
 
+    def _intent_velocity(self, m: Measurement) -> tuple[float, float]:
+        """While the separation layer flies: the ground velocity the controller's own mode is
+        after, to know when to hand back: a follower's slot's velocity and the way to it, a
+        leader's target's, else the airship's own velocity. Not the velocity flown while the layer
+        acts: fed its own output back, the layer would hold an airship on whatever course the
+        barrier left it (two followers drifted off downwind, 18 m apart, for good)."""
+        wanted = self._wanted[1] if self._wanted is not None else None
+        sp = wanted if wanted is not None else self._asked_setpoint
+        if isinstance(sp, FollowSetpoint):
+            frame = sp.frame_rad if math.isfinite(sp.frame_rad) else sp.leader_yaw_rad
+            slot = slot_position((sp.leader_north_m, sp.leader_east_m), frame, sp.rho_d_m,
+                                 sp.zeta_d_rad)  # fmt: skip
+            return _toward(slot, m.p_ned_m, (sp.leader_v_north_mps, sp.leader_v_east_mps))
+        if isinstance(sp, TargetSetpoint):
+            return _toward((sp.north_m, sp.east_m), m.p_ned_m, (sp.v_north_mps, sp.v_east_mps))
+        return (m.v_ned_mps[0], m.v_ned_mps[1])
+
     # --- helpers -----------------------------------------------------------------------------------
     def _set_mode(self, ap: Autopilot, mode: FlightMode, setpoint=None) -> None:
         if self._separating:  # the separation layer flies: this is what to fly after it
@@ -782,6 +817,7 @@ class SwarmAgent:
 
     def _fly(self, ap: Autopilot, mode: FlightMode, setpoint) -> None:
         """This step's setpoint: a new one for the mode being flown, or enter the mode with it."""
+        self._asked_setpoint = setpoint
         if mode is FlightMode.VELOCITY:
             self._asked_velocity = setpoint
         if self._separating:
@@ -820,6 +856,22 @@ def _plausible(last: MemberState, state: MemberState) -> bool:
     dt = max(state.t_s - last.t_s, 0.0)
     moved = math.dist(last.p_ned_m, state.p_ned_m)
     return moved <= PLAUSIBLE_SPEED_MPS * dt + PLAUSIBLE_SLACK_M
+
+
+# The separation layer hands back to the controller once the controller's own choice has met the
+# barrier for this long: handing back at the first clear step, a follower in turbulence switched
+# between FOLLOW and VELOCITY every 0.1 s.
+HANDBACK_S = 2.0
+INTENT_GAIN_PER_S = 0.1  # the way to a slot or a target, as a velocity: 1/s of the distance
+INTENT_MAX_MPS = 15.0  # NOAMAY's top airspeed
+
+
+def _toward(goal_ne, p_ned, v_goal_ne) -> tuple[float, float]:
+    """The goal's velocity plus INTENT_GAIN_PER_S of the way to it, at most INTENT_MAX_MPS."""
+    vn = v_goal_ne[0] + INTENT_GAIN_PER_S * (goal_ne[0] - p_ned[0])
+    ve = v_goal_ne[1] + INTENT_GAIN_PER_S * (goal_ne[1] - p_ned[1])
+    scale = min(1.0, INTENT_MAX_MPS / max(math.hypot(vn, ve), 1e-9))
+    return (vn * scale, ve * scale)
 
 
 def _extrapolated_ne(s: MemberState, t_s: float) -> tuple[float, float]:

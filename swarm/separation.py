@@ -95,18 +95,27 @@ def ghost_neighbours(
     wind_ne_mps: Sequence[float],
     age_s: float,
     params: SeparationParams = DEFAULT_PARAMS,
+    brake_mps2: float | None = None,
 ) -> list[Neighbour]:
     """Where a lost airship can be ``age_s`` after it was last heard (at p_ned_m, moving at
     v_ne_mps over the ground): carried by the wind, and somewhere between stopped in the air and
-    coasting on at its last airspeed against its drag (GHOST_DRAG_PER_M). A row of points along
+    coasting on at its last airspeed against its drag (GHOST_DRAG_PER_M), or, given
+    ``brake_mps2`` (a pseudo-kinematic swarm, whose members brake at that), braking to a stop.
+    A swarm's members are of one kind, the agent's own. A row of points along
     that stretch, each with a margin growing with the age for the gusts that push it off."""
     age = max(age_s, 0.0)
     drift = (p_ned_m[0] + wind_ne_mps[0] * age, p_ned_m[1] + wind_ne_mps[1] * age)
     va = (v_ne_mps[0] - wind_ne_mps[0], v_ne_mps[1] - wind_ne_mps[1])
     speed = math.hypot(*va)
     k = GHOST_DRAG_PER_M
-    coast_m = math.log1p(speed * k * age) / k
-    coast_speed = speed / (1.0 + speed * k * age)
+    if brake_mps2 is None:  # a 6-DOF airship, its thrusters off: only its drag stops it
+        coast_m = math.log1p(speed * k * age) / k
+        coast_speed = speed / (1.0 + speed * k * age)
+    else:  # a pseudo-kinematic one brakes to a stop at its braking limit
+        t_stop = speed / brake_mps2
+        t = min(age, t_stop)
+        coast_m = speed * t - 0.5 * brake_mps2 * t * t
+        coast_speed = speed - brake_mps2 * t
     unit = (va[0] / speed, va[1] / speed) if speed > 1e-6 else (0.0, 0.0)
     margin = min(params.ghost_growth_mps * age, params.ghost_margin_max_m)
     n_points = 1 + math.ceil(coast_m / GHOST_POINT_SPACING_M)
