@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.ports import free_port
+from tests.ports import free_port, free_udp_range
 
 ROOT = Path(__file__).resolve().parents[2]
 SPEEDUP = 20.0
@@ -40,8 +40,10 @@ class Live:
             str(SPEEDUP),
         )
         threading.Thread(target=self._read_world, daemon=True).start()
+        api = free_udp_range(n)  # not PX4's fixed ports: other tests may fly beside this one
         for k in range(1, n + 1):
-            self._start(f"ap{k}", "autopilot", "--sysid", str(k), "--connect", self.endpoint)
+            self._start(f"ap{k}", "autopilot", "--sysid", str(k), "--connect", self.endpoint,
+                        "--api-port", str(api + k - 1), "--gcs-port", "0")  # fmt: skip
 
     def _start(self, name: str, *args: str) -> None:
         self.procs[name] = subprocess.Popen(

@@ -4,6 +4,7 @@ would see; no request is sent to the airship."""
 
 from __future__ import annotations
 
+import itertools
 import threading
 import time
 
@@ -26,7 +27,9 @@ def test_a_row_fills_from_the_airships_tcp_telemetry():
     row, stop = Row(2), threading.Event()
     reader = TcpTelemetry(row, ("127.0.0.1", endpoint.tcp.port), stop).start()
     try:
-        for k in range(400):  # 40 s of sim time at most, ten frames a wall second at least
+        deadline = time.monotonic() + 60.0  # a wall-clock safety net: a loaded machine is slower
+        for k in itertools.count():  # frames until the row is full (a few seconds of sim time)
+            assert time.monotonic() < deadline, f"the row after {k * 0.1:.1f} s of sim time: {row}"
             m = Measurement(k * 0.1, (10.0, 20.0, -150.0), (3.0, 0.0, 0.0), 0.0, 0.0, 0.0,
                             (0.0, 0.0, 0.0), (3.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0,) * 4)  # fmt: skip
             autopilot.update(m, 0.1)
