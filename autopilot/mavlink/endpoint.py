@@ -53,6 +53,7 @@ import collections
 import contextlib
 import errno
 import hashlib
+import math
 import socket
 import sys
 import time
@@ -118,6 +119,7 @@ MAX_DATAGRAM = 65535
 # is then dropped by the kernel, as a saturated radio drops it, while the control loop keeps its
 # pace and the heartbeat and telemetry go on (the polls come every 10 ms at the most).
 RECEIVE_BATCH = 16
+MISSION_CURRENT_PERIOD_S = 1.0  # MISSION_CURRENT at least this often (sim time) with a mission
 LINK_BUDGET_S = 0.002
 LIST_BURST = 32  # parameter values sent per link and poll while a PARAM_REQUEST_LIST is answered
 ULOG_MAX_BYTES_DEFAULT = 256 * 1024 * 1024  # one ULog file at most; the next is a new file
@@ -418,6 +420,7 @@ class MavlinkEndpoint:
         self.params = ParamProtocol(self.param_store, self.own, PX4_ALIASES if px4 else (),
                                     PX4_FIXED if px4 else ())  # fmt: skip
         self._mission_seq: tuple[int, bool] | None = None  # progress of the last MISSION_CURRENT
+        self._mission_current_t_s = -math.inf  # when the last one went out (sim time)
         self._metadata = ftp.component_metadata(self._param_meta())
         made = {name: (lambda _query, data=data: data) for name, data in self._metadata.items()}
         made[ftp.PARAM_FILE] = self._param_file
@@ -676,9 +679,13 @@ class MavlinkEndpoint:
         due = self.schedule.due(m.t_s) + self._requested
         self._requested = []
         # progress is news in any mode: a swarm follower's mirrors its leader's mission
+        # and once a second of sim time besides, as PX4 and ArduPilot stream it: a ground station
+        # (or airswarm up's table) that connects mid-mission learns the item without a change
         progress = (autopilot.progress.current, autopilot.progress.finished)
-        if autopilot.mission and progress != self._mission_seq:
+        periodic = m.t_s - self._mission_current_t_s >= MISSION_CURRENT_PERIOD_S
+        if autopilot.mission and (progress != self._mission_seq or periodic):
             self._mission_seq = progress
+            self._mission_current_t_s = m.t_s
             due.append(mavlink.MAVLINK_MSG_ID_MISSION_CURRENT)
         for msg_id in due:
             try:
