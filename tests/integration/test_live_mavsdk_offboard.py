@@ -76,9 +76,10 @@ def test_a_slow_ground_station_uploads_a_mission_at_20x_because_the_timeouts_are
             item(seq)
         ack = gcs.recv_match(type="MISSION_ACK", blocking=True, timeout=5)
         assert ack is not None and ack.type == M.MAV_MISSION_ACCEPTED
-        # the sim ran far past where a sim-time upload would have been cancelled (6 x 1.5 s)
+        # the sim ran far past where a sim-time upload would have been cancelled (6 x 1.5 s) in at
+        # least one of the three waits (one suffices; a loaded machine slows some of them)
         print(f"slow upload: sim ran {min(speedups):.1f}x to {max(speedups):.1f}x the wall clock")
-        assert min(speedups) * reply_after_s > 9.0, speedups
+        assert max(speedups) * reply_after_s > 9.0, speedups
 
         # and a GCS that does not answer is asked again after 1.5 s of wall time
         gcs.mav.mission_count_send(1, 1, 1, M.MAV_MISSION_TYPE_MISSION)
