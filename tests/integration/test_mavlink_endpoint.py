@@ -5,7 +5,6 @@ reaches the commands (DO_SET_MODE OFFBOARD), the heartbeat shows it, and its los
 from __future__ import annotations
 
 import math
-import socket
 import time
 from dataclasses import replace
 
@@ -16,6 +15,7 @@ from autopilot.mavlink.endpoint import MavlinkEndpoint
 from autopilot.mavlink.messages import mavlink
 from autopilot.trim import load_trim_table
 from sim_bridge.noamay import noamay_params
+from tests.integration.ground_socket import GroundSocket
 
 M = mavlink
 NAN = math.nan
@@ -36,43 +36,9 @@ class FakeClock:
         return self.t
 
 
-class Gcs:
-    """A ground station socket talking to the endpoint's API link."""
-
-    def __init__(self) -> None:
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.bind(("127.0.0.1", 0))
-        self.sock.settimeout(0.2)
-        self.mav = M.MAVLink(None, srcSystem=245, srcComponent=190)
-        self.parser = M.MAVLink(None)
-        self.parser.robust_parsing = True
-        self.airship: tuple[str, int] | None = None
-
-    @property
-    def port(self) -> int:
-        return self.sock.getsockname()[1]
-
-    def send(self, msg) -> None:
-        self.sock.sendto(msg.pack(self.mav), self.airship)
-
-    def received(self) -> list:
-        """Everything that has arrived (the endpoint answered before returning from poll)."""
-        out = []
-        self.sock.settimeout(0.05)
-        while True:
-            try:
-                data, _ = self.sock.recvfrom(65535)
-            except (TimeoutError, BlockingIOError):
-                return out
-            out += [m for m in self.parser.parse_buffer(data) or [] if m.get_type() != "BAD_DATA"]
-
-    def close(self) -> None:
-        self.sock.close()
-
-
 @pytest.fixture
 def rig():
-    clock, gcs = FakeClock(), Gcs()
+    clock, gcs = FakeClock(), GroundSocket()
     target: list[TargetSetpoint | None] = [None]
     endpoint = MavlinkEndpoint(1, api_port=gcs.port, gcs_port=None, clock=clock,
                                target_source=lambda: target[0])  # fmt: skip

@@ -14,7 +14,6 @@ from __future__ import annotations
 import math
 import os
 import re
-import socket
 import struct
 import time
 from dataclasses import replace
@@ -30,6 +29,7 @@ from autopilot.mavlink.endpoint import LIST_BURST, MavlinkEndpoint
 from autopilot.mavlink.messages import mavlink
 from autopilot.trim import load_trim_table
 from sim_bridge.noamay import noamay_params
+from tests.integration.ground_socket import GroundSocket
 
 M = mavlink
 P = noamay_params()
@@ -39,44 +39,9 @@ AT_REST = Measurement(0.0, HERE, (0.0, 0.0, 0.0), 0.0, 0.0, 0.0, (0.0, 0.0, 0.0)
 SYSID = 1
 
 
-class Ground:
-    """A ground station's socket: raw frames or pymavlink messages to the airship, and what came back."""
-
-    def __init__(self, port: int = 0) -> None:
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.bind(("127.0.0.1", port))
-        self.mav = M.MAVLink(None, srcSystem=245, srcComponent=190)
-        self.parser = M.MAVLink(None)
-        self.parser.robust_parsing = True
-        self.airship: tuple[str, int] | None = None
-
-    @property
-    def port(self) -> int:
-        return self.sock.getsockname()[1]
-
-    def send(self, msg) -> None:
-        self.sock.sendto(msg.pack(self.mav), self.airship)
-
-    def send_raw(self, frame: bytes) -> None:
-        self.sock.sendto(frame, self.airship)
-
-    def received(self) -> list:
-        out = []
-        self.sock.settimeout(0.02)
-        while True:
-            try:
-                data, _ = self.sock.recvfrom(65535)
-            except (TimeoutError, BlockingIOError):
-                return out
-            out += [m for m in self.parser.parse_buffer(data) or [] if m.get_type() != "BAD_DATA"]
-
-    def close(self) -> None:
-        self.sock.close()
-
-
 class Rig:
     def __init__(self) -> None:
-        self.ground = Ground()
+        self.ground = GroundSocket(read_timeout_s=0.02)
         self.endpoint = MavlinkEndpoint(SYSID, api_port=self.ground.port, gcs_port=None)
         self.ground.airship = self.endpoint.links[0].local
         self.autopilot = Autopilot(P, load_trim_table(P))
@@ -175,7 +140,7 @@ def test_a_message_that_cannot_be_packed_is_counted_not_raised(rig):
 
 # --- links that stay put --------------------------------------------------------------------------
 def test_a_stray_packet_from_another_port_does_not_take_the_telemetry(rig):
-    stray = Ground()
+    stray = GroundSocket(read_timeout_s=0.02)
     stray.airship = rig.ground.airship
     try:
         assert kinds(rig.settle(), "HEARTBEAT")

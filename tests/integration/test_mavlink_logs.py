@@ -5,7 +5,6 @@ endpoint writes read back over FTP byte for byte."""
 
 from __future__ import annotations
 
-import socket
 import struct
 import time
 
@@ -18,33 +17,11 @@ from autopilot.mavlink.endpoint import MavlinkEndpoint
 from autopilot.mavlink.messages import mavlink
 from autopilot.trim import load_trim_table
 from sim_bridge.noamay import noamay_params
+from tests.integration.ground_socket import GroundSocket
 
 M = mavlink
 P = noamay_params()
 HERE = (0.0, 0.0, -150.0)
-
-
-class Gcs:
-    def __init__(self) -> None:
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.bind(("127.0.0.1", 0))
-        self.mav = M.MAVLink(None, srcSystem=255, srcComponent=190)
-        self.parser = M.MAVLink(None)
-        self.parser.robust_parsing = True
-        self.airship = None
-
-    def send(self, msg) -> None:
-        self.sock.sendto(msg.pack(self.mav), self.airship)
-
-    def received(self) -> list:
-        out = []
-        self.sock.settimeout(0.05)
-        while True:
-            try:
-                data, _ = self.sock.recvfrom(65535)
-            except (TimeoutError, BlockingIOError):
-                return out
-            out += [m for m in self.parser.parse_buffer(data) or [] if m.get_type() != "BAD_DATA"]
 
 
 def _measurement(k: int) -> Measurement:
@@ -58,7 +35,7 @@ def rig(tmp_path):
     logs.mkdir()
     old = bytes(range(256)) * 40 + b"tail"  # 10244 bytes: not a multiple of 90
     (logs / "airship1_2026-01-02_03-04-05.ulg").write_bytes(old)
-    gcs = Gcs()
+    gcs = GroundSocket(src_system=255)
     endpoint = MavlinkEndpoint(1, api_port=gcs.sock.getsockname()[1], gcs_port=None,
                                log_dir=str(logs))  # fmt: skip
     gcs.airship = endpoint.links[0].sock.getsockname()
