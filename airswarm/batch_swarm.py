@@ -63,11 +63,8 @@ class SwarmFleet:
         self._start_centre: tuple[float, float] | None = None
 
     @property
-    def killed(self) -> set[int]:
-        return {s.sysid for s in self.fleet.stacks if s.killed}
-
-    @property
     def last(self) -> dict[int, AgentOutput]:
+        """Each live member's last agent output (a killed one's is gone with it)."""
         return {s.sysid: s.last_agent for s in self.fleet.stacks
                 if s.last_agent is not None and not s.killed}  # fmt: skip
 
@@ -97,7 +94,8 @@ class SwarmFleet:
             n_samples = data["error_m"].shape[0]
             data["swarm_centre_error_m"] = np.full((n_samples, 1), np.nan)
             data["swarm_entropy_m"] = np.full((n_samples, 1), np.nan)
-        flying = [i for i, s in enumerate(self.sysids) if self._flying(s)]
+        last = self.last  # once per sample: the helpers below read it many times
+        flying = [i for i, s in enumerate(self.sysids) if self._flying(s, last)]
         data["error_m"][k, :] = np.nan
         if not self._started or not flying:
             return
@@ -106,24 +104,23 @@ class SwarmFleet:
         if len(flying) >= 2:
             data["swarm_entropy_m"][k, 0] = hierarchic_social_entropy(ne)
         if self.scenario.controller is Controller.FORMATION:
-            self._formation_errors(data, k, flying, p)
+            self._formation_errors(data, k, flying, p, last)
         else:
             centre = ne.mean(axis=0)
-            err = self._centre_error(centre, flying)
+            err = self._centre_error(centre, flying, last)
             data["swarm_centre_error_m"][k, 0] = err
             data["error_m"][k, flying] = err
 
-    def _flying(self, sysid: int) -> bool:
+    def _flying(self, sysid: int, last: dict[int, AgentOutput]) -> bool:
         """In the task and not done with it (a finished route's hold is not the task)."""
-        if sysid in self.killed or sysid not in self.last:
+        if sysid not in last:
             return False
-        seq = self.last[sysid].state.mission_seq
+        seq = last[sysid].state.mission_seq
         return seq >= 0 and (self.scenario.task is Task.TARGET or seq < len(self.scenario.mission))
 
-    def _formation_errors(self, data, k: int, flying: list[int], p: np.ndarray) -> None:
+    def _formation_errors(self, data, k: int, flying: list[int], p: np.ndarray, last) -> None:
         # the slots are laid out over every member in the task, finished or not (swarm/agent.py)
-        members = [s for s in self.sysids if s not in self.killed and s in self.last
-                   and self.last[s].state.mission_seq >= 0]  # fmt: skip
+        members = [s for s in self.sysids if s in last and last[s].state.mission_seq >= 0]
         slots = formation_slots(self.config.shape, members, self.config.spacing_m)
         index = {s: i for i, s in enumerate(self.sysids)}
         for i in flying:
@@ -137,18 +134,18 @@ class SwarmFleet:
                 continue
             slot = slots[sysid]
             j = index[slot.leader_sysid]
-            frame = self.last[sysid].frame_rad  # the way the formation faces, as this one sees it
+            frame = last[sysid].frame_rad  # the way the formation faces, as this one sees it
             if math.isnan(frame):
                 frame = quat_to_euler(self.world.sensors(j).q_wxyz)[2]
             sn, se = slot_position((p[j, 0], p[j, 1]), frame, slot.rho_d_m, slot.zeta_d_rad)
             data["error_m"][k, i] = math.hypot(p[i, 0] - sn, p[i, 1] - se)
 
-    def _centre_error(self, centre: np.ndarray, flying: list[int]) -> float:
+    def _centre_error(self, centre: np.ndarray, flying: list[int], last) -> float:
         if self.scenario.task is Task.TARGET:
             t = self._target()
             return math.hypot(centre[0] - t.north_m, centre[1] - t.east_m)
         items = self.scenario.mission
-        seq = max(self.last[self.sysids[i]].state.mission_seq for i in flying)
+        seq = max(last[self.sysids[i]].state.mission_seq for i in flying)
         if seq >= len(items):
             return math.nan  # the route is done
         prev = next(
