@@ -108,7 +108,6 @@ class AutopilotNode:
         self._cond = threading.Condition()
         self._stop = threading.Event()
         self._gate = lockstep.FrameGate()
-        self._last_t = None
         self._last_answer: bytes | None = None
         sysid = self.sysid
         self._pub = session.declare_publisher(lockstep.actuators_key(world_id, sysid))
@@ -158,8 +157,9 @@ class AutopilotNode:
                     self._cond.wait(MAVLINK_POLL_S if self.mavlink else 0.5)
                 sensors, self._slot = self._slot, None
             if self.mavlink is not None:
-                self.mavlink.poll(self._last_t or 0.0, self.autopilot, self._last_p_ned)
-                self.mavlink.tick(self._last_t or 0.0)
+                t_s = self.stack.last_t_s or 0.0  # the sim time of the last frame stepped
+                self.mavlink.poll(t_s, self.autopilot, self._last_p_ned)
+                self.mavlink.tick(t_s)
                 self.mavlink.heartbeat_if_quiet(self.autopilot)
             if sensors is not None and self.handle(sensors) is not None:
                 self._frame_wall_s = self._wall()
@@ -213,6 +213,6 @@ class AutopilotNode:
         else:
             answer = lockstep.encode_actuators(self.sysid, sensors.frame, out.command)
         self._pub.put(answer)
-        self._last_t, self._last_answer = sensors.t_s, answer
+        self._last_answer = answer
         self.stats.frames += 1
         return answer
