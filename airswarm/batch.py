@@ -16,7 +16,7 @@ import numpy as np
 
 from airswarm.batch_swarm import SwarmFleet
 from airswarm.scenario import Controller, Scenario, Task
-from autopilot.core import Autopilot, AutopilotOutput, InnerLoop, Measurement, TargetSetpoint
+from autopilot.core import Autopilot, InnerLoop, Measurement, TargetSetpoint
 from autopilot.guidance import nose_into_wind_error_rad
 from autopilot.params import AutopilotParams
 from autopilot.stack import AirshipStack
@@ -210,15 +210,6 @@ class _AutopilotFleet:
                     dt_first_s=self.dt_control,
                 )
             )
-        self.autopilots = [s.autopilot for s in self.stacks]
-
-    @property
-    def outputs(self) -> list[AutopilotOutput | None]:
-        return [s.last_output for s in self.stacks]
-
-    @property
-    def failures(self):
-        return [s.failures for s in self.stacks]
 
     def _target_setpoint(self, t_s: float) -> TargetSetpoint | None:
         if not self.world.targets:
