@@ -12,7 +12,7 @@ import math
 import struct
 
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from sim_bridge import lockstep
@@ -134,10 +134,13 @@ def test_a_mission_decodes_inside_the_operating_area_or_not_at_all(version, orig
 
 @SETTINGS
 @given(t_s=FLOAT, dn=FLOAT, de=FLOAT, dd=FLOAT, now=st.floats(0.0, 1e6))
+@example(t_s=0.0, dn=0.0, de=0.0, dd=1.0, now=0.0625)  # between the two: judged on the one before
 def test_one_state_moves_a_member_no_further_than_an_airship_flies(t_s, dn, de, dd, now):
     """A member heard twice, last at ``now`` at the origin; one more state of any time and place
     (that the decoder lets through): if taken, it is no further in the future than the tolerance and no
-    further away than an airship flies in the time between."""
+    further away than an airship flies since the state it was judged against: the last one, or for
+    a state stamped between the two, the one before (the agent then takes the last for a stray,
+    swarm/agent.py)."""
     agent = SwarmAgent(1, AgentConfig())
     agent.member_alive(2)
     agent.advance_clock(now)
@@ -152,4 +155,8 @@ def test_one_state_moves_a_member_no_further_than_an_airship_flies(t_s, dn, de, 
         (heard,) = agent.others(0.1)
         assert heard.t_s <= now + FUTURE_TOLERANCE_S
         moved = math.dist(heard.p_ned_m, (0.0, 0.0, -150.0))
-        assert moved <= PLAUSIBLE_SPEED_MPS * (heard.t_s - now) + PLAUSIBLE_SLACK_M + 1e-9
+        judged_against_s = now if heard.t_s >= now else now - 0.1
+        assert heard.t_s >= now - 0.1  # never older than the history it was judged against
+        assert (
+            moved <= PLAUSIBLE_SPEED_MPS * (heard.t_s - judged_against_s) + PLAUSIBLE_SLACK_M + 1e-9
+        )
