@@ -102,7 +102,7 @@ class Plan:
     """What the scenario says of one airship, in the stack's terms (airswarm/scenario.py builds it)."""
 
     start_mode: str = "hold"  # one of START_MODES (a swarm member starts in HOLD)
-    mission: tuple[MissionItem, ...] = ()  # loaded at start (not for a swarm member)
+    mission: tuple[MissionItem, ...] = ()  # loaded at start (a swarm member's waits for a start)
     cruise: tuple[CruiseStep, ...] = ()
     schedule: FailureSchedule = field(default_factory=FailureSchedule)
     kill_at_s: float | None = None
@@ -178,11 +178,11 @@ class AirshipStack:
     # --- the scenario's start -----------------------------------------------------------------------
     def _start(self) -> None:
         ap, plan = self.autopilot, self.plan
+        if plan.mission:  # as if uploaded: a MISSION_START flies it (a swarm member's, as its task)
+            ap.set_mission(plan.mission)
         if self.swarm is not None:
             ap.set_mode(FlightMode.HOLD)  # the swarm agent takes it from here
             return
-        if plan.mission:
-            ap.set_mission(plan.mission)
         mode = plan.start_mode
         if mode == "mission":
             ap.set_mode(FlightMode.MISSION)

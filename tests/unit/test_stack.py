@@ -162,3 +162,32 @@ def test_options_a_host_cannot_honour_are_refused_in_one_line(tmp_path, capsys):
     assert scenario_controller("scenarios/paper/boids_waypoint.toml", None) == "boids"
     with pytest.raises(UpError, match="boids swarm"):
         scenario_controller("scenarios/paper/boids_waypoint.toml", "rpso")
+
+
+def test_a_swarm_members_preloaded_mission_waits_in_hold_and_a_mission_start_makes_it_the_task():
+    from autopilot.mission import MissionCommand, MissionItem
+    from swarm.agent import AgentConfig, SwarmAgent, SwarmController
+    from swarm.mesh import LocalMesh, SwarmNode
+
+    mission = (MissionItem(MissionCommand.WAYPOINT, 3000.0, 0.0, -120.0),)
+    mesh = LocalMesh((1, 2))
+    stacks = []
+    for k in (1, 2):
+        ap = Autopilot(P, TABLE, inner_loop=InnerLoop.KINEMATIC)
+        agent = SwarmAgent(k, AgentConfig.from_params(SwarmController.FORMATION, ap.params),
+                           np.random.default_rng([1, k]))  # fmt: skip
+        for j in (1, 2):
+            agent.member_alive(j)
+        plan = Plan(mission=mission) if k == 2 else Plan()  # as an open-loop scenario gives it
+        stacks.append(AirshipStack(k, ap, plan, swarm=SwarmNode(mesh.port(k), agent)))
+    first, second = stacks
+    assert second.autopilot.mission == mission and second.autopilot.mode is FlightMode.HOLD
+    assert first.autopilot.mission == ()
+    m = Measurement.from_sensors(_world(kinematic=True).sensors(0))
+    for j in range(30):
+        if j == 5:
+            second.autopilot.set_mode(FlightMode.MISSION)  # what a MISSION_START does
+        for stack in stacks:
+            stack.step(replace(m, t_s=0.1 * j))
+        mesh.end_frame()
+    assert first.autopilot.mission == mission  # the task reached the other member by the mesh
