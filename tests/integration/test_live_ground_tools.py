@@ -85,7 +85,10 @@ def test_mavproxy_fetches_parameters_over_ftp_and_downloads_the_ulog(tmp_path):
     with live_airship(tmp_path, MAVPROXY_SPEEDUP, "--log-dir", str(logs)) as airship:
         mavproxy = MavProxy(airship.api_port, tmp_path)
         try:
-            count = mavproxy.expect(r"Received (\d+) parameters \(ftp\)", 120.0)
+            # MAVProxy fetches once for the target it starts with (0, saved to mav_0_1.parm) when
+            # its first idle task runs before the first HEARTBEAT, and again for airship 1 (saved to
+            # mav.parm); an ftp command sent while that fetch runs shares its session and is lost
+            count = mavproxy.expect(r"Saved (\d+) parameters to mav\.parm", 120.0)
             assert int(count.group(1)) == SERVED_PARAMS
             mavproxy.send("ftp list log")
             name = mavproxy.expect(r"^\s+(airship1_\S+\.ulg)\t(\d+)").group(1)
