@@ -20,6 +20,7 @@ from tests.ports import free_port, free_udp_range
 
 ROOT = Path(__file__).resolve().parents[2]
 SPEEDUP = 20.0
+STARTUP_S = 150.0  # wall-clock guard on the processes' start (a loaded machine is slow to import)
 
 
 class Live:
@@ -38,6 +39,8 @@ class Live:
             self.endpoint,
             "--speedup",
             str(SPEEDUP),
+            "--wait-for-autopilots-s",  # lockstep from frame 0: a slow start costs no sim time
+            str(STARTUP_S),
         )
         threading.Thread(target=self._read_world, daemon=True).start()
         api = free_udp_range(n)  # not PX4's fixed ports: other tests may fly beside this one
@@ -63,12 +66,10 @@ class Live:
                 return self.status[-1]
             time.sleep(0.1)
         last = self.status[-1] if self.status else None
-        stderr = ""
-        if self.procs["world"].poll() is not None:
-            stderr = self.procs["world"].stderr.read()
-        raise AssertionError(
-            f"timed out waiting for {what}; last status {last}; world stderr {stderr[-2000:]}"
-        )
+        ended = {name: (p.returncode, p.stderr.read()[-1500:])
+                 for name, p in self.procs.items() if p.poll() is not None}  # fmt: skip
+        raise AssertionError(f"timed out waiting for {what}; last status {last}; "
+                             f"processes that ended (exit code, stderr): {ended}")  # fmt: skip
 
     def close(self) -> None:
         for p in self.procs.values():
@@ -96,9 +97,8 @@ def test_world_and_autopilots_step_in_lockstep_and_a_killed_autopilot_leaves_its
     live,
 ):
     w = live(2)
-    first = w.wait_for(
-        lambda s: not s["uncontrolled"] and s["answered"] > 20, 60.0, "both autopilots answering"
-    )
+    first = w.wait_for(lambda s: not s["uncontrolled"] and s["answered"] > 20, STARTUP_S + 30.0,
+                       "both autopilots answering")  # fmt: skip
     # held: airship 1 stays near where its HOLD began
     held_from = first["positions_ned_m"][0]
     later = w.wait_for(lambda s: s["t_s"] > first["t_s"] + 60.0, 30.0, "60 s of sim time")
@@ -106,10 +106,10 @@ def test_world_and_autopilots_step_in_lockstep_and_a_killed_autopilot_leaves_its
     assert abs(later["positions_ned_m"][0][1] - held_from[1]) < 30.0
     assert later["malformed"] == 0
 
+    before = w.status[-1]
     w.procs["ap2"].send_signal(signal.SIGKILL)
-    killed_at = time.monotonic()
-    gone = w.wait_for(lambda s: s["uncontrolled"] == [2], 10.0, "the world to see autopilot 2 gone")
-    assert time.monotonic() - killed_at < 3.0
+    gone = w.wait_for(lambda s: s["uncontrolled"] == [2], 30.0, "the world to see autopilot 2 gone")
+    assert gone["t_s"] - before["t_s"] < 60.0  # sim seconds (3 s of wall clock at 20x, unloaded)
     drift = w.wait_for(lambda s: s["t_s"] > gone["t_s"] + 60.0, 30.0, "60 s more of sim time")
     # the world kept stepping, and the uncontrolled airship drifts east with the 3 m/s wind
     assert drift["frame"] > gone["frame"]
