@@ -45,8 +45,30 @@ def _default_world(n: int, seed: int):
                        w20_mps=w20_for(TurbulenceSeverity.MODERATE), seed=seed)  # fmt: skip
 
 
-def _stop_on_signals(stop) -> None:
+STOP_GRACE_S = 10.0  # wall seconds from SIGINT/SIGTERM to the process gone, whatever hangs
+
+
+def _stop_on_signals(stop, name: str = "airswarm") -> None:
+    """SIGINT and SIGTERM call ``stop``; if the process is still there ``STOP_GRACE_S`` later it
+    goes anyway, saying so, its threads' stacks on stderr (a Zenoh session's close can hang on a
+    callback of its own: eclipse-zenoh/zenoh#969), status 0: what it was asked to do, it did."""
+    armed = []
+
+    def overdue() -> None:
+        import faulthandler
+
+        print(f"{name}: still not stopped {STOP_GRACE_S:g} s after the signal; the threads were:",
+              file=sys.stderr, flush=True)  # fmt: skip
+        faulthandler.dump_traceback(file=sys.stderr, all_threads=True)
+        print(f"{name}: exiting without waiting for them", file=sys.stderr, flush=True)
+        os._exit(0)
+
     def handler(signum, _frame):
+        if not armed:
+            timer = threading.Timer(STOP_GRACE_S, overdue)
+            timer.daemon = True
+            timer.start()
+            armed.append(timer)
         stop()
 
     signal.signal(signal.SIGINT, handler)
@@ -92,7 +114,7 @@ def world_main(args: argparse.Namespace) -> int:
             files.enter_context(trace)
         server = WorldServer(world, session, args.world_id, args.speedup, args.control_rate_hz,
                              args.answer_timeout_s, status=print_status, trace=trace)  # fmt: skip
-        _stop_on_signals(server.stop)
+        _stop_on_signals(server.stop, "airswarm world")
         if args.wait_for_autopilots_s > 0 and not server.wait_for_autopilots(
             args.wait_for_autopilots_s
         ):
@@ -192,7 +214,7 @@ def autopilot_main(args: argparse.Namespace) -> int:
             )
             node = AutopilotNode(stack, session, args.world_id, mavlink=endpoint,
                                  on_ready=lambda: _say_ready(args.sysid, endpoint))  # fmt: skip
-            _stop_on_signals(node.stop)
+            _stop_on_signals(node.stop, name)
             worker = threading.Thread(target=node.run, name=f"autopilot-{args.sysid}", daemon=True)
             worker.start()
             while worker.is_alive():
@@ -284,7 +306,7 @@ def router_main(args: argparse.Namespace) -> int:
     options = _checked(lambda: router_options(listen, connect=connect, security=security))
     config = _checked(lambda: build_config(options))
     stop = threading.Event()
-    _stop_on_signals(stop.set)
+    _stop_on_signals(stop.set, "airswarm router")
     try:
         session = zenoh.open(config)
     except zenoh.ZError as e:  # an endpoint this host cannot listen on, or one Zenoh cannot parse
