@@ -43,7 +43,8 @@ def live_airship(log_dir: Path, speedup: float, *autopilot_args: str) -> Iterato
     world_port, api_port = free_port(), free_port(socket.SOCK_DGRAM)
     py = sys.executable
     world = [py, "-m", "airswarm.live", "world", "--airships", "1", "--speedup", str(speedup),
-             "--listen", f"tcp/127.0.0.1:{world_port}"]  # fmt: skip
+             "--listen", f"tcp/127.0.0.1:{world_port}",
+             "--wait-for-autopilots-s", "120"]  # frame 0 waits: a slow start loses no altitude  # fmt: skip
     autopilot = [py, "-m", "airswarm.live", "autopilot", "--sysid", "1", "--connect",
                  f"tcp/127.0.0.1:{world_port}", "--api-port", str(api_port), "--gcs-port", "0",
                  *autopilot_args]  # fmt: skip

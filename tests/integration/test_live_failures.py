@@ -10,7 +10,6 @@ the test ends, also when it fails. The airspeeds measured are printed (run with 
 from __future__ import annotations
 
 import asyncio
-import time
 
 import pytest
 from live_px4 import first, lat_lon_of, live_airship, mavsdk_system
@@ -123,15 +122,24 @@ def test_a_scenarios_faults_are_given_by_the_live_autopilot_on_sim_time(tmp_path
     async def run(api_port: int) -> list[tuple[float, str]]:
         async with mavsdk_system(api_port) as system:
             telemetry, texts = TelemetryAsync(system), []
+            sim_s = [float("nan")]  # the airship's clock: ATTITUDE_QUATERNION's time_boot_ms
+
+            async def clock():
+                async for q in telemetry.subscribe_attitude_quaternion():
+                    sim_s[0] = q.timestamp_us * 1e-6
 
             async def failures():
                 async for status in telemetry.subscribe_status_text():
                     if "failure injection" in status.text:
-                        texts.append((time.monotonic(), status.text))
+                        texts.append((sim_s[0], status.text))
                         if "nothing failed" in status.text:
                             return
 
-            await asyncio.wait_for(failures(), 60.0)
+            ticking = asyncio.ensure_future(clock())
+            try:
+                await asyncio.wait_for(failures(), 60.0)
+            finally:
+                ticking.cancel()
             return texts
 
     with live_airship(tmp_path, SPEEDUP, "--scenario", str(scenario)) as airship:
@@ -146,7 +154,8 @@ def test_a_scenarios_faults_are_given_by_the_live_autopilot_on_sim_time(tmp_path
         "failure injection: thruster 2 off",
         "failure injection: nothing failed",
     ]
-    held_s = (texts[1][0] - texts[0][0]) * SPEEDUP
-    print(f"\n[live scenario faults] thruster 2 off for {held_s:.0f} s of sim time (40 asked); "
-          "the autopilot died of its kill")  # fmt: skip
-    assert held_s == pytest.approx(40.0, abs=10.0)  # wall-clock arrival of two STATUSTEXTs
+    (on_s, _), (off_s, _) = texts
+    print(f"\n[live scenario faults] thruster 2 off from {on_s:.1f} to {off_s:.1f} s of sim time "
+          "(120 to 160 asked); the autopilot died of its kill")  # fmt: skip
+    # the sim time of the last attitude before each text: telemetry at 10 Hz of sim time
+    assert on_s == pytest.approx(120.0, abs=0.5) and off_s == pytest.approx(160.0, abs=0.5)
