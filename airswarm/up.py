@@ -202,6 +202,9 @@ class _Fleet:
             scenario_args = ["--scenario", args.scenario] if args.scenario else []
             world = Child("world", [sys.executable, "-m", "airswarm.live", "world", "--airships",
                                     str(args.airships), "--listen", endpoint, "--speedup", str(args.speedup),
+                                    # frame 0 waits for every autopilot: none drifts while the
+                                    # others start (a fleet of 50 takes tens of seconds)
+                                    "--wait-for-autopilots-s", str(args.ready_timeout_s),
                                     *scenario_args, *mesh_args])  # fmt: skip
             world.start(stdout_to_terminal=not args.json)
             self.children.append(world)
