@@ -34,13 +34,6 @@ from test_mavlink_hostile import MESSAGE_IDS, _field_offsets, frame  # noqa: E40
 
 M = mavutil.mavlink
 pytestmark = [pytest.mark.live, pytest.mark.slow]  # the full set (CI); minutes each
-UNDIAGNOSED = pytest.mark.xfail(
-    strict=False,
-    reason=(
-        "not yet diagnosed: failed in the last full run after this session's merges (two test "
-        "workers); see the closing note"
-    ),
-)
 SAFETY_S = 300.0  # wall-clock safety nets: a loaded machine slows these down, it must not fail them
 
 
@@ -284,7 +277,6 @@ def short_plan(path: Path) -> Path:
     return path
 
 
-@UNDIAGNOSED
 def test_hostile_frames_and_a_param_set_storm_then_the_swarm_flies_a_good_mission(tmp_path):
     plan = short_plan(tmp_path / "short.plan")
     with fleet(tmp_path, 2, "--speedup", "3") as f:
@@ -395,7 +387,6 @@ def test_the_main_job_flies_the_paper_plan_to_the_end(tmp_path):
     assert (out / "trajectories.png").stat().st_size > 10_000
 
 
-@UNDIAGNOSED
 def test_a_fleet_started_with_empty_compile_caches_answers_mavlink(tmp_path):
     """A fresh machine: no numba cache, no trim cache. up compiles the world's kernels and
     computes the trim table once, then every autopilot answers MAVLink (the budget is the safety
