@@ -124,35 +124,49 @@ def _scenario(path: Path, n: int, shape: int, model: str = "6dof") -> Path:
     return path
 
 
+JOIN_M = 15.0  # a follower has joined its formation once it first comes this close to its slot
+
+
 def _mission_errors(state: Path, n: int, controller: str) -> tuple[float, str]:
     """The agents' own mean error over the flight (swarm/mesh.py's log, error_m), and a line to print.
 
-    Formation: each follower's distance to its slot; Boids and RPSO: the swarm centre's distance
-    off the leg (every member computes it from its view; airship 1's is shown).
+    Formation: each follower's distance to its slot from when it joined (first within ``JOIN_M``:
+    the airships start 60 m apart on a line, the seventh 386 m from its slot in a hexagon, and the
+    minute it takes to close is the start's geometry, not formation keeping); a follower that never
+    joins gives NaN, which fails. Boids and RPSO: the swarm centre's distance off the leg (every
+    member computes it from its view; airship 1's is shown), over the whole flight.
     """
     ids = range(2, n + 1) if controller == "formation" else (1,)
-    errors = []
+    errors, joined_s = [], []
     for k in ids:
         with (state / f"swarm_{k}.csv").open(encoding="utf-8") as f:
             rows = [r for r in csv.DictReader(f) if r["role"] in ("follower", "member")]
-        errors += [float(r["error_m"]) for r in rows if not math.isnan(float(r["error_m"]))]
+        rows = [r for r in rows if not math.isnan(float(r["error_m"]))]
+        if controller == "formation":
+            first = next((j for j, r in enumerate(rows) if float(r["error_m"]) < JOIN_M), None)
+            if first is None:
+                return math.nan, f"airship {k} never came within {JOIN_M:g} m of its slot"
+            joined_s.append(float(rows[first]["t_s"]))
+            rows = rows[first:]
+        errors += [float(r["error_m"]) for r in rows]
     if not errors:
         return math.nan, "no error logged"
     mean = sum(errors) / len(errors)
     std = math.sqrt(sum((e - mean) ** 2 for e in errors) / len(errors))
     who = "followers' slot" if controller == "formation" else "swarm centre's cross-track"
+    joined = f", every follower joined by {max(joined_s):.0f} s" if joined_s else ""
     return (
         mean,
-        f"{who} error {mean:.2f} +- {std:.2f} m (max {max(errors):.1f} m, {len(errors)} rows)",
+        f"{who} error {mean:.2f} +- {std:.2f} m (max {max(errors):.1f} m, {len(errors)} rows)"
+        f"{joined}",
     )
 
 
 # The largest mean error a live flight of the route below may show, in metres. Formation: the
-# followers close about 40 m onto their slots in the first 30 s, which on this short route weighs
-# much more than on the main job's (README: means 3.6-8.7 m); measured 10.9 m (max 95 m) in one run
-# on a loaded machine. The limit is below the slot spacing (30 m): followers that do not follow drift
-# hundreds of metres off. Boids and RPSO: the swarm centre's distance off the leg, against the
-# paper's batch means (Boids 2.95 m, RPSO 22.05 m) with room for the live corner of the route.
+# followers' error once joined; the limit is below the slot spacing (30 m): followers that do not
+# follow drift hundreds of metres off. Boids and RPSO: the swarm centre's distance off the leg,
+# against the paper's batch means (Boids 2.95 m, RPSO 22.05 m) with room for the live corner of the
+# route.
 MEAN_ERROR_LIMIT_M = {"formation": 20.0, "boids": 25.0, "rpso": 50.0}
 
 
@@ -165,14 +179,15 @@ SETUPS = [("formation", 3, 0, "6dof"), ("formation", 7, 4, "6dof"), ("boids", 4,
 
 
 def _marks(setup) -> tuple:
-    """The 3-in-V runs in the default set, the rest in the full set. The hexagon of 7 is a known
-    defect, not a flake: its followers' slot error was 60.5 +- 93.1 m and 62.7 +- 93.0 m (max 386 m)
-    in two runs, at 20x under load and at 5x on a quiet machine, while its mission finishes; it is
-    kept running so that a fix shows (XPASS) rather than hidden."""
+    """The 3-in-V runs in the default set, the rest in the full set. The hexagon of 7 joined from
+    a line is a known defect of the separation layer, in the batch host too: a follower is held in
+    VELOCITY 28-90 m off its slot for over a minute while it passes the others (one never joined in
+    a live run), and two airships came within 8.4 m (batch, the same scenario, seed 1)."""
     if setup[:2] == ("formation", 3):
         return ()
     if setup[:2] == ("formation", 7):
-        reason = "known defect: the live hexagon's followers stray up to 386 m from their slots"
+        reason = ("known defect: joining a hexagon from a line, the separation layer holds a "
+                  "follower off its slot and lets two airships within 8.4 m")  # fmt: skip
         return (pytest.mark.slow, pytest.mark.xfail(reason=reason, strict=False))
     return (pytest.mark.slow,)
 
