@@ -65,9 +65,10 @@ mode = "hold"
     ("level", "seed"),
     [
         pytest.param("light", 1, marks=pytest.mark.xfail(strict=False, reason=(
-            "known: light turbulence's sigma_u came out 0.938 of the standard's in the one 1200 s "
-            "run measured (moderate and severe within 5 %); a longer run or the light case itself "
-            "is still to be looked at"))),
+            "known: sigma_u (along the wind) comes out 4-6 % low at every level, not only light: "
+            "0.938, 0.960, 0.952 of the standard's for light seeds 1-3 and 0.940 for moderate "
+            "seed 1 (sigma_v and sigma_w within 4 %); the seeds of the two passing cases are not "
+            "evidence against it. Not yet found: the u filter alone is exact"))),
         ("moderate", 2),
         ("severe", 3),
     ],
