@@ -17,7 +17,9 @@ if [ ! -f "$stamp" ] || [ "$root/pyproject.toml" -nt "$stamp" ] || [ "$root/cons
   echo "setup: installing airswarm and its dependencies (first time takes a minute or two)" >&2
   "$root/.venv/bin/python" -m pip install --quiet --upgrade pip
   # constraints.txt: the versions the tests passed with (scripts/lock.sh, docs/installation.md)
-  "$root/.venv/bin/python" -m pip install --quiet -c "$root/constraints.txt" -e "$root[test]"
+  # (setuptools' notice that every editable install prints, a UserWarning, is left out)
+  PYTHONWARNINGS="ignore::UserWarning" \
+    "$root/.venv/bin/python" -m pip install --quiet -c "$root/constraints.txt" -e "$root[test]"
   # MAVProxy for the tests that run it against an airship (FTP, log download): its console alone,
   # without the 3-D map and camera viewers it depends on (VTK, OpenCV: about 1 GB); the "gcs"
   # extra installs it whole
