@@ -206,6 +206,7 @@ class GuidanceTuning:
     station_gains: gd.HoverGains  # the hover law (HOLD, hover points, GUIDED's and LAND's hover)
     target_hover_gains: gd.HoverGains  # over a moving target: close, rather than nose in the wind
     path_gains: gd.SfkcGains  # the leg law (GDN_PATH_KZ, GDN_PATH_KE)
+    follower_gains: gd.SfkcGains  # the formation follower's law (FOL_SMC_* or FOL_KIN_*)
     lookahead_m: float  # GDN_LOOKAHEAD
     turn_floor: float  # GDN_TURN_FLOOR
     lookahead_s: float  # GDN_LOOK_T
@@ -237,6 +238,7 @@ class GuidanceTuning:
             station_gains=station_gains,
             target_hover_gains=replace(hover_gains, max_nose_off_wind_rad=math.pi / 2),
             path_gains=path_gains,
+            follower_gains=p.follower_gains(sliding_mode),
             lookahead_m=p["GDN_LOOKAHEAD"],
             turn_floor=p["GDN_TURN_FLOOR"],
             lookahead_s=look_s,
@@ -462,7 +464,7 @@ class FollowMode(Mode):
             if smc
             else (gd.FOLLOWER_LOOKAHEAD_S, gd.FOLLOWER_LOOKAHEAD_MIN_M)
         )
-        gains = gd.FOLLOWER_GAINS_SMC if smc else gd.DEFAULT_GAINS
+        gains = t.follower_gains
         slow = (FOLLOW_FAST_AIRSPEED_MPS - m.v_air_frd_mps[0]) / (
             FOLLOW_FAST_AIRSPEED_MPS - FOLLOW_SLOW_AIRSPEED_MPS
         )

@@ -11,12 +11,16 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 
 from autopilot.geofence import FenceAction
-from autopilot.guidance import HoverGains, SfkcGains
+from autopilot.guidance import DEFAULT_GAINS, FOLLOWER_GAINS_SMC, HoverGains, SfkcGains
 from autopilot.smc import SmcGains
-from sim_bridge.param_schema import Field
+from sim_bridge.param_schema import Field, record_fields
+from swarm.boids import DEFAULT_PARAMS as BOIDS_DEFAULTS
+from swarm.boids import BoidsParams
+from swarm.rpso import DEFAULT_PARAMS as RPSO_DEFAULTS
+from swarm.rpso import RpsoParams
 
 
 def _smc_defs() -> list[Field]:
@@ -206,6 +210,88 @@ SWARM_DEFS = [
     ),
 ]
 
+
+def _record_defs(record, names: dict[str, tuple[str, float, float]], what: str) -> list[Field]:
+    """Parameters for fields of a gain record (a frozen dataclass carrying its schema): the
+    default is the record's own value (one source of truth: the record), the unit and meaning the
+    record field's; the bounds are a narrower operating range, checked to lie within the record's.
+    """
+    out = []
+    by_name = {f.name: f for f in record_fields(record)}
+    for attr, (name, lo, hi) in names.items():
+        f = by_name[attr]
+        f.check(lo), f.check(hi)  # the operating range lies inside the record's own bounds
+        d = getattr(record, attr)
+        assert lo <= d <= hi, f"{name}: default {d} outside [{lo}, {hi}]"
+        out.append(Field(name, float, d, lo, hi, f.unit, f"{what}: {f.description}"))
+    return out
+
+
+# The swarm controllers' gains (swarm/boids.py's BoidsParams, swarm/rpso.py's RpsoParams: their
+# docstrings say how the defaults were chosen) and the formation follower's SFKC gains
+# (autopilot/guidance.py: DEFAULT_GAINS over the kinematic model, FOLLOWER_GAINS_SMC over the
+# sliding-mode loop). ``airswarm tune`` searches these ranges (docs/tuning.md).
+_BOIDS_NAMES = {
+    "delta": ("BOID_DELTA", 0.5, 0.99),
+    "k_r": ("BOID_K_R", 0.0, 1.0),
+    "k_m": ("BOID_K_M", 0.0, 1.0),
+    "k_a": ("BOID_K_A", 0.01, 2.0),
+    "k_goal": ("BOID_K_GOAL", 0.0, 100.0),
+    "goal_range_m": ("BOID_GOAL_RNG", 5.0, 500.0),
+    "d_lim_m": ("BOID_D_LIM", 0.0, 100.0),
+    "t_lead_s": ("BOID_T_LEAD", 0.0, 30.0),
+    "t_ff_s": ("BOID_T_FF", 0.0, 30.0),
+    "k_s": ("BOID_K_S", 0.0, 2.0),
+    "d_sep_m": ("BOID_D_SEP", 0.0, 200.0),
+    "t_sep_s": ("BOID_T_SEP", 0.0, 20.0),
+    "v_max_mps": ("BOID_V_MAX", 1.0, 13.0),
+}
+_RPSO_NAMES = {
+    "a": ("RPSO_A", 0.5, 0.99),
+    "b1": ("RPSO_B1", 0.0, 2.0),
+    "b2": ("RPSO_B2", 0.0, 2.0),
+    "b3": ("RPSO_B3", 0.0, 5.0),
+    "k_S": ("RPSO_K_S", 0.0, 10.0),
+    "k_d": ("RPSO_K_D", 0.0, 10.0),
+    "R_S_m": ("RPSO_R_S", 10.0, 100_000.0),
+    "R_d_m": ("RPSO_R_D", 10.0, 100_000.0),
+    "d_obs_m": ("RPSO_D_OBS", 0.0, 200.0),
+    "v_max_mps": ("RPSO_V_MAX", 1.0, 13.0),
+    "t_obs_s": ("RPSO_T_OBS", 0.0, 30.0),
+    "leg_lookahead_m": ("RPSO_LEG_LOOK", 1.0, 500.0),
+    "pb_follow_goal": ("RPSO_PB_FOLLOW", 0.0, 1.0),
+}
+
+
+def _follower_names(prefix: str) -> dict[str, tuple[str, float, float]]:
+    return {
+        "k_rho_per_s": (f"{prefix}KRHO", 0.01, 1.0),
+        "k_zeta_per_s": (f"{prefix}KZETA", 0.02, 5.0),
+        "k_eps_per_s": (f"{prefix}KEPS", -2.0, -0.001),
+        "k_ff": (f"{prefix}KFF", 0.0, 2.0),
+    }
+
+
+_FOL_SMC_NAMES = _follower_names("FOL_SMC_")
+_FOL_KIN_NAMES = _follower_names("FOL_KIN_")
+CONTROLLER_DEFS = [
+    *_record_defs(BOIDS_DEFAULTS, _BOIDS_NAMES, "Boids"),
+    *_record_defs(RPSO_DEFAULTS, _RPSO_NAMES, "RPSO"),
+    *_record_defs(FOLLOWER_GAINS_SMC, _FOL_SMC_NAMES, "formation follower, 6-DOF (SMC)"),
+    *_record_defs(DEFAULT_GAINS, _FOL_KIN_NAMES, "formation follower, kinematic"),
+]
+# Which swarm controller reads a group of parameters (the others' groups it never reads).
+CONTROLLER_PREFIXES = {"boids": "BOID_", "rpso": "RPSO_", "formation": "FOL_"}
+
+
+def read_by(controller: str, name: str) -> bool:
+    """Whether a scenario flown by ``controller`` (a swarm controller or ``autopilot``) reads the
+    parameter: every one but those of the other swarm controllers' groups."""
+    return not any(
+        name.startswith(prefix) for c, prefix in CONTROLLER_PREFIXES.items() if c != controller
+    )
+
+
 # Geofence and return (PX4's names and meanings, src/modules/navigator/geofence_params.c and
 # rtl_params.c; the fence itself is uploaded with the MAVLink mission protocol's FENCE store).
 GF_ACTIONS = tuple(int(a) for a in FenceAction)  # PX4's GF_ACTION values but 4 (termination)
@@ -259,7 +345,7 @@ SAFETY_DEFS = [
 ]
 
 PARAM_DEFS: dict[str, Field] = {
-    d.name: d for d in [*_smc_defs(), *GUIDANCE_DEFS, *SWARM_DEFS, *SAFETY_DEFS]
+    d.name: d for d in [*_smc_defs(), *GUIDANCE_DEFS, *SWARM_DEFS, *CONTROLLER_DEFS, *SAFETY_DEFS]
 }
 assert all(len(name) <= 16 for name in PARAM_DEFS), (
     "MAVLink parameter names are at most 16 characters"
@@ -282,13 +368,39 @@ class AutopilotParams:
         values = {name: d.default for name, d in PARAM_DEFS.items()}
         for name, value in (overrides or {}).items():
             values[name] = check_param(name, value)
-        return cls(values)
+        out = cls(values)
+        out.check_records()
+        return out
 
     def with_value(self, name: str, value: float) -> AutopilotParams:
         """A copy with one parameter changed (ValueError naming the reason if refused)."""
         values = dict(self.values)
         values[name] = check_param(name, value)
-        return AutopilotParams(values)
+        out = AutopilotParams(values)
+        out.check_records()
+        return out
+
+    def check_records(self) -> None:
+        """ValueError when the values are each in range but the gain records they build refuse
+        them together (the SFKC's stability conditions k_zeta > k_rho, k_eps < 0)."""
+        self.boids_params(), self.rpso_params()
+        self.follower_gains(True), self.follower_gains(False)
+
+    def boids_params(self) -> BoidsParams:
+        """The Boids law's record (swarm/boids.py) with the BOID_* values."""
+        return replace(BOIDS_DEFAULTS, **self._record(_BOIDS_NAMES))
+
+    def rpso_params(self) -> RpsoParams:
+        """The RPSO law's record (swarm/rpso.py) with the RPSO_* values."""
+        return replace(RPSO_DEFAULTS, **self._record(_RPSO_NAMES))
+
+    def follower_gains(self, sliding_mode: bool) -> SfkcGains:
+        """The formation follower's SFKC gains: FOL_SMC_* over the sliding-mode loop (6-DOF),
+        FOL_KIN_* over the kinematic model."""
+        return SfkcGains(**self._record(_FOL_SMC_NAMES if sliding_mode else _FOL_KIN_NAMES))
+
+    def _record(self, names: dict[str, tuple[str, float, float]]) -> dict[str, float]:
+        return {attr: self.values[name] for attr, (name, _, _) in names.items()}
 
     def __getitem__(self, name: str) -> float:
         return self.values[name]

@@ -82,10 +82,10 @@ from autopilot.guidance import (
 from autopilot.mission import HOVER_COMMANDS, MissionCommand, MissionItem
 from sim_bridge.kinematic import DEFAULT_PARAMS as KINEMATIC_PARAMS
 from swarm.boids import DEFAULT_PARAMS as BOIDS_PARAMS
-from swarm.boids import boids_agent_velocity, leg_goal
+from swarm.boids import BoidsParams, boids_agent_velocity, leg_goal
 from swarm.formation import CourseFilter, Shape, formation_slots
 from swarm.rpso import DEFAULT_PARAMS as RPSO_PARAMS
-from swarm.rpso import RpsoMemory, rpso_agent_step
+from swarm.rpso import RpsoMemory, RpsoParams, rpso_agent_step
 from swarm.separation import DEFAULT_PARAMS as SEPARATION_PARAMS
 from swarm.separation import Neighbour, ghost_neighbours, separation_velocity
 from swarm.types import MemberState, SwarmGoal
@@ -158,6 +158,8 @@ class AgentConfig:
     stale_after_s: float = STALE_DEFAULT_S  # SWM_STALE (also: a target report this old is lost)
     republish_s: float = 1.0  # the mission is published again this often (late joiners get it)
     range_m: float = RANGE_DEFAULT_M  # SWM_RANGE: a message placing anything farther is refused
+    boids: BoidsParams = BOIDS_PARAMS  # BOID_*: the Boids law's weights and limits
+    rpso: RpsoParams = RPSO_PARAMS  # RPSO_*: the RPSO law's coefficients
 
     @property
     def shape(self) -> Shape:
@@ -167,7 +169,8 @@ class AgentConfig:
     @classmethod
     def from_params(cls, controller: SwarmController, params) -> AgentConfig:
         return cls(controller, int(params["SWM_SHAPE"]), params["SWM_SPACING"],
-                   params["SWM_ALT_STEP"], params["SWM_STALE"], range_m=params["SWM_RANGE"])  # fmt: skip
+                   params["SWM_ALT_STEP"], params["SWM_STALE"], range_m=params["SWM_RANGE"],
+                   boids=params.boids_params(), rpso=params.rpso_params())  # fmt: skip
 
 
 @dataclass
@@ -703,8 +706,8 @@ class SwarmAgent:
             self._mirror_progress(ap, task.seq)
         # the laws fly toward a point on the leg ahead of the centre (swarm/boids.py, leg_goal)
 
-        ahead_m = (BOIDS_PARAMS.goal_range_m if self.config.controller is SwarmController.BOIDS
-                   else RPSO_PARAMS.leg_lookahead_m)  # fmt: skip
+        ahead_m = (self.config.boids.goal_range_m if self.config.controller is SwarmController.BOIDS
+                   else self.config.rpso.leg_lookahead_m)  # fmt: skip
         v = self._velocity(own, others, leg_goal(goal, task.leg_start_ne_m, centre, ahead_m), dt_s)
         task.v_prev_ne_mps = v
         sp = VelocitySetpoint(v[0], v[1], goal.down_m)
@@ -728,11 +731,13 @@ class SwarmAgent:
     def _velocity(self, own, others, goal, dt_s) -> tuple[float, float]:
         task = self._task
         if self.config.controller is SwarmController.BOIDS:
-            return boids_agent_velocity(own, others, goal, task.v_prev_ne_mps, BOIDS_PARAMS, dt_s)
+            return boids_agent_velocity(
+                own, others, goal, task.v_prev_ne_mps, self.config.boids, dt_s
+            )
         if task.rpso_memory is None:
             task.rpso_memory = RpsoMemory()  # no personal best yet: the first step takes here
         v, task.rpso_memory = rpso_agent_step(own, others, goal, task.rpso_memory, task.v_prev_ne_mps,
-                                              RPSO_PARAMS, self.rng)  # fmt: skip
+                                              self.config.rpso, self.rng)  # fmt: skip
         return v
 
     def _best(self) -> dict[str, float]:
