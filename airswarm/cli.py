@@ -11,12 +11,15 @@ from pathlib import Path
 
 def _cmd_run(args: argparse.Namespace) -> int:
     from airswarm.batch import run_scenario
+    from airswarm.params_file import ParamsFileError, load_params_file
     from airswarm.report import write_outputs
     from airswarm.scenario import ScenarioError, load_scenario
 
     try:
         scenario = load_scenario(args.scenario)
-    except ScenarioError as e:
+        if args.params is not None:
+            scenario = scenario.with_params(load_params_file(args.params))
+    except (ScenarioError, ParamsFileError) as e:
         print(f"airswarm: {e}", file=sys.stderr)
         return 2
     if args.duration_s is not None:
@@ -66,6 +69,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--quiet", action="store_true", help="no progress line")
     run.add_argument("--duration-s", type=float, default=None, metavar="S",
                      help="fly only the first S seconds of sim time (default: the scenario's)")  # fmt: skip
+    run.add_argument("--params", default=None, metavar="FILE",
+                     help="autopilot parameter file (airswarm tune writes one) over the scenario's")  # fmt: skip
     run.set_defaults(func=_cmd_run)
 
     from airswarm import fly, paper, up

@@ -53,6 +53,19 @@ def _stop_on_signals(stop) -> None:
     signal.signal(signal.SIGTERM, handler)
 
 
+def _load_tuned(path: str | None) -> tuple[tuple[str, float], ...]:
+    """A parameter file's values (airswarm/params_file.py); exit 2 with its one line if bad."""
+    if path is None:
+        return ()
+    from airswarm.params_file import ParamsFileError, load_params_file
+
+    try:
+        return load_params_file(path)
+    except ParamsFileError as e:
+        print(f"airswarm: {e}", file=sys.stderr)
+        raise SystemExit(2) from None
+
+
 def _load(path: str | None) -> Scenario | None:
     if path is None:
         return None
@@ -122,7 +135,9 @@ def autopilot_main(args: argparse.Namespace) -> int:
     scenario = _load(args.scenario)
     plan = _stack_plan(args, scenario)
     params = noamay_params()
-    ap_params = AutopilotParams.from_values(dict(scenario.autopilot_params)) if scenario else None
+    overrides = dict(scenario.autopilot_params) if scenario else {}
+    overrides |= dict(_load_tuned(args.tuned_params))  # a parameter file's, over the scenario's
+    ap_params = AutopilotParams.from_values(overrides) if overrides else None
     kinematic = scenario is not None and scenario.model is AirshipModel.KINEMATIC
     inner = InnerLoop.KINEMATIC if kinematic else InnerLoop.SMC  # as the world flies the airship
     autopilot = Autopilot(params, load_trim_table(params), ap_params, inner)
@@ -152,7 +167,7 @@ def autopilot_main(args: argparse.Namespace) -> int:
         print(f"{name}: {e}", file=sys.stderr)
         return 2
     store = endpoint.param_store  # values a previous run saved (PARAM_SET) win over the scenario's
-    for pname, value in scenario.autopilot_params if scenario else ():
+    for pname, value in overrides.items():
         if store[pname] == PARAM_DEFS[pname].default:
             store.set(pname, value)
     autopilot.set_params(store.params)
@@ -513,6 +528,8 @@ def build_parser() -> argparse.ArgumentParser:
         "reaches --mavlink-host; 0.0.0.0: every interface)",
     )  # fmt: skip
     a.add_argument("--params-file", default=None, help="JSON file the parameters persist in")
+    a.add_argument("--tuned-params", default=None, metavar="FILE",
+                   help="parameter file (airswarm tune writes one) over the scenario's values")  # fmt: skip
     a.add_argument("--tlog", default=None, help="telemetry log (.tlog) of the API link")
     a.add_argument(
         "--tlog-max-mb", type=float, default=64.0,

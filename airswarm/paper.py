@@ -91,21 +91,30 @@ def parse_seeds(text: str) -> tuple[int, ...]:
 
 
 def run_experiment(
-    path: str, out_dir: str, seed: int | None, turbulence: str | None = None
-) -> dict:
+    path: str, out_dir: str | None, seed: int | None, turbulence: str | None = None,
+    params: tuple[tuple[str, float], ...] = (), duration_s: float | None = None,
+) -> dict:  # fmt: skip
     """One scenario, in this process; returns its metrics (as written to metrics.json).
 
     ``turbulence``: fly it at this level instead of its own (airswarm/scenario.py,
-    TURBULENCE_CHOICES: ``mean_wind`` or a MIL-F-8785C preset)."""
+    TURBULENCE_CHOICES: ``mean_wind`` or a MIL-F-8785C preset). ``params``: autopilot parameter
+    values over the scenario's (a parameter file's, airswarm/params_file.py). ``duration_s``: fly
+    only this much of it. ``out_dir`` None: the metrics only, no files written."""
+    from dataclasses import replace
+
     from airswarm.batch import run_scenario
-    from airswarm.report import write_outputs
+    from airswarm.report import compute_metrics, write_outputs
     from airswarm.scenario import load_scenario
 
     scenario = load_scenario(path)
     if turbulence is not None:
         scenario = scenario.with_turbulence(turbulence)
+    if params:
+        scenario = scenario.with_params(params)
+    if duration_s is not None:
+        scenario = replace(scenario, duration_s=min(duration_s, scenario.duration_s))
     result = run_scenario(scenario, seed=seed, progress=False)
-    metrics = write_outputs(result, Path(out_dir))
+    metrics = compute_metrics(result) if out_dir is None else write_outputs(result, Path(out_dir))
     metrics["wall_s"] = result.wall_s
     return metrics
 
@@ -113,7 +122,8 @@ def run_experiment(
 def run_paper(out: Path, seed: int | None = None, jobs: int | None = None, log=sys.stderr,
               folder: Path = PAPER_SCENARIOS, *, seeds: tuple[int, ...] | None = None,
               beyond: Path | None = None, only: frozenset[str] | None = None,
-              turbulence: str | None = None) -> dict:  # fmt: skip
+              turbulence: str | None = None, params: tuple[tuple[str, float], ...] = (),
+              params_name: str | None = None) -> dict:  # fmt: skip
     """Run every experiment (the scenarios in ``folder``), write the tables; returns ours.
 
     ``seeds``: every experiment at each of these seeds, the tables giving the means over them
@@ -123,7 +133,10 @@ def run_paper(out: Path, seed: int | None = None, jobs: int | None = None, log=s
     names of the experiments to fly (``formation_waypoint``, ``boids_target_6dof``, ...), the
     tables then holding just those; an unknown name is a ``FileNotFoundError``. ``turbulence``:
     every experiment at this level instead of its own (``mean_wind``, ``moderate``, ...); the
-    Markdown names the level each experiment flew at.
+    Markdown names the level each experiment flew at. ``params``: autopilot parameter values
+    over every scenario's own (a parameter file's, named ``params_name``): each role of a cell
+    whose controller reads one of them carries ``"params": params_name`` in the JSON, and the
+    Markdown gains a column saying which cells flew tuned parameters.
     """
     out.mkdir(parents=True, exist_ok=True)
     paths = {f"{c}_{t}": scenario_path(c, t, folder) for c, t in EXPERIMENTS}
@@ -147,7 +160,7 @@ def run_paper(out: Path, seed: int | None = None, jobs: int | None = None, log=s
     with ProcessPoolExecutor(max_workers=jobs) as pool:
         futures = {
             pool.submit(run_experiment, str(path), str(out / name / f"seed_{k}" if seeds
-                        else out / name), k, turbulence): name
+                        else out / name), k, turbulence, params): name
             for name, path, k in todo
         }  # fmt: skip
         for done, future in enumerate(as_completed(futures), start=1):
@@ -165,8 +178,14 @@ def run_paper(out: Path, seed: int | None = None, jobs: int | None = None, log=s
         for c in PAPER_TABLE
     }
     table = {c: tasks for c, tasks in table.items() if tasks}
+    if params:
+        for c, tasks in table.items():
+            if tuned_cell(c, params):
+                for roles in tasks.values():
+                    for stats in roles.values():
+                        stats["params"] = params_name or "tuned"
     (out / "paper_table.json").write_text(json.dumps(table, indent=2) + "\n", encoding="utf-8")
-    text = _markdown(table, metrics, seed, seeds)
+    text = _markdown(table, metrics, seed, seeds, params_name if params else None, params)
     if extra:
         beyond_table = {name: _beyond(metrics[name]) for name in extra}
         (out / "beyond_table.json").write_text(json.dumps(beyond_table, indent=2) + "\n",
@@ -175,6 +194,14 @@ def run_paper(out: Path, seed: int | None = None, jobs: int | None = None, log=s
     (out / "paper_table.md").write_text(text, encoding="utf-8")
     log.write(f"airswarm paper: done in {time.perf_counter() - wall0:.0f} s\n")
     return table
+
+
+def tuned_cell(controller: str, params: tuple[tuple[str, float], ...]) -> bool:
+    """Whether a cell of this controller flies any of these parameter values (a parameter of
+    another swarm controller's group it never reads: autopilot/params.py, ``read_by``)."""
+    from autopilot.params import read_by
+
+    return any(read_by(controller, name) for name, _ in params)
 
 
 def _closest_m(runs: list[dict]) -> float | None:
@@ -222,7 +249,8 @@ def _cells(stats: dict[str, float]) -> str:
     return f"{stats['mean']:.2f}{spread} | {stats['std']:.2f}"
 
 
-def _markdown(table: dict, metrics: dict, seed: int | None, seeds: tuple[int, ...] | None) -> str:
+def _markdown(table: dict, metrics: dict, seed: int | None, seeds: tuple[int, ...] | None,
+              params_name: str | None = None, params: tuple[tuple[str, float], ...] = ()) -> str:  # fmt: skip
     if seeds:
         runs = (f"{len(seeds)} runs per experiment (seeds {_seed_list(seeds)}): the means over "
                 "them of each run's mean and std, and in brackets the range of the runs' means.")  # fmt: skip
@@ -241,9 +269,16 @@ def _markdown(table: dict, metrics: dict, seed: int | None, seeds: tuple[int, ..
         f"Turbulence: {'; '.join(_levels(metrics))}. Closest approach: the least distance between",
         "two hull centres over the experiment's runs (10 m hulls; the separation layer keeps 15 m).",
         "",
+    ]
+    if params_name is not None:
+        values = ", ".join(f"{k} = {v:g}" for k, v in params)
+        lines += [f"Parameters: the scenarios' own, with those of {params_name} over them in the cells",
+                  f"marked tuned ({values}).", ""]  # fmt: skip
+    extra = (" params |", "---|") if params_name is not None else ("", "")
+    lines += [
         "| controller | task | role | airships | model | ours mean | ours std | paper mean | paper std "
-        "| closest approach [m] |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        f"| closest approach [m] |{extra[0]}",
+        f"|---|---|---|---|---|---|---|---|---|---|{extra[1]}",
     ]
     for c, tasks in table.items():
         for t, roles in tasks.items():
@@ -252,9 +287,12 @@ def _markdown(table: dict, metrics: dict, seed: int | None, seeds: tuple[int, ..
                 paper = PAPER_TABLE[c][t].get(role)
                 pm, ps = (f"{paper['mean']:.2f}", f"{paper['std']:.2f}") if paper else ("-", "-")
                 closest = ours.get("closest_approach_m")
+                tuned = ""
+                if params_name is not None:
+                    tuned = " tuned |" if "params" in ours else " default |"
                 lines.append(f"| {c} | {t} | {role} | {m['airships']} | {m['model']} | "
                              f"{_cells(ours)} | {pm} | {ps} | "
-                             f"{'-' if closest is None else f'{closest:.1f}'} |")  # fmt: skip
+                             f"{'-' if closest is None else f'{closest:.1f}'} |{tuned}")  # fmt: skip
     lines += ["", "## Runs", "", "| experiment | seed | duration [s] | wall [s] | min separation [m] | "
               "swarm entropy, Balch [m] |", "|---|---|---|---|---|---|"]  # fmt: skip
     for name, runs in sorted(metrics.items()):
@@ -315,17 +353,24 @@ def add_parser(sub) -> None:
                    "(mean_wind: W20 from the mean wind; light, moderate, severe: MIL-F-8785C's "
                    "presets, moderate being W20 = 15.4 m/s)")  # fmt: skip
     p.add_argument("--jobs", type=int, default=None, help="processes (default: one per core)")
+    p.add_argument("--params", default=None, metavar="FILE",
+                   help="autopilot parameter file (airswarm tune writes one) over every scenario's; "
+                   "the tables mark the cells that fly it")  # fmt: skip
     p.set_defaults(func=_cmd_paper)
 
 
 def _cmd_paper(args) -> int:
+    from airswarm.params_file import ParamsFileError, load_params_file
+
     try:
+        params = load_params_file(args.params) if args.params else ()
         seeds = parse_seeds(args.seeds) if args.seeds else None
         only = frozenset(n.strip() for n in args.only.split(",")) if args.only else None
         table = run_paper(Path(args.out), args.seed, args.jobs, seeds=seeds, only=only,
                           beyond=BEYOND_SCENARIOS if args.beyond else None,
-                          turbulence=args.turbulence)  # fmt: skip
-    except (FileNotFoundError, SeedsError) as e:
+                          turbulence=args.turbulence, params=params,
+                          params_name=Path(args.params).name if args.params else None)  # fmt: skip
+    except (FileNotFoundError, SeedsError, ParamsFileError) as e:
         print(f"airswarm paper: {e}", file=sys.stderr)
         return 2
     if table:
@@ -337,8 +382,9 @@ def _cmd_paper(args) -> int:
                 paper = PAPER_TABLE[c][t].get(role)
                 p = f"{paper['mean']:6.2f} / {paper['std']:5.2f}" if paper else "-"
                 closest = ours.get("closest_approach_m")
+                tuned = "  (tuned)" if "params" in ours else ""
                 print(f"{c:10s} {t:9s} {role:13s} {ours['mean']:6.2f} / {ours['std']:5.2f} "
-                      f"{p:>14s} {'-' if closest is None else f'{closest:11.1f}'}")  # fmt: skip
+                      f"{p:>14s} {'-' if closest is None else f'{closest:11.1f}'}{tuned}")  # fmt: skip
     beyond = Path(args.out) / "beyond_table.json"
     if args.beyond and beyond.is_file():
         print(f"beyond the paper: {'experiment':24s} {'role':13s} {'ours':>14s}")

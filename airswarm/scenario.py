@@ -10,6 +10,7 @@ from __future__ import annotations
 import enum
 import math
 import tomllib
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -330,6 +331,12 @@ class Scenario:
         )  # fmt: skip
         return replace(self, w20_mps=w20, turbulence_label=label)
 
+    def with_params(self, overrides: Sequence[tuple[str, float]]) -> Scenario:
+        """This scenario with these autopilot parameter values over its own ``[autopilot]`` ones
+        (a parameter file's: airswarm/params_file.py; checked there)."""
+        merged = dict(self.autopilot_params) | dict(overrides)
+        return replace(self, autopilot_params=tuple(merged.items()))
+
     def failure_schedule(self, sysid: int) -> fi.FailureSchedule:
         """Airship sysid's injected failures (every [[fault]] of it but kill), at sim times."""
         return fi.FailureSchedule(
@@ -467,7 +474,7 @@ def _parse(raw: dict[str, Any], path: str) -> Scenario:
         )
 
     mission = _parse_mission(raw.get("mission", []))
-    autopilot_params = _parse_autopilot_params(raw.get("autopilot", {}))
+    autopilot_params = parse_autopilot_params(raw.get("autopilot", {}))
     controller = Controller(sc["controller"])
     task = Task(sc["task"])
     faults = _parse_faults(raw.get("fault", []), len(airships), model is AirshipModel.KINEMATIC)
@@ -635,14 +642,15 @@ def _parse_mission(raw_items: Any) -> tuple[MissionItem, ...]:
     return tuple(items)
 
 
-def _parse_autopilot_params(raw: Any) -> tuple[tuple[str, float], ...]:
+def parse_autopilot_params(raw: Any, where: str = "autopilot") -> tuple[tuple[str, float], ...]:
+    """An ``[autopilot]`` table (a scenario's, or a parameter file's: airswarm/params_file.py)."""
     if not isinstance(raw, dict):
-        raise SchemaError("autopilot", "expected a table of parameter names and values")
+        raise SchemaError(where, "expected a table of parameter names and values")
     out = []
     for name, value in raw.items():
         if name not in PARAM_DEFS:
-            raise SchemaError(f"autopilot.{name}", "unknown parameter (see docs/parameters.md)")
-        out.append((name, float(PARAM_DEFS[name].check(value, f"autopilot.{name}"))))
+            raise SchemaError(f"{where}.{name}", "unknown parameter (see docs/parameters.md)")
+        out.append((name, float(PARAM_DEFS[name].check(value, f"{where}.{name}"))))
     return tuple(out)
 
 

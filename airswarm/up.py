@@ -182,6 +182,7 @@ class _Fleet:
         args.controller = scenario_controller(args.scenario, args.controller)
         if args.ground_start and not args.scenario:
             raise UpError("--ground-start plays a scenario's ground station: give a scenario")
+        self._check_params()
         proto, mesh_args = self._mesh()
         if args.swarm_port is not None and args.controller == "none":
             raise UpError("--swarm-port needs a swarm --controller")
@@ -227,6 +228,17 @@ class _Fleet:
         except MeshConfigError as e:
             raise UpError(str(e)) from None
         return proto, ["--mesh-config", str(Path(self.args.mesh_config).absolute())]
+
+    def _check_params(self) -> None:
+        """A bad parameter file stops the fleet before anything starts (each autopilot loads it)."""
+        if self.args.params is None:
+            return
+        from airswarm.params_file import ParamsFileError, load_params_file
+
+        try:
+            load_params_file(self.args.params)
+        except ParamsFileError as e:
+            raise UpError(str(e)) from None
 
     def _check_ports(self) -> None:
         """Refuse to start on ports another fleet (or anything else) holds."""
@@ -285,6 +297,7 @@ class _Fleet:
             tcp_port=a.tcp_base_port + 10 * (k - 1) if a.tcp_base_port else None,
             signing_key=a.signing_key, mavlink_host=a.mavlink_host,
             ground_start=a.ground_start,
+            tuned_params=str(Path(a.params).absolute()) if a.params else None,
             mesh_config=str(Path(a.mesh_config).absolute()) if a.mesh_config else None,
         )  # fmt: skip
         return [sys.executable, "-m", "airswarm.live", "autopilot", *options]
@@ -491,6 +504,9 @@ def add_parser(sub) -> None:
              "radio), seeded at this port (0: any free one); default: one session for both",
     )  # fmt: skip
     up.add_argument("--mesh-config", default=None, help=MESH_CONFIG_HELP)
+    up.add_argument("--params", default=None, metavar="FILE",
+                    help="autopilot parameter file (airswarm tune writes one) every airship flies, "
+                    "over the scenario's values")  # fmt: skip
     up.add_argument(
         "--state-dir", default="out/state",
         help="where each airship keeps its parameters, tlog, ULog files (log_K/) and swarm log "
