@@ -73,9 +73,10 @@ def build_parser() -> argparse.ArgumentParser:
                      help="autopilot parameter file (airswarm tune writes one) over the scenario's")  # fmt: skip
     run.set_defaults(func=_cmd_run)
 
-    from airswarm import fly, paper, up
+    from airswarm import fly, paper, tune, up
 
     paper.add_parser(sub)
+    tune.add_parser(sub)
     up.add_parser(sub)
     fly.add_parser(sub)
 
