@@ -157,7 +157,7 @@ class Flights:
     def close(self) -> None:
         self.pool.shutdown(wait=True, cancel_futures=True)
 
-    def __call__(self, candidates: list[Candidate]) -> None:
+    def __call__(self, candidates: list[Candidate], done: Callable[[Candidate], None]) -> None:
         from airswarm.paper import run_experiment
         from autopilot.params import AutopilotParams
 
@@ -177,6 +177,7 @@ class Flights:
                     )
         for c in candidates:
             if c.objective == INFEASIBLE:
+                done(c)
                 continue
             total = 0.0
             for path, controller in zip(self.paths, self.controllers, strict=True):
@@ -184,11 +185,12 @@ class Flights:
                 c.cells[path] = cell_objective(runs, controller)
                 total += c.cells[path]["objective"]
             c.objective = total
+            done(c)
 
 
 class ProgressLine:
     """Candidates done of the budget, the best so far and the time taken: one line rewritten in
-    place at a terminal, else a line per generation."""
+    place at a terminal, else a line per candidate."""
 
     def __init__(self, budget: int, stream=sys.stderr, enabled: bool = True) -> None:
         self.budget, self.stream, self.enabled = budget, stream, enabled
@@ -220,34 +222,54 @@ class TuneResult:
     history: list[Candidate]
 
 
-def optimise(space: Space, start: dict[str, float], evaluate: Callable[[list[Candidate]], None],
+Evaluate = Callable[[list[Candidate], Callable[[Candidate], None]], None]
+
+
+def optimise(space: Space, start: dict[str, float], evaluate: Evaluate,
              budget: int, seed: int = 1, progress: ProgressLine | None = None,
-             sigma: float = SIGMA0) -> TuneResult:  # fmt: skip
+             sigma: float = SIGMA0,
+             after: Callable[[TuneResult], None] | None = None) -> TuneResult:  # fmt: skip
     """CMA-ES over ``space`` from ``start`` for ``budget`` candidates (the start the first);
-    ``evaluate`` fills in each candidate's objective (a generation at a time)."""
+    ``evaluate(candidates, done)`` fills in each candidate's objective (a generation at a time),
+    calling ``done(candidate)`` as each is scored (for the progress line); ``after`` is
+    handed the result so far after each generation (to write it: a run stopped keeps it)."""
     import cma
 
     if budget < 1:
         raise TuneError(f"the budget must be at least 1 candidate, got {budget}")
     first = Candidate(0, 0, {n: float(start[n]) for n in space.names})
-    evaluate([first])
+    evaluate([first], lambda c: None)
     history = [first]
     best = first
+    generation = 0
+
+    shown = [first.objective]  # the best the progress line has shown
+
+    def scored(c: Candidate) -> None:  # the progress line, as each candidate of a generation lands
+        shown[0] = min(shown[0], c.objective)
+        if progress:  # a generation's candidates are scored in order: c.index + 1 are done
+            progress.update(c.index + 1, shown[0], first.objective, generation)
+
     if progress:
         progress.update(1, best.objective, first.objective, 0)
     x0 = space.to_unit([first.values[n] for n in space.names])
     dims = len(space.names)
     popsize = 4 + int(3 * math.log(dims)) if dims > 1 else 4
-    es = None
-    if dims > 1:
-        es = cma.CMAEvolutionStrategy(x0.tolist(), sigma, {
-            "bounds": [0.0, 1.0], "popsize": popsize, "seed": seed, "verbose": -9,
+
+    def strategy(x: np.ndarray, restart: int):
+        return cma.CMAEvolutionStrategy(x.tolist(), sigma, {
+            "bounds": [0.0, 1.0], "popsize": popsize, "seed": seed + restart, "verbose": -9,
         })  # fmt: skip
+
+    es = strategy(x0, 0) if dims > 1 else None
+    restarts = 0
     rng = np.random.default_rng(seed)
-    generation = 0
     while len(history) < budget:
         generation += 1
         n = min(popsize, budget - len(history))
+        if es is not None and es.stop():  # converged (a smooth objective): again from the best
+            restarts += 1
+            es = strategy(space.to_unit([best.values[k] for k in space.names]), restarts)
         if es is not None:
             xs = [np.asarray(x) for x in es.ask()]
         else:  # one parameter: CMA-ES needs two; a (1, lambda) search about the best does
@@ -255,16 +277,13 @@ def optimise(space: Space, start: dict[str, float], evaluate: Callable[[list[Can
             xs = [np.clip(centre + sigma * rng.standard_normal(1), 0, 1) for _ in range(popsize)]
         cands = [Candidate(len(history) + k, generation, space.from_unit(x))
                  for k, x in enumerate(xs[:n])]  # fmt: skip
-        evaluate(cands)
+        evaluate(cands, scored)
         history += cands
-        for c in cands:
-            if c.objective < best.objective:
-                best = c
+        best = min([best, *cands], key=lambda c: c.objective)  # the first of equals: the earlier
         if es is not None and n == len(xs):  # a generation cut short by the budget is not told
-            es.tell([space.to_unit([c.values[k] for k in space.names]) for c in cands],
-                    [c.objective for c in cands])  # fmt: skip
-        if progress:
-            progress.update(len(history), best.objective, first.objective, generation)
+            es.tell(xs, [c.objective for c in cands])
+        if after:
+            after(TuneResult(space.names, first, best, list(history)))
     if progress:
         progress.done()
     return TuneResult(space.names, first, best, history)
@@ -329,24 +348,28 @@ def run_tune(scenarios: Sequence[str], out: Path, names: Sequence[str] | None = 
     out.mkdir(parents=True, exist_ok=True)
     log.write(f"airswarm tune: {', '.join(space.names)} on {len(scenarios)} scenario(s) x "
               f"{len(seeds)} seed(s), budget {budget} candidates, {workers} workers -> {out}/\n")  # fmt: skip
+
+    def write(result: TuneResult) -> None:
+        values = {k: v for k, v in fixed.items() if k not in space.names} | result.best.values
+        write_params_file(out / "tuned.toml", values, about={
+            "scenarios": [str(p) for p in scenarios], "seeds": list(seeds),
+            "duration_s": duration_s if duration_s is not None else -1.0,
+            "budget": budget, "evaluated": len(result.history), "sigma": sigma,
+            "optimiser_seed": seed, "objective": result.best.objective,
+            "start_objective": result.start.objective, "candidate": result.best.index,
+        }, comment="airswarm tune: the best candidate found (docs/tuning.md); load it with --params.")  # fmt: skip
+        history = [{"index": c.index, "generation": c.generation, "values": c.values,
+                    "objective": c.objective, "cells": c.cells} for c in result.history]  # fmt: skip
+        (out / "history.json").write_text(json.dumps(history, indent=2) + "\n", encoding="utf-8")
+        plot_convergence(result, out / "convergence.png")
+
     flights = Flights(scenarios, seeds, fixed, workers, duration_s)
     try:
         result = optimise(space, start, flights, budget, seed,
-                          ProgressLine(budget, log, enabled=progress), sigma)  # fmt: skip
+                          ProgressLine(budget, log, enabled=progress), sigma, after=write)  # fmt: skip
     finally:
         flights.close()
-    values = {k: v for k, v in fixed.items() if k not in space.names} | result.best.values
-    write_params_file(out / "tuned.toml", values, about={
-        "scenarios": [str(p) for p in scenarios], "seeds": list(seeds),
-        "duration_s": duration_s if duration_s is not None else -1.0,
-        "budget": budget, "sigma": sigma, "optimiser_seed": seed,
-        "objective": result.best.objective,
-        "start_objective": result.start.objective, "candidate": result.best.index,
-    }, comment="airswarm tune: the best candidate found (docs/tuning.md); load it with --params.")  # fmt: skip
-    history = [{"index": c.index, "generation": c.generation, "values": c.values,
-                "objective": c.objective, "cells": c.cells} for c in result.history]  # fmt: skip
-    (out / "history.json").write_text(json.dumps(history, indent=2) + "\n", encoding="utf-8")
-    plot_convergence(result, out / "convergence.png")
+    write(result)
     return result
 
 
