@@ -125,3 +125,38 @@ def test_up_starts_three_distinct_vehicles_and_stops_every_child(tmp_path):
         while (msg := log.recv_match(type="HEARTBEAT")) is not None:
             beats.append(msg)
         assert beats and all(b.get_srcSystem() == k for b in beats)
+
+
+@pytest.mark.live
+@pytest.mark.slow  # 20 s, most of it the fleet coming up; the file's loader is tested in unit/
+def test_up_with_params_serves_the_files_values_over_mavlink(tmp_path):
+    from airswarm.params_file import write_params_file
+
+    params = tmp_path / "tuned.toml"
+    write_params_file(params, {"BOID_K_A": 0.375, "FOL_SMC_KRHO": 0.125})
+    api_port = free_udp_range(1)
+    up = subprocess.Popen(
+        [sys.executable, "-m", "airswarm.cli", "up", "--airships", "1", "--json", "--api-base-port",
+         str(api_port), "--gcs-port", "0", "--tcp-base-port", "0", "--state-dir", str(tmp_path),
+         "--params", str(params)],
+        cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        assert json.loads(up.stdout.readline())["sysid"] == 1
+        link = mavutil.mavlink_connection(f"udpin:127.0.0.1:{api_port}", source_system=255)
+        try:
+            assert link.wait_heartbeat(timeout=60) is not None
+            got = {}
+            for name in ("BOID_K_A", "FOL_SMC_KRHO", "BOID_T_LEAD"):
+                link.mav.param_request_read_send(1, 1, name.encode(), -1)
+                msg = link.recv_match(type="PARAM_VALUE", blocking=True, timeout=10)
+                assert msg is not None and msg.param_id == name
+                got[name] = msg.param_value
+        finally:
+            link.close()
+        # the file's values, as MAVLink's float32 carries them; the others their defaults
+        assert got == pytest.approx({"BOID_K_A": 0.375, "FOL_SMC_KRHO": 0.125, "BOID_T_LEAD": 6.0})
+    finally:
+        up.send_signal(signal.SIGTERM)
+        code = up.wait(timeout=30)
+    assert code == 0, up.stderr.read()
