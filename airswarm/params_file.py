@@ -45,7 +45,7 @@ def parse_params(raw: Any, where: str = "autopilot") -> Values:
     gain records refuse together."""
     from airswarm.scenario import parse_autopilot_params
 
-    values = parse_autopilot_params(raw, where)
+    values = parse_autopilot_params(raw, where)  # the names and each value's range
     try:
         AutopilotParams.from_values(dict(values))
     except ValueError as e:

@@ -18,7 +18,7 @@ from typing import Any
 from autopilot import failures as fi
 from autopilot.mavlink.geo import Home
 from autopilot.mission import MissionCommand, MissionItem
-from autopilot.params import PARAM_DEFS
+from autopilot.params import PARAM_DEFS, AutopilotParams
 from sim_bridge import targets as tg
 from sim_bridge.noamay import noamay_params
 from sim_bridge.param_schema import REQUIRED, Field, SchemaError, parse_table, record_fields
@@ -475,6 +475,10 @@ def _parse(raw: dict[str, Any], path: str) -> Scenario:
 
     mission = _parse_mission(raw.get("mission", []))
     autopilot_params = parse_autopilot_params(raw.get("autopilot", {}))
+    try:  # each in range, and together what the gain records take (the SFKC's k_zeta > k_rho)
+        AutopilotParams.from_values(dict(autopilot_params))
+    except ValueError as e:
+        raise SchemaError("autopilot", str(e)) from None
     controller = Controller(sc["controller"])
     task = Task(sc["task"])
     faults = _parse_faults(raw.get("fault", []), len(airships), model is AirshipModel.KINEMATIC)

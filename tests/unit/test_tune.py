@@ -190,3 +190,12 @@ def test_every_tunable_of_the_default_sets_is_a_float_gain_of_the_schema():
     for names in DEFAULT_TUNED.values():
         Space.of(names)
         assert all(PARAM_DEFS[n].kind is float for n in names)
+
+
+def test_a_scenarios_own_gains_are_held_to_the_records_conditions_too(tmp_path):
+    from airswarm.scenario import ScenarioError, load_scenario
+
+    text = BOIDS_TARGET.read_text() + "\n[autopilot]\nFOL_KIN_KZETA = 0.05\n"  # below k_rho 0.1
+    (tmp_path / "s.toml").write_text(text)
+    with pytest.raises(ScenarioError, match=re.escape("k_zeta > k_rho")):
+        load_scenario(tmp_path / "s.toml")
