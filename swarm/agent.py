@@ -749,7 +749,8 @@ class SwarmAgent:
         would close on a neighbour or a ghost too fast; hand back when it would not."""
         ranked = self.config.controller is SwarmController.FORMATION
         neighbours = [Neighbour((*_extrapolated_ne(s, m.t_s), s.p_ned_m[2]), s.v_ne_mps,
-                                share=(1.0 if s.sysid < self.sysid else 0.0) if ranked else 0.5)
+                                share=(1.0 if s.sysid < self.sysid else 0.0) if ranked else 0.5,
+                                v_down_mps=s.v_ned_mps[2])
                       for s in heard]  # fmt: skip
         wind_ne = (m.wind_ned_mps[0], m.wind_ned_mps[1])
         brake = KINEMATIC_PARAMS.a_brake_mps2 if ap.inner_loop is InnerLoop.KINEMATIC else None
@@ -763,7 +764,9 @@ class SwarmAgent:
             wanted_v = self._intent_velocity(m)
         else:  # what the autopilot's own guidance flies
             wanted_v = (m.v_ned_mps[0], m.v_ned_mps[1])
-        v, acting = separation_velocity(m.p_ned_m, wanted_v, neighbours, SEPARATION_PARAMS)
+        v, acting = separation_velocity(m.p_ned_m, wanted_v, neighbours, SEPARATION_PARAMS,
+                                        m.v_ned_mps, m.yaw_rad,
+                                        ap.wind_estimate_ne_mps)  # fmt: skip
         if not acting and self._separating and m.t_s - self._clear_since_s < HANDBACK_S:
             acting = True  # clear, but not for long enough yet: keep flying it (no chatter)
         elif acting:

@@ -13,35 +13,56 @@ cannot override it: they never see the autopilot while it acts.
 
 The barrier (a control-barrier-function filter, Ames et al., "Control barrier functions: theory
 and applications", ECC 2019). For a neighbour j at horizontal distance d along the unit vector n
-from j to this airship, with velocities v and v_j:
+from j to this airship, with velocities v (asked) and v_j, and v_f the velocity this airship
+flies now:
 
-    h = d - keep_m - margin_j >= 0,   and   dh/dt = (v - v_j) . n >= -gain_per_s * h
+    h = d - keep_m - margin_j + lead_s * min((v_f - v_j) . n, 0)
+    (v - v_j) . n >= -gain_per_s * h
 
-i.e. the closing speed may be at most ``gain_per_s`` per metre of room left; at the edge it is
-zero and inside it the airship must open up. The velocity closest to the one asked for that meets
-every neighbour's constraint is found by cyclic projection onto the half-planes (a few sweeps; the
-exact answer for one neighbour, close enough for several). Why the numbers:
+i.e. the closing speed may be at most ``gain_per_s`` per metre of room left, and the room is what
+is left once the closing flown now has gone on for ``lead_s``; at the edge the closing is zero and
+inside it the airship must open up. The velocity closest to the one asked for that meets every
+neighbour's constraint is found by cyclic projection onto the half-planes (a few sweeps; the
+exact answer for one neighbour, close enough for several). Why it is so:
 
-* ``keep_m`` = 20 m: 15 m plus what the airship overshoots while its velocity catches up with the
-  command (the slowest response is the pseudo-kinematic one, 1/e in tau_u = 4 s,
-  sim_bridge/kinematic.py). 22 m with a gain of 0.1 1/s held 18.7 m in the paper's Boids target
-  run but doubled its tracking error; 18 m with 0.3 1/s came down to 15.0 m.
+* The look-ahead ``lead_s`` = 4 s: an airship flies what it is asked for only after its
+  response: the pseudo-kinematic one's speed lags by tau_u = 4 s and its yaw rate by 2.5 s
+  (sim_bridge/kinematic.py), the heading loop rises in about 7.5 s. A barrier on the asked
+  velocity alone was met on paper while the airship flew on into its neighbour: in the paper's
+  Boids target run (moderate turbulence, seed 1) airship 1 asked for 2.4 m/s of opening while
+  it closed at 3 m/s, down to 9.9 m. This is the barrier of a first-order response (the
+  exponential barrier of its relative degree two, with the rate of the inner barrier taken
+  as 1/lead_s), counted only when it closes, so an opening flown now buys no room.
+* The nose: the autopilot flies a ground velocity by pointing the nose along the air velocity
+  it needs and pushing at that air velocity's projection on the nose (autopilot/guidance.py,
+  ``ground_velocity_reference``), so while it turns it pushes along the old nose. Asked for a
+  velocity aside, an airship whose nose points at a neighbour pushed on toward it; the layer
+  also holds that push to what the barrier allows (the wind alone carries it at the least).
+* ``keep_m`` = 16 m: 15 m and a metre of margin. The response
+  overshoot that made it 20 m before is the look-ahead's now. 16, 17, 18 and 20 m were flown on
+  the paper's Boids and RPSO target cells (seeds 1-4): 16 m held 17.2 m in the Boids cell at
+  the paper's turbulence with the smallest added error.
 * ``gain_per_s`` = 0.2 1/s: an approach slows as e^{-0.2 t}: at 2 m/s of closing that is a
-  deceleration of 0.4 m/s^2 (a_brake is 0.8 m/s^2), and formation members 30 m apart may close at
-  up to 2 m/s before the layer acts.
+  deceleration of 0.4 m/s^2 (a_brake is 0.8 m/s^2).
 * Reciprocity: a live neighbour runs this layer too, so each of two equals (Boids, RPSO) answers
-  half of a closing (``reciprocal_share``, as reciprocal velocity obstacles share it); a ghost
-  answers nothing, so its whole closing is this airship's. In a formation the follower answers
-  all of a closing on an airship of a lower id (the leader side) and the leader none, until the
-  follower is inside the barrier's edge: a leader that made way for its followers stopped
-  tracking its target (60 m off, against 20 m). Sharing halved the Boids target run's added
-  error (10.8 m against 9.5 m without the layer, 15.9 m answering it all).
+  half (``reciprocal_share``, as reciprocal velocity obstacles share it) of the pair's
+  shortfall as the two fly now: it must ask for a velocity at least halfway from the one it
+  flies to the bound. Half of the shortfall of the velocity asked for, as before, left a pair
+  closing whenever one of them asked for far more than it could fly (turning, it flew on; the
+  other answered only half): rpso_target came to 8.5 m. A ghost answers nothing, so its whole
+  closing is this airship's. In a formation the follower answers all of a closing on an
+  airship of a lower id (the leader side) and the leader none, until the follower is inside
+  the barrier's edge: a leader that made way for its followers stopped tracking its target
+  (and with nothing asked of it but to hold its course, the formation ran off with it).
 * A neighbour the mesh has lost (killed, or its radio gone) is still there: the agent keeps it as
   a ghost, the stretch it can have reached since (carried by the wind, between stopped and
   coasting on against its drag: ``ghost_neighbours``), with a margin growing at
   ``ghost_growth_mps`` up to ``ghost_margin_max_m``, and keeps clear of all of it.
-* Neighbours more than ``keep_m`` apart in height are no conflict; those beyond ``range_m`` are
-  left out.
+* Height: a neighbour is no conflict while its height stays more than ``keep_m`` (and its
+  margin) off this one's for as long as an opening takes, ``lead_s + 1 / gain_per_s``, at the
+  two climb rates of now: the layer sets no height, and in turbulence heights wander (in the
+  Boids target run at moderate turbulence two airships 31 m apart in height closed to 6 m in
+  ten seconds, left out of each other's barrier). Those beyond ``range_m`` are left out.
 """
 
 from __future__ import annotations
@@ -55,13 +76,14 @@ MIN_SEPARATION_M = 15.0  # the guarantee: hull centres never closer (10 m hulls)
 
 @dataclass(frozen=True, slots=True)
 class SeparationParams:
-    keep_m: float = 20.0  # the barrier's edge (MIN_SEPARATION_M plus the response overshoot)
+    keep_m: float = 16.0  # the barrier's edge (MIN_SEPARATION_M and a metre of margin)
     gain_per_s: float = 0.2  # closing speed allowed per metre of room left
     range_m: float = 200.0  # neighbours farther than this are left out
     sweeps: int = 8  # cyclic projections over the neighbours
     ghost_growth_mps: float = 0.25  # how fast a ghost's margin grows with the time since heard
     ghost_margin_max_m: float = 25.0
     reciprocal_share: float = 0.5  # of a closing between equals, this one's share
+    lead_s: float = 4.0  # how long a closing flown now goes on whatever is asked (response lag)
 
 
 DEFAULT_PARAMS = SeparationParams()
@@ -74,6 +96,7 @@ class Neighbour:
     p_ned_m: tuple[float, float, float]
     v_ne_mps: tuple[float, float]
     margin_m: float = 0.0
+    v_down_mps: float = 0.0  # its climb (< 0) or sink rate
     # the share of a closing on it that this airship answers: 1 for a ghost (it answers nothing),
     # 0.5 between equals (both run this layer); a formation follower answers all of it on its
     # leader, the leader none on its follower until the follower is inside the barrier's edge
@@ -135,30 +158,70 @@ def separation_velocity(
     v_ne_mps: Sequence[float],
     neighbours: Sequence[Neighbour],
     params: SeparationParams = DEFAULT_PARAMS,
+    flying_ned_mps: Sequence[float] | None = None,
+    yaw_rad: float | None = None,
+    wind_ne_mps: Sequence[float] = (0.0, 0.0),
 ) -> tuple[tuple[float, float], bool]:
     """(velocity, acting): the ground velocity (north, east) nearest ``v_ne_mps`` that closes on
-    no neighbour faster than the barrier allows, and whether it differs from the one asked for."""
+    no neighbour faster than the barrier allows, and whether it differs from the one asked for.
+    ``flying_ned_mps``: the ground velocity (north, east, down) the airship flies now, whose
+    closing on a neighbour goes on for ``lead_s`` whatever is asked, and so counts against the
+    room (None: it flies what it asks for at once, level). ``yaw_rad``, ``wind_ne_mps``: where
+    the nose points and the wind the autopilot flies a ground velocity in (autopilot/guidance.py,
+    ground_velocity_reference): it pushes along the nose at the asked air velocity's projection
+    on it while it turns, so a velocity asked for aside of a nose pointing at a neighbour would
+    still close on it; given the yaw, that push is held to what the barrier allows too."""
     v = [float(v_ne_mps[0]), float(v_ne_mps[1])]
     if not all(math.isfinite(c) for c in v):
         v = [0.0, 0.0]
+    lead_s = params.lead_s
+    flying = [float(c) for c in flying_ned_mps] if flying_ned_mps is not None else []
+    if len(flying) != 3 or not all(math.isfinite(c) for c in flying):
+        flying, lead_s = [v[0], v[1], 0.0], 0.0  # flown at once, as asked
+    # a neighbour is no conflict while its height stays more than keep_m (and its margin) off
+    # this one's for as long as a horizontal opening takes: the response, then the barrier's
+    # time constant; the height is held, not set by this layer, and in turbulence it wanders
+    height_lead_s = lead_s + 1.0 / params.gain_per_s
     constraints = []
     for j in neighbours:
         dn, de = p_ned_m[0] - j.p_ned_m[0], p_ned_m[1] - j.p_ned_m[1]
         if not (math.isfinite(dn) and math.isfinite(de)):
             continue
         d = math.hypot(dn, de)
-        if d > params.range_m or abs(p_ned_m[2] - j.p_ned_m[2]) > params.keep_m:
+        dz = p_ned_m[2] - j.p_ned_m[2]
+        dz_later = dz + height_lead_s * (flying[2] - j.v_down_mps)
+        apart_z = 0.0 if dz * dz_later <= 0.0 else min(abs(dz), abs(dz_later))
+        if d > params.range_m or not apart_z <= params.keep_m + j.margin_m:
             continue
         n = (dn / d, de / d) if d > 1e-6 else (1.0, 0.0)  # coincident: part along north
-        room = d - params.keep_m - j.margin_m
+        # the room left once the airship's response has caught up with a new command: a closing
+        # it flies now is kept up for about lead_s (its speed and heading lag) before any command
+        # can stop it
+        closing = min((flying[0] - j.v_ne_mps[0]) * n[0] + (flying[1] - j.v_ne_mps[1]) * n[1], 0.0)
+        room = d - params.keep_m - j.margin_m + lead_s * closing
         # (v - v_j) . n >= -gain room, i.e. v . n >= bound
         bound = n[0] * j.v_ne_mps[0] + n[1] * j.v_ne_mps[1] - params.gain_per_s * room
-        # this one answers its share of the shortfall of the velocity it asks for; inside the
-        # barrier's edge at least an equal's share
+        # this one answers its share of the pair's shortfall as the two fly now (not of the
+        # velocity it asks for: asked far past the bound, half of that left the pair closing
+        # while the other, turning, could not answer its half); inside the barrier's edge at
+        # least an equal's share
         share = j.share if room > 0.0 else max(j.share, params.reciprocal_share)
-        short = bound - (v[0] * n[0] + v[1] * n[1])
+        if share <= 0.0:
+            continue  # the other answers all of it
+        short = bound - (flying[0] * n[0] + flying[1] * n[1])
         bound -= (1.0 - share) * max(short, 0.0)
         constraints.append((n, bound))
+        if yaw_rad is not None and math.isfinite(yaw_rad):
+            # the push along a nose pointing toward the neighbour (e . n < 0), q = (v - w) . e
+            # >= 0, flies w + q e meanwhile: (w + q e) . n >= bound holds for q up to q_max; at
+            # worst no push at all (the airship brakes and drifts with the air)
+            e = (math.cos(yaw_rad), math.sin(yaw_rad))
+            en = e[0] * n[0] + e[1] * n[1]
+            if en < -1e-3:
+                wn = wind_ne_mps[0] * n[0] + wind_ne_mps[1] * n[1]
+                q_max = max((wn - bound) / -en, 0.0)
+                we = wind_ne_mps[0] * e[0] + wind_ne_mps[1] * e[1]
+                constraints.append(((-e[0], -e[1]), -we - q_max))  # (v - w) . e <= q_max
     acting = False
     for _ in range(params.sweeps if len(constraints) > 1 else 1):
         moved = False
