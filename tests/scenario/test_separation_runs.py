@@ -2,9 +2,10 @@
 
 The paper's six experiments (scenarios/paper/), each for its first two minutes, and the formation
 fault run (scenarios/beyond/formation_waypoint_faults.toml: a radio cut, a thruster loss and the
-leader killed at 200 s, after which it drifts uncontrolled among the others) to 260 s, through
-the batch host as `airswarm run` flies them; the closest approach is metrics.json's
-``min_separation_m``, from the logged positions (airswarm/report.py).
+leader killed at 200 s, after which it drifts uncontrolled among the others) to 260 s, and the
+Boids and RPSO target runs whole at seeds 1-4, through the batch host as `airswarm run` flies
+them; the closest approach is metrics.json's ``min_separation_m``, from the logged positions
+(airswarm/report.py).
 """
 
 from __future__ import annotations
@@ -21,17 +22,50 @@ from swarm.separation import MIN_SEPARATION_M
 
 ROOT = Path(__file__).resolve().parents[2]
 RUNS = [
-    *((f"paper/{c}_{t}.toml", 120.0) for c in ("formation", "boids", "rpso")
+    *((f"paper/{c}_{t}.toml", 120.0, None) for c in ("formation", "boids", "rpso")
       for t in ("waypoint", "target")),
-    ("beyond/formation_waypoint_faults.toml", 260.0),
+    ("beyond/formation_waypoint_faults.toml", 260.0, None),
+    # the target cells of the flocks whole, at seeds 1-4, as `airswarm paper --seeds 1-4` flies
+    # them: before the layer judged what the airships fly, Boids came to 13.1 m (seed 3) and
+    # RPSO to 8.5 m (seed 3)
+    *((f"paper/{c}_target.toml", 400.0, k) for c in ("boids", "rpso") for k in (1, 2, 3, 4)),
 ]  # fmt: skip
 
 
+IDS = [f"{name}-{d:.0f}s" + (f"-seed{k}" if k else "") for name, d, k in RUNS]
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize(("name", "duration_s"), RUNS, ids=[name for name, _ in RUNS])
-def test_the_swarm_keeps_its_airships_15_m_apart(name, duration_s):
+@pytest.mark.parametrize(("name", "duration_s", "seed"), RUNS, ids=IDS)
+def test_the_swarm_keeps_its_airships_15_m_apart(name, duration_s, seed):
     scenario = replace(load_scenario(ROOT / "scenarios" / name), duration_s=duration_s)
-    metrics = compute_metrics(run_scenario(scenario, progress=False))
+    metrics = compute_metrics(run_scenario(scenario, seed=seed, progress=False))
+    closest = metrics["closest_approach"]
     assert metrics["min_separation_m"] >= MIN_SEPARATION_M, (
-        f"{name}: closest approach {metrics['min_separation_m']:.1f} m"
+        f"{name}: closest approach {closest['m']:.1f} m, airships {closest['sysids']} at "
+        f"{closest['t_s']:.1f} s"
+    )
+
+
+# Moderate turbulence (`airswarm paper --turbulence moderate`), seeds 1-4: seed 1 is a known
+# shortfall, kept running so that a fix shows (XPASS). Each airship's gusts are drawn on their own
+# (sim_bridge/world.py), so two neighbours 20 m apart are pushed apart or together by up to twice
+# a gust of sigma_u = 2 m/s that lasts a minute, where a real gust field is nearly the same over
+# 20 m; the layer, which can only turn and brake an airship, came to 12.2 m in the Boids target
+# run at seed 1 (9.9 m before).
+MODERATE = pytest.mark.xfail(strict=False, reason=(
+    "known: in moderate turbulence, uncorrelated gusts close neighbours faster than the layer "
+    "turns them away"))  # fmt: skip
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [pytest.param(1, marks=MODERATE), 2, 3, 4])
+def test_the_boids_target_run_keeps_15_m_in_moderate_turbulence(seed):
+    scenario = load_scenario(ROOT / "scenarios" / "paper" / "boids_target.toml")
+    metrics = compute_metrics(run_scenario(scenario.with_turbulence("moderate"), seed=seed,
+                                           progress=False))  # fmt: skip
+    closest = metrics["closest_approach"]
+    assert closest["m"] >= MIN_SEPARATION_M, (
+        f"closest approach {closest['m']:.1f} m, airships {closest['sysids']} at "
+        f"{closest['t_s']:.1f} s"
     )
