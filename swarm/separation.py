@@ -38,19 +38,21 @@ exact answer for one neighbour, close enough for several). Why it is so:
   ``ground_velocity_reference``), so while it turns it pushes along the old nose. Asked for a
   velocity aside, an airship whose nose points at a neighbour pushed on toward it; the layer
   also holds that push to what the barrier allows (the wind alone carries it at the least).
-* ``keep_m`` = 16 m: 15 m and a metre of margin. The response
-  overshoot that made it 20 m before is the look-ahead's now. 16, 17, 18 and 20 m were flown on
-  the paper's Boids and RPSO target cells (seeds 1-4): 16 m held 17.2 m in the Boids cell at
-  the paper's turbulence with the smallest added error.
+* ``keep_m`` = 16 m: 15 m and a metre of margin; the response overshoot that made it 20 m
+  before is the look-ahead's now. 16, 17 and 20 m were flown on the paper's Boids target cell
+  (seeds 1-4, its own turbulence): closest approaches of 17.2, 16.9 and 19.6 m, mean centre
+  errors of 9.1, 9.5 and 13.9 m (7.0 m with the layer as it was, which came to 13.1 m).
 * ``gain_per_s`` = 0.2 1/s: an approach slows as e^{-0.2 t}: at 2 m/s of closing that is a
   deceleration of 0.4 m/s^2 (a_brake is 0.8 m/s^2).
 * Reciprocity: a live neighbour runs this layer too, so each of two equals (Boids, RPSO) answers
   half (``reciprocal_share``, as reciprocal velocity obstacles share it) of the pair's
   shortfall as the two fly now: it must ask for a velocity at least halfway from the one it
   flies to the bound. Half of the shortfall of the velocity asked for, as before, left a pair
-  closing whenever one of them asked for far more than it could fly (turning, it flew on; the
-  other answered only half): rpso_target came to 8.5 m. A ghost answers nothing, so its whole
-  closing is this airship's. In a formation the follower answers all of a closing on an
+  closing whenever one asked for far more than it could fly: in the Boids target run (moderate
+  turbulence, seed 4) airship 1, told away at 7.8 m/s, drifted with the wind while it turned,
+  and airship 2 behind it, cutting only half of its own ask, flew on into it (11.7 m). Now one
+  that cannot answer leaves its half to the other at the next step. A ghost answers nothing,
+  so its whole closing is this airship's. In a formation the follower answers all of a closing on an
   airship of a lower id (the leader side) and the leader none, until the follower is inside
   the barrier's edge: a leader that made way for its followers stopped tracking its target
   (and with nothing asked of it but to hold its course, the formation ran off with it).
@@ -62,7 +64,7 @@ exact answer for one neighbour, close enough for several). Why it is so:
   margin) off this one's for as long as an opening takes, ``lead_s + 1 / gain_per_s``, at the
   two climb rates of now: the layer sets no height, and in turbulence heights wander (in the
   Boids target run at moderate turbulence two airships 31 m apart in height closed to 6 m in
-  ten seconds, left out of each other's barrier). Those beyond ``range_m`` are left out.
+  about ten seconds, left out of each other's barrier). Those beyond ``range_m`` are left out.
 """
 
 from __future__ import annotations
@@ -210,7 +212,7 @@ def separation_velocity(
             continue  # the other answers all of it
         short = bound - (flying[0] * n[0] + flying[1] * n[1])
         bound -= (1.0 - share) * max(short, 0.0)
-        constraints.append((n, bound))
+        constraints.append((room, n, bound))
         if yaw_rad is not None and math.isfinite(yaw_rad):
             # the push along a nose pointing toward the neighbour (e . n < 0), q = (v - w) . e
             # >= 0, flies w + q e meanwhile: (w + q e) . n >= bound holds for q up to q_max; at
@@ -221,7 +223,9 @@ def separation_velocity(
                 wn = wind_ne_mps[0] * n[0] + wind_ne_mps[1] * n[1]
                 q_max = max((wn - bound) / -en, 0.0)
                 we = wind_ne_mps[0] * e[0] + wind_ne_mps[1] * e[1]
-                constraints.append(((-e[0], -e[1]), -we - q_max))  # (v - w) . e <= q_max
+                constraints.append((room, (-e[0], -e[1]), -we - q_max))  # (v - w) . e <= q_max
+    # the tightest last: where the bounds cannot all be met, the sweeps end on the nearest
+    constraints = [(n, b) for _, n, b in sorted(constraints, key=lambda c: -c[0])]
     acting = False
     for _ in range(params.sweeps if len(constraints) > 1 else 1):
         moved = False
