@@ -38,10 +38,12 @@ exact answer for one neighbour, close enough for several). Why it is so:
   ``ground_velocity_reference``), so while it turns it pushes along the old nose. Asked for a
   velocity aside, an airship whose nose points at a neighbour pushed on toward it; the layer
   also holds that push to what the barrier allows (the wind alone carries it at the least).
-* ``keep_m`` = 16 m: 15 m and a metre of margin; the response overshoot that made it 20 m
-  before is the look-ahead's now. 16, 17 and 20 m were flown on the paper's Boids target cell
-  (seeds 1-4, its own turbulence): closest approaches of 17.2, 16.9 and 19.6 m, mean centre
-  errors of 9.1, 9.5 and 13.9 m (7.0 m with the layer as it was, which came to 13.1 m).
+* ``keep_m`` = 17 m: 15 m and 2 m of margin; the response overshoot that made it 20 m before
+  is the look-ahead's now. 16, 17 and 20 m were flown on the paper's Boids target cell (seeds
+  1-4, its own turbulence; before the nearest-last sweeps below): closest approaches of 17.2,
+  16.9 and 19.6 m, mean centre errors of 9.1, 9.5 and 13.9 m (7.0 m with the layer as it was,
+  which came to 13.1 m). Over all 44 runs of ``airswarm paper --beyond --seeds 1-4``, 16 m left
+  two under 15 m (14.6 and 14.7 m), 17 m none (16.3 m the closest).
 * ``gain_per_s`` = 0.2 1/s: an approach slows as e^{-0.2 t}: at 2 m/s of closing that is a
   deceleration of 0.4 m/s^2 (a_brake is 0.8 m/s^2).
 * Reciprocity: a live neighbour runs this layer too, so each of two equals (Boids, RPSO) answers
@@ -78,7 +80,7 @@ MIN_SEPARATION_M = 15.0  # the guarantee: hull centres never closer (10 m hulls)
 
 @dataclass(frozen=True, slots=True)
 class SeparationParams:
-    keep_m: float = 16.0  # the barrier's edge (MIN_SEPARATION_M and a metre of margin)
+    keep_m: float = 17.0  # the barrier's edge (MIN_SEPARATION_M and 2 m of margin)
     gain_per_s: float = 0.2  # closing speed allowed per metre of room left
     range_m: float = 200.0  # neighbours farther than this are left out
     sweeps: int = 8  # cyclic projections over the neighbours
