@@ -180,14 +180,15 @@ SETUPS = [("formation", 3, 0, "6dof"), ("formation", 7, 4, "6dof"), ("boids", 4,
 
 def _marks(setup) -> tuple:
     """The 3-in-V runs in the default set, the rest in the full set. The hexagon of 7 joined from
-    a line is a known defect of the separation layer, in the batch host too: a follower is held in
-    VELOCITY 28-90 m off its slot for over a minute while it passes the others (one never joined in
-    a live run), and two airships came within 8.4 m (batch, the same scenario, seed 1)."""
+    a line is a known defect of the separation layer, in the batch host too: it keeps the airships
+    apart (closest 16.9, 15.9, 20.4 m, batch, seeds 1-3) but gives a follower whose way to its slot
+    runs through the others no way round: held in VELOCITY 40-90 m off its slot for over a minute
+    (one never joined in a live run)."""
     if setup[:2] == ("formation", 3):
         return ()
     if setup[:2] == ("formation", 7):
         reason = ("known defect: joining a hexagon from a line, the separation layer holds a "
-                  "follower off its slot and lets two airships within 8.4 m")  # fmt: skip
+                  "follower 40-90 m off its slot with no way round the others")  # fmt: skip
         return (pytest.mark.slow, pytest.mark.xfail(reason=reason, strict=False))
     return (pytest.mark.slow,)
 
