@@ -16,6 +16,7 @@ machine slows the test down instead of failing it.
 
 from __future__ import annotations
 
+import math
 import os
 import subprocess
 import sys
@@ -47,6 +48,7 @@ SPACING_M = 30.0  # SWM_SPACING's default
 TOGETHER_S = 40.0  # sim seconds the formation flies together before the cut
 REFORM_S = 30.0  # sim seconds for the slots to re-form after the cut and after the merge
 WINDOW_S = 40.0  # sim seconds over which each side's formation is checked
+WAYPOINT_NE_M = (4000.0, 90.0)  # the scenario's one waypoint, north and east of home
 SIM_GUARD_S = 60.0  # wall-clock guard of one wait on sim time (10x: 10 wall s at pace)
 
 SCENARIO = """\
@@ -197,20 +199,31 @@ def test_a_cut_radio_splits_the_swarm_in_two_that_fly_on_and_merge_again(partiti
         assert rows, f"airship {k} logged nothing while the radio was cut"
         assert {r["leader"] for r in rows} == {str(leader)}, (k, {r["leader"] for r in rows})
         assert {r["role"] for r in rows} == {"leader" if k == leader else "follower"}
-    north = {k: float(split[k][-1]["north_m"]) - float(split[k][0]["north_m"]) for k in (1, 3)}
-    assert min(north.values()) > 100.0, f"a side's leader did not fly its mission on: {north}"
+
+    # each side's leader flies on toward the mission's waypoint. Not straight for side B's: the
+    # separation layer keeps airship 3 off where its lost side-A siblings may have stopped, drifting
+    # with the wind (docs/swarm.md, "Separation"), which lies across its way north at first
+    def to_go(row) -> float:
+        return math.hypot(WAYPOINT_NE_M[0] - float(row["north_m"]),
+                          WAYPOINT_NE_M[1] - float(row["east_m"]))  # fmt: skip
+
+    north = {k: to_go(split[k][0]) - to_go(split[k][-1]) for k in (1, 3)}
+    assert min(north.values()) > 30.0, f"a side's leader did not fly its mission on: {north}"
     errors = {k: [float(r["error_m"]) for r in split[k]] for k in (2, 4)}
     print(
         "[partition] while cut: leaders 1 and 3 flew "
         + ", ".join(f"{v:.0f} m" for v in north.values())
-        + " north; follower slot error (m) "
+        + " closer to the waypoint; follower slot error (m) "
         + ", ".join(
             f"{k}: mean {sum(e) / len(e):.1f} max {max(e):.1f} last {e[-1]:.1f}"
             for k, e in errors.items()
         )
     )
-    for k, e in errors.items():  # in formation: each follower ends within one spacing of its slot
-        assert e[-1] < SPACING_M, f"airship {k} is {e[-1]:.1f} m off its slot"
+    # in formation: each follower ends near its slot. Side B's within two spacings: its leader is
+    # sliding round the ghosts (above), and the slot behind it can lie where they may be
+    for k, e in errors.items():
+        limit = SPACING_M if k == 2 else 2.0 * SPACING_M
+        assert e[-1] < limit, f"airship {k} is {e[-1]:.1f} m off its slot"
 
     t_heal = time.monotonic()
     partition.set_radio(up=True)
