@@ -65,10 +65,11 @@ mode = "hold"
     ("level", "seed"),
     [
         pytest.param("light", 1, marks=pytest.mark.xfail(strict=False, reason=(
-            "known: sigma_u (along the wind) comes out 4-6 % low at every level, not only light: "
-            "0.938, 0.960, 0.952 of the standard's for light seeds 1-3 and 0.940 for moderate "
-            "seed 1 (sigma_v and sigma_w within 4 %); the seeds of the two passing cases are not "
-            "evidence against it. Not yet found: the u filter alone is exact"))),
+            "known: the test's own spread, not a bias: sigma_u from 16 airships over 1170 s "
+            "scatters by about 3 % (1 sigma) run to run (15 and 17 airships, light seeds 1-4: "
+            "0.956-1.037, mean 1.002; the kinematic model 1.002), and this seed's draw is 0.938; "
+            "the seeds of a level share their normalised noise (moderate seed 1: 0.940), so one "
+            "run per level at a 5 % tolerance is to be redesigned (more airships or runs)"))),
         ("moderate", 2),
         ("severe", 3),
     ],
