@@ -84,8 +84,7 @@ def _load_tuned(path: str | None) -> tuple[tuple[str, float], ...]:
     try:
         return load_params_file(path)
     except ParamsFileError as e:
-        print(f"airswarm: {e}", file=sys.stderr)
-        raise SystemExit(2) from None
+        _refuse(str(e))
 
 
 def _load(path: str | None) -> Scenario | None:

@@ -29,7 +29,6 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from autopilot.params import AutopilotParams
 from sim_bridge.param_schema import SchemaError
 
 Values = tuple[tuple[str, float], ...]
@@ -40,17 +39,11 @@ class ParamsFileError(ValueError):
 
 
 def parse_params(raw: Any, where: str = "autopilot") -> Values:
-    """A raw ``[autopilot]`` table, checked against the schema: (name, value) pairs; SchemaError
-    (a ValueError naming the parameter) for an unknown name, a value out of range, or values the
-    gain records refuse together."""
+    """A raw ``[autopilot]`` table, checked as a scenario's is (its names, each value's range, the
+    values together): (name, value) pairs; SchemaError (a ValueError naming the parameter)."""
     from airswarm.scenario import parse_autopilot_params
 
-    values = parse_autopilot_params(raw, where)  # the names and each value's range
-    try:
-        AutopilotParams.from_values(dict(values))
-    except ValueError as e:
-        raise SchemaError(where, str(e)) from None
-    return values
+    return parse_autopilot_params(raw, where)
 
 
 def load_params_file(path: str | Path) -> Values:

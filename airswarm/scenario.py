@@ -475,10 +475,6 @@ def _parse(raw: dict[str, Any], path: str) -> Scenario:
 
     mission = _parse_mission(raw.get("mission", []))
     autopilot_params = parse_autopilot_params(raw.get("autopilot", {}))
-    try:  # each in range, and together what the gain records take (the SFKC's k_zeta > k_rho)
-        AutopilotParams.from_values(dict(autopilot_params))
-    except ValueError as e:
-        raise SchemaError("autopilot", str(e)) from None
     controller = Controller(sc["controller"])
     task = Task(sc["task"])
     faults = _parse_faults(raw.get("fault", []), len(airships), model is AirshipModel.KINEMATIC)
@@ -647,7 +643,9 @@ def _parse_mission(raw_items: Any) -> tuple[MissionItem, ...]:
 
 
 def parse_autopilot_params(raw: Any, where: str = "autopilot") -> tuple[tuple[str, float], ...]:
-    """An ``[autopilot]`` table (a scenario's, or a parameter file's: airswarm/params_file.py)."""
+    """An ``[autopilot]`` table (a scenario's, or a parameter file's: airswarm/params_file.py):
+    (name, value) pairs, each name in the schema and each value in its range, and the values
+    together what the gain records take (the SFKC's k_zeta > k_rho); SchemaError otherwise."""
     if not isinstance(raw, dict):
         raise SchemaError(where, "expected a table of parameter names and values")
     out = []
@@ -655,6 +653,10 @@ def parse_autopilot_params(raw: Any, where: str = "autopilot") -> tuple[tuple[st
         if name not in PARAM_DEFS:
             raise SchemaError(f"{where}.{name}", "unknown parameter (see docs/parameters.md)")
         out.append((name, float(PARAM_DEFS[name].check(value, f"{where}.{name}"))))
+    try:
+        AutopilotParams.from_values(dict(out))
+    except ValueError as e:
+        raise SchemaError(where, str(e)) from None
     return tuple(out)
 
 
