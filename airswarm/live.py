@@ -233,6 +233,7 @@ def autopilot_main(args: argparse.Namespace) -> int:
             worker.start()
             while worker.is_alive():
                 worker.join(0.2)
+            node.close()
             if swarm is not None:
                 swarm.close()
     finally:

@@ -20,7 +20,9 @@ SIGKILL of this process: nothing is closed, the peers see its sockets go.
 from __future__ import annotations
 
 import collections
+import contextlib
 import os
+import select
 import signal
 import threading
 import time
@@ -31,7 +33,12 @@ from autopilot.stack import AirshipStack
 from sim_bridge import lockstep
 
 WORLD_LOST_WALL_S = 3.0  # no sensor frame for this long (wall time): the world is gone or stalled
-MAVLINK_POLL_S = 0.01  # between frames the MAVLink links are read at least this often
+# Between frames the thread sleeps until a sensor frame or a MAVLink message comes, or a timer is
+# due: the endpoint's timers (the offboard watchdog, a quiet world's heartbeat, a mission upload's
+# retries) are looked at every IDLE_WAIT_S, its paced replies (a parameter list, a log download)
+# every BUSY_WAIT_S. Waking every 10 ms instead cost an idle autopilot 1.3 % of a core (25 airships).
+IDLE_WAIT_S = 0.05
+BUSY_WAIT_S = 0.01
 TARGET_REPORTS_KEPT = 32  # the world's recent target reports, so a frame takes its own
 
 
@@ -105,7 +112,11 @@ class AutopilotNode:
         self.stats = NodeStats()
         self.last_output: AutopilotOutput | None = None
         self._slot = None  # newest sensor frame not yet processed
-        self._cond = threading.Condition()
+        self._lock = threading.Lock()
+        # a byte on this pipe wakes the control thread: a sensor frame came, or stop() was called
+        self._wake_r, self._wake_w = os.pipe()
+        os.set_blocking(self._wake_r, False)
+        os.set_blocking(self._wake_w, False)
         self._stop = threading.Event()
         self._gate = lockstep.FrameGate()
         self._last_answer: bytes | None = None
@@ -128,17 +139,48 @@ class AutopilotNode:
         except lockstep.WireError:
             frame = None
         if frame is None or frame.sysid != self.sysid:  # garbage, or another airship's sensors
-            with self._cond:
+            with self._lock:
                 self.stats.malformed += 1
             return
-        with self._cond:
+        with self._lock:
             self._slot = frame  # latest wins: a controller late by a frame skips, never queues
-            self._cond.notify()
+        self._wake()
+
+    def _wake(self) -> None:
+        # a full pipe holds wake-ups not read yet (the thread is awake); a closed one, a node gone
+        with contextlib.suppress(OSError):
+            os.write(self._wake_w, b"\0")
+
+    def _take_slot(self):
+        with self._lock:
+            sensors, self._slot = self._slot, None
+        return sensors
+
+    def _sleep(self) -> None:
+        """Until a frame or a MAVLink message comes, or the endpoint's next timer (see IDLE_WAIT_S)."""
+        if self.mavlink is None:
+            waits, timeout_s = [self._wake_r], 0.5
+        else:
+            waits = [self._wake_r, *self.mavlink.wait_sockets()]
+            timeout_s = BUSY_WAIT_S if self.mavlink.busy() else IDLE_WAIT_S
+        try:
+            ready, _, _ = select.select(waits, [], [], timeout_s)
+        except (OSError, ValueError):  # a link closed meanwhile: the poll drops it
+            return
+        if self._wake_r in ready:
+            with contextlib.suppress(BlockingIOError):
+                while os.read(self._wake_r, 4096):
+                    pass
 
     def stop(self) -> None:
         self._stop.set()
-        with self._cond:
-            self._cond.notify_all()
+        self._wake()
+
+    def close(self) -> None:
+        """The wake-up pipe's two ends (after ``run`` has returned)."""
+        for fd in (self._wake_r, self._wake_w):
+            with contextlib.suppress(OSError):
+                os.close(fd)
 
     def run(self) -> None:
         """The control loop, until ``stop()``. Whatever else ends it is kept in ``failure`` and
@@ -152,10 +194,10 @@ class AutopilotNode:
     def _run(self) -> None:
         ready = self.on_ready is None
         while not self._stop.is_set():
-            with self._cond:
-                if self._slot is None and not self._stop.is_set():
-                    self._cond.wait(MAVLINK_POLL_S if self.mavlink else 0.5)
-                sensors, self._slot = self._slot, None
+            sensors = self._take_slot()
+            if sensors is None:
+                self._sleep()
+                sensors = self._take_slot()
             if self.mavlink is not None:
                 t_s = self.stack.last_t_s or 0.0  # the sim time of the last frame stepped
                 self.mavlink.poll(t_s, self.autopilot, self._last_p_ned)

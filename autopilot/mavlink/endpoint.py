@@ -474,6 +474,17 @@ class MavlinkEndpoint:
             self.faults.record("the target source", e)
             return None
 
+    def wait_sockets(self) -> list[socket.socket]:
+        """What the polling thread sleeps on between frames: a message on any of them wakes it."""
+        socks = [link.sock for link in self.links if not getattr(link, "closed", False)]
+        if self.tcp is not None:
+            socks.append(self.tcp.sock)
+        return socks
+
+    def busy(self) -> bool:
+        """Paced replies are on their way (a parameter list, a log download): poll again soon."""
+        return any(link.outbox for link in self.links) or self.logs.busy()
+
     def poll(self, now_s: float, autopilot: Autopilot, p_ned_m) -> None:
         """Read pending messages (for ``LINK_BUDGET_S`` a link at most), answer them, and apply
         what they ask of the autopilot; then the paced replies, the offboard watchdogs and the

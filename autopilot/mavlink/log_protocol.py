@@ -170,6 +170,10 @@ class LogProtocol:
         queue.append(_Transfer(path, log_id, ofs, min(asked_end, size), asked_end >= size))
         return NOTHING
 
+    def busy(self) -> bool:
+        """LOG_DATA is waiting to go out (``drain`` has more to give)."""
+        return bool(self._queues)
+
     def drain(self) -> list[tuple[object, list]]:
         """The LOG_DATA due now, by requester: up to ``BURST`` each."""
         out = []
