@@ -355,11 +355,27 @@ def autopilot_mesh_options(args: argparse.Namespace, security=None):
     sensors and actuators, as on a real airship. With ``--swarm-mode client`` the radio is a Zenoh
     client of the router(s) given by ``--swarm-connect`` (many machines, docs/swarm.md).
     """
-    from swarm.mesh_config import MeshConfigError, MeshMode, MeshOptions, peer_options
+    from swarm.mesh_config import (
+        DEFAULT_LEASE_S,
+        ZENOH_DEFAULT_LEASE_S,
+        MeshConfigError,
+        MeshMode,
+        MeshOptions,
+        peer_options,
+    )
 
     separate = bool(args.swarm_listen or args.swarm_connect)
     if separate and args.controller == "none":
         raise MeshConfigError("--swarm-listen/--swarm-connect need a swarm --controller")
+    if getattr(args, "mode", "peer") == "client":  # one link, to the router of a star
+        if separate or args.listen:
+            raise MeshConfigError(
+                "--mode client is one session, a client of the router --connect names: no "
+                "--listen, --swarm-listen or --swarm-connect"
+            )
+        lease_s = DEFAULT_LEASE_S if args.controller != "none" else ZENOH_DEFAULT_LEASE_S
+        return MeshOptions(MeshMode.CLIENT, (), (args.connect,), lease_s=lease_s,
+                           security=security), None  # fmt: skip
     client = getattr(args, "swarm_mode", "peer") == "client"
     if client and (not args.swarm_connect or args.swarm_listen):
         raise MeshConfigError(
@@ -508,7 +524,14 @@ def build_parser() -> argparse.ArgumentParser:
         "--sysid", type=int, required=True, help="this airship's MAVLink system id (1-255)"
     )
     a.add_argument("--scenario", default=None, help="scenario file (the world's; default: none)")
-    a.add_argument("--connect", default="tcp/127.0.0.1:7447", help="the world's Zenoh endpoint")
+    a.add_argument("--connect", default="tcp/127.0.0.1:7447",
+                   help="the world's Zenoh endpoint, or with --mode client the router's")  # fmt: skip
+    a.add_argument(
+        "--mode", choices=("peer", "client"), default="peer",
+        help="the session's Zenoh mode: peer (links to the world and to every other airship's "
+        "autopilot) or client (one link, to the router --connect names, which relays the world "
+        "link and the swarm: a star, for large fleets on one machine)",
+    )  # fmt: skip
     a.add_argument(
         "--listen", default=None, help="the world link's own endpoint (default PROTO/127.0.0.1:0)"
     )

@@ -78,7 +78,7 @@ class Child:
 
     name: str
     cmd: list[str]
-    sysid: int | None = None  # an autopilot's airship (None: the world)
+    sysid: int | None = None  # an autopilot's airship (None: the world or the router)
     proc: subprocess.Popen | None = None
     ready: dict | None = None
     restarts: int = 0
@@ -173,7 +173,7 @@ class _Fleet:
     def __init__(self, args) -> None:
         self.args = args
         self.stop = threading.Event()
-        self.children: list[Child] = []
+        self.children: list[Child] = []  # the world, the router (with --router), the autopilots
         self._swarm_seed_port: int | None = None
         self.board = None  # the live table (airswarm/board.py), at a terminal without --json
 
@@ -186,6 +186,9 @@ class _Fleet:
         proto, mesh_args = self._mesh()
         if args.swarm_port is not None and args.controller == "none":
             raise UpError("--swarm-port needs a swarm --controller")
+        if args.router and (args.swarm_port is not None or args.mesh_config):
+            raise UpError("--router relays one session per airship: it goes with neither "
+                          "--swarm-port nor --mesh-config")  # fmt: skip
         self._check_ports()
         state_dir = Path(args.state_dir)
         try:
@@ -209,6 +212,13 @@ class _Fleet:
                                     *scenario_args, *mesh_args])  # fmt: skip
             world.start(stdout_to_terminal=not args.json)
             self.children.append(world)
+            if args.router:  # a star: the autopilots are clients of a router linked to the world
+                router_port = free_tcp_port()
+                router = Child("router", [sys.executable, "-m", "airswarm.live", "router", "--listen",
+                                          f"{proto}/127.0.0.1:{router_port}", "--connect", endpoint])  # fmt: skip
+                router.start(stdout_to_terminal=not args.json)
+                self.children.append(router)
+                endpoint = f"{proto}/127.0.0.1:{router_port}"
             for k in range(1, args.airships + 1):
                 child = Child(
                     f"airship {k}", self._autopilot_cmd(k, endpoint, proto, state_dir), sysid=k
@@ -302,6 +312,7 @@ class _Fleet:
             ground_start=a.ground_start,
             tuned_params=str(Path(a.params).absolute()) if a.params else None,
             mesh_config=str(Path(a.mesh_config).absolute()) if a.mesh_config else None,
+            mode="client" if a.router else None,
         )  # fmt: skip
         return [sys.executable, "-m", "airswarm.live", "autopilot", *options]
 
@@ -315,7 +326,7 @@ class _Fleet:
         """Wait for each airship to answer MAVLink and report it, in system-id order."""
         a = self.args
         deadline = time.monotonic() + a.ready_timeout_s
-        for child in self.children[1:]:
+        for child in self._autopilots():
             while not child.wait_ready(0.2):
                 if self.stop.is_set():
                     return False
@@ -335,10 +346,13 @@ class _Fleet:
             self._announce(child)
         return True
 
+    def _autopilots(self) -> list[Child]:
+        return [c for c in self.children if c.sysid is not None]
+
     def _check_alive_while_starting(self, child: Child) -> None:
-        world = self.children[0]
-        if world.proc.poll() is not None:
-            raise UpError(f"the world {world.why()}")
+        for part in self.children:
+            if part.sysid is None and part.proc.poll() is not None:
+                raise UpError(f"the {part.name} {part.why()}")
         if child.proc.poll() is not None:
             raise UpError(f"{child.name}: its autopilot {child.why()} before it was up")
 
@@ -384,12 +398,13 @@ class _Fleet:
         threading.Thread(target=refresh, daemon=True, name="live table").start()
 
     def _supervise(self) -> int:
-        world, told = self.children[0], set()
+        told = set()
         while not self.stop.wait(0.2):
-            if world.proc.poll() is not None:
-                self._tell(f"airswarm up: the world {world.why()}; stopping the fleet")
-                return 1
-            for child in self.children[1:]:
+            for part in self.children:
+                if part.sysid is None and part.proc.poll() is not None:
+                    self._tell(f"airswarm up: the {part.name} {part.why()}; stopping the fleet")
+                    return 1
+            for child in self._autopilots():
                 if child.proc.poll() is None or child.name in told:
                     continue
                 if child.proc.returncode <= 0 or self.args.on_crash == "continue":
@@ -505,6 +520,12 @@ def add_parser(sub) -> None:
         "--swarm-port", type=int, default=None,
         help="give the swarm mesh its own Zenoh sessions, apart from the world link (each airship's "
              "radio), seeded at this port (0: any free one); default: one session for both",
+    )  # fmt: skip
+    up.add_argument(
+        "--router", action="store_true",
+        help="a star instead of the peer mesh: start a Zenoh router linked to the world, and make "
+        "every autopilot its client (one link each, where peers link to every other process: what "
+        "lets 100 airships share one small machine)",
     )  # fmt: skip
     up.add_argument("--mesh-config", default=None, help=MESH_CONFIG_HELP)
     up.add_argument("--params", default=None, metavar="FILE",

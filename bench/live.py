@@ -162,7 +162,8 @@ def pace(heard: _Heard) -> float:
 class Fleet:
     """``airswarm up`` with n airships, and the pids it reports; always stopped."""
 
-    def __init__(self, n: int, state_dir: str, gcs_port: int = 0, ready_timeout_s: float = 300.0):
+    def __init__(self, n: int, state_dir: str, gcs_port: int = 0, ready_timeout_s: float = 300.0,
+                 extra: tuple[str, ...] = ()):  # fmt: skip
         self.n = n
         self.base = _free_udp_base(n)
         started = time.monotonic()
@@ -170,7 +171,7 @@ class Fleet:
         self.proc = subprocess.Popen(
             [sys.executable, "-m", "airswarm.cli", "up", "--airships", str(n), "--json", "--api-base-port",
              str(self.base), "--gcs-port", str(gcs_port), "--tcp-base-port", "0", "--state-dir", state_dir,
-             "--ready-timeout-s", str(ready_timeout_s)],
+             "--ready-timeout-s", str(ready_timeout_s), *extra],
             cwd=ROOT, stdout=subprocess.PIPE, stderr=self._err, text=True,
         )  # fmt: skip
         try:

@@ -545,3 +545,41 @@ def test_a_radio_failed_by_the_ground_script_is_lost_by_the_swarm_and_rejoins_it
             t.close()
         for c in conns.values():
             c.close()
+
+
+def _established_tcp(pid: int) -> int:
+    """How many established TCP connections process ``pid`` holds (its sockets in /proc/net/tcp)."""
+    inodes = set()
+    for fd in Path(f"/proc/{pid}/fd").iterdir():
+        target = os.readlink(fd) if fd.is_symlink() else ""
+        if target.startswith("socket:["):
+            inodes.add(target[len("socket:[") : -1])
+    established = 0
+    for table in ("/proc/net/tcp", "/proc/net/tcp6"):
+        for row in Path(table).read_text().splitlines()[1:]:
+            fields = row.split()
+            if fields[3] == "01" and fields[9] in inodes:  # 01: TCP_ESTABLISHED
+                established += 1
+    return established
+
+
+@pytest.mark.live
+def test_a_star_fleet_through_a_router_flies_the_mission_with_one_link_per_autopilot(
+    swarm_up, tmp_path
+):
+    """``up --router``: every autopilot is a Zenoh client of one router (the world's link and the
+    swarm's both go through it), and the 3-in-V formation flies the uploaded mission as over the
+    peer mesh."""
+    n = 3
+    scenario = _scenario(tmp_path / "live.toml", n, 0)
+    swarm = swarm_up(n, "formation", speedup=20.0, extra=(str(scenario), "--router"))
+    links = {k: _established_tcp(swarm.pid(k)) for k in range(1, n + 1)}
+    assert all(count == 1 for count in links.values()), f"Zenoh links per autopilot: {links}"
+    plan = _plan(tmp_path / "route.plan", [(250.0, 0.0), (250.0, 250.0)])
+    done = _fly(swarm, n, plan, timeout_s=150.0)
+    out = done.stdout
+    assert done.returncode == 0, out[-3000:]
+    assert "mission finished on every airship" in out
+    mean_m, summary = _mission_errors(swarm.state, n, "formation")
+    print(f"\n[live formation x{n} through a router] {summary}")
+    assert mean_m < MEAN_ERROR_LIMIT_M["formation"], summary
