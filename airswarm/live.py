@@ -678,7 +678,17 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(join_negative_values(argv))
     if args.role == "autopilot":  # one airship at 10 Hz: plain Python, no numba (sim_bridge/jit.py)
         jit.prefer(False)
+        without_openssl()
     return args.func(args)
+
+
+def without_openssl() -> None:
+    """Keep OpenSSL out of this process: hashlib then gives Python's own SHA-256 (all MAVLink
+    signing uses), and the process does not map libcrypto, 3.4 MiB of resident memory in each of a
+    hundred autopilots (measured here). Python's documented way to make an import fail: a None in
+    ``sys.modules``. Call before anything imports hashlib."""
+    if "hashlib" not in sys.modules:
+        sys.modules.setdefault("_hashlib", None)
 
 
 PARENT_PID_ENV = "AIRSWARM_PARENT_PID"  # set by ``airswarm up`` for the processes it starts
