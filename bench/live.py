@@ -13,6 +13,10 @@
   autopilots answering MAVLink (``up`` asks each for a parameter before it reports it up).
 * ``world_cpu_pct_n100``: CPU time of the world process over wall time with 100 airships at real
   time, in percent of one core (the world steps them on up to two cores).
+* ``max_airships_realtime_router``: ``max_airships_realtime`` of fleets started with ``airswarm up
+  --router`` (a star: every autopilot a Zenoh client of one router, where the peer mesh links every
+  process to every other); ``router_cpu_pct_n100`` the router's CPU with 100 of them, and
+  ``autopilot_rss_mb_router_n100`` their median resident memory (full runs only).
 
 A fleet that is not up within ``up``'s ready timeout (300 s here) has failed the sweep, and a
 figure of a fleet that never came up is left out, said on stderr.
@@ -48,7 +52,9 @@ PACE_MIN = 0.98  # sim seconds per wall second every airship must keep
 HEARTBEAT_HZ, HEARTBEAT_TOLERANCE = 1.0, 0.10
 SWEEP = (10, 25, 50, 75, 100, 150, 200, 300)  # searched upward until one fleet fails
 READY_FLEET, CPU_FLEET, RSS_FLEET = 50, 100, 10
-FULL_ONLY_FIGURES = ("max_airships_realtime", "fleet_ready_s_n50", "world_cpu_pct_n100")
+FULL_ONLY_FIGURES = ("max_airships_realtime", "fleet_ready_s_n50", "world_cpu_pct_n100",
+                     "max_airships_realtime_router", "router_cpu_pct_n100",
+                     "autopilot_rss_mb_router_n100")  # fmt: skip
 MAVLINK_V2_MAGIC, MAVLINK_V1_MAGIC = 0xFD, 0xFE
 MSG_HEARTBEAT, MSG_GLOBAL_POSITION_INT = 0, 33
 AUTOPILOT_COMPONENT = 1  # MAV_COMP_ID_AUTOPILOT1
@@ -189,7 +195,8 @@ class Fleet:
             self.close()
             raise
         self.ready_s = time.monotonic() - started
-        self.world_pid = _world_pid(self.proc.pid)
+        self.world_pid = _child_pid(self.proc.pid, b"world")
+        self.router_pid = _child_pid(self.proc.pid, b"router")
 
     def link(self, sysid: int = 1):
         c = mavutil.mavlink_connection(
@@ -216,10 +223,10 @@ class FleetError(RuntimeError):
 STARTS = 3  # tries at a fleet: up refuses ports another fleet on this machine holds (the GCS ends)
 
 
-def start_fleet(n: int, state_dir: str, gcs_port: int = 0) -> Fleet:
+def start_fleet(n: int, state_dir: str, gcs_port: int = 0, extra: tuple[str, ...] = ()) -> Fleet:
     for attempt in range(1, STARTS + 1):
         try:
-            return Fleet(n, state_dir, gcs_port=gcs_port)
+            return Fleet(n, state_dir, gcs_port=gcs_port, extra=extra)
         except FleetError as e:
             if attempt == STARTS or "in use" not in str(e):
                 raise
@@ -228,15 +235,16 @@ def start_fleet(n: int, state_dir: str, gcs_port: int = 0) -> Fleet:
     raise AssertionError("unreachable")
 
 
-def _world_pid(up_pid: int) -> int | None:
-    """The world process ``airswarm up`` started: its child running ``airswarm.live world``."""
+def _child_pid(up_pid: int, role: bytes) -> int | None:
+    """The process of ``role`` (world, router) ``airswarm up`` started: its child running
+    ``airswarm.live ROLE``."""
     for entry in Path("/proc").iterdir():
         if not entry.name.isdigit():
             continue
         with contextlib.suppress(OSError):
             ppid = int((entry / "stat").read_text().rsplit(")", 1)[1].split()[1])
             argv = (entry / "cmdline").read_bytes().split(b"\0")
-            if ppid == up_pid and b"airswarm.live" in argv and b"world" in argv:
+            if ppid == up_pid and b"airswarm.live" in argv and role in argv:
                 return int(entry.name)
     return None
 
@@ -265,6 +273,7 @@ class FleetCheck:
     heard: int  # airships heard at all
     world_cpu_pct: float | None
     rss_mb: list[float]
+    router_cpu_pct: float | None = None
 
     @property
     def up(self) -> bool:
@@ -281,28 +290,35 @@ class FleetCheck:
         )
 
 
-def check_fleet(n: int, state: str, gcs: GroundListener, window_s: float = WINDOW_S) -> FleetCheck:
+def check_fleet(n: int, state: str, gcs: GroundListener, window_s: float = WINDOW_S,
+                router: bool = False) -> FleetCheck:  # fmt: skip
     started = time.monotonic()
     try:
-        fleet = start_fleet(n, state, gcs_port=gcs.port)
+        fleet = start_fleet(n, state, gcs_port=gcs.port, extra=("--router",) if router else ())
     except FleetError as e:  # not up within up's ready timeout: this fleet did not hold
         print(f"bench: {e}", file=sys.stderr, flush=True)
         return FleetCheck(n, time.monotonic() - started, 0.0, 0.0, 0.0, 0, None, [math.nan])
     try:
         gcs.listen(2.0)  # let the last airships' telemetry settle in
         cpu0 = _cpu_s(fleet.world_pid) if fleet.world_pid else None
+        router0 = _cpu_s(fleet.router_pid) if fleet.router_pid else None
         t0 = time.monotonic()
         heard = gcs.listen(window_s)
         wall = time.monotonic() - t0
         cpu = 100.0 * (_cpu_s(fleet.world_pid) - cpu0) / wall if cpu0 is not None else None
+        router_cpu = (
+            100.0 * (_cpu_s(fleet.router_pid) - router0) / wall if router0 is not None else None
+        )
         rss = [rss_mb(p) for p in fleet.pids]
     finally:
         fleet.close()
     ours = [heard[k] for k in range(1, n + 1) if k in heard]
     rates = [heartbeat_hz(h) for h in ours] or [0.0]
     paces = [pace(h) for h in ours] or [0.0]
-    check = FleetCheck(n, fleet.ready_s, min(paces), min(rates), max(rates), len(ours), cpu, rss)
-    print(f"bench: {n} airships: ready in {check.ready_s:.1f} s, pace >= {check.min_pace:.3f}, "
+    check = FleetCheck(n, fleet.ready_s, min(paces), min(rates), max(rates), len(ours), cpu, rss,
+                       router_cpu)  # fmt: skip
+    via = f" through a router (CPU {router_cpu:.0f} %)" if router_cpu is not None else ""
+    print(f"bench: {n} airships{via}: ready in {check.ready_s:.1f} s, pace >= {check.min_pace:.3f}, "
           f"heartbeat {check.min_heartbeat_hz:.2f}-{check.max_heartbeat_hz:.2f} Hz, heard "
           f"{check.heard}, world CPU {cpu if cpu is not None else float('nan'):.0f} %, autopilot RSS "
           f"median {statistics.median(rss):.1f} MiB: {'held' if check.held else 'failed'}",
@@ -337,6 +353,32 @@ def figures(quick: bool = False) -> dict[str, float]:
             fleet.close()
         if not quick:
             out.update(_sweep(state))
+            out.update(_router_sweep(state))
+    return out
+
+
+def _router_sweep(state: str) -> dict[str, float]:
+    """The sweep of ``up --router`` fleets, and the router and autopilots of its fleet of 100."""
+    out: dict[str, float] = {}
+    kept = 0
+    gcs = GroundListener()
+    try:
+        for n in SWEEP:
+            check = check_fleet(n, state, gcs, router=True)
+            if n == CPU_FLEET and check.up:
+                out["router_cpu_pct_n100"] = check.router_cpu_pct
+                out["autopilot_rss_mb_router_n100"] = statistics.median(check.rss_mb)
+            if not check.held:
+                break
+            kept = n
+        if "router_cpu_pct_n100" not in out:
+            check = check_fleet(CPU_FLEET, state, gcs, router=True)
+            if check.up:
+                out["router_cpu_pct_n100"] = check.router_cpu_pct
+                out["autopilot_rss_mb_router_n100"] = statistics.median(check.rss_mb)
+    finally:
+        gcs.close()
+    out["max_airships_realtime_router"] = float(kept)
     return out
 
 
