@@ -428,6 +428,10 @@ def _swarm_node(args: argparse.Namespace, session, autopilot, scenario: Scenario
     seed = args.seed if args.seed is not None else (scenario.seed if scenario else 0)
     agent = SwarmAgent(args.sysid, config, np.random.default_rng([seed, args.sysid]))
     members = [a.sysid for a in scenario.airships] if args.lockstep_swarm and scenario else None
+    frame_s = 1.0 / scenario.control_rate_hz if scenario else 0.1
+    if members and config.state_period_s > frame_s + 1e-9:
+        _refuse(f"--lockstep-swarm waits at every frame for every member's state: SWM_STATE_HZ "
+                f"{1.0 / config.state_period_s:g} must be the control rate")  # fmt: skip
     return SwarmNode.on_zenoh(session, agent, args.world_id, log_path=args.swarm_log,
                               lockstep_members=members)  # fmt: skip
 

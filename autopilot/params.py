@@ -200,6 +200,16 @@ SWARM_DEFS = [
     ),
     Field("SWM_STALE", float, 1.5, 0.2, 10.0, "s", "a member silent this long is taken as lost"),
     Field(
+        "SWM_STATE_HZ",
+        float,
+        10.0,
+        2.0,
+        10.0,
+        "Hz",
+        "a member publishes its state this often, at most once a control frame (keep SWM_STALE "
+        "above two periods)",
+    ),
+    Field(
         "SWM_RANGE",
         float,
         20_000.0,

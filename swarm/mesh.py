@@ -211,10 +211,11 @@ class ZenohPort:
             self.stats.lockstep_waits += 1
         self._started = True
 
-    def publish(self, t_s: float, state: MemberState, mission: SwarmMission | None) -> None:
+    def publish(self, t_s: float, state: MemberState | None, mission: SwarmMission | None) -> None:
         if mission is not None:  # before the state: a receiver that has the state has the mission
             self._mission_pub.put(wire.encode_mission(mission, t_s))
-        self._state_pub.put(wire.encode_state(state))
+        if state is not None:  # None: not this frame (SWM_STATE_HZ)
+            self._state_pub.put(wire.encode_state(state))
 
     def set_token(self, on: bool) -> None:
         if on and self._token is None:
@@ -275,10 +276,11 @@ class _LocalPort:
         out, self.inbox = self.inbox, []
         return out
 
-    def publish(self, t_s: float, state: MemberState, mission: SwarmMission | None) -> None:
+    def publish(self, t_s: float, state: MemberState | None, mission: SwarmMission | None) -> None:
         if mission is not None:
             self.mesh._send(self.sysid, "mission", (t_s, mission))
-        self.mesh._send(self.sysid, "state", state)
+        if state is not None:
+            self.mesh._send(self.sysid, "state", state)
 
     def set_token(self, on: bool) -> None:
         if on == (self.sysid in self.mesh.alive):
@@ -302,6 +304,7 @@ class SwarmNode:
         self._token_given_up = False
         self._previous_s: float | None = None
         self._now_s = -math.inf  # the sim time of the last step
+        self._state_slot: int | None = None  # the state period the last state was published in
         self._log = None
         self._log_flushed_s = -math.inf
         if log_path is not None:
@@ -375,7 +378,7 @@ class SwarmNode:
             self._radio_lease(now)
         out = self.agent.step(autopilot, m, now, dt_s)
         if self._radio_on:
-            self.port.publish(now, out.state, out.mission)
+            self.port.publish(now, out.state if self._state_due(now) else None, out.mission)
         if self._log is not None:
             p = m.p_ned_m
             row = (f"{m.t_s:.2f},{self.agent.sysid},{out.role.value},{out.leader_sysid},"
@@ -385,6 +388,16 @@ class SwarmNode:
                 self._log.flush()
                 self._log_flushed_s = now
         return out
+
+    def _state_due(self, now_s: float) -> bool:
+        """Whether this frame publishes the state: once a state period (SWM_STATE_HZ), at the
+        frame whose sim time reaches the next multiple of it, so members on one clock publish at
+        the same frames (every frame at the default 10 Hz)."""
+        slot = math.floor((now_s + SAME_FRAME_S) / self.agent.config.state_period_s)
+        if slot == self._state_slot:
+            return False
+        self._state_slot = slot
+        return True
 
     def target_setpoint(self) -> TargetSetpoint | None:
         """The target as the mesh last reported it (None: none within SWM_STALE), for FOLLOW_TARGET."""

@@ -198,3 +198,31 @@ def test_a_fault_the_airship_cannot_have_is_refused_when_the_file_loads(tmp_path
     model = "6dof" if "instance = 3" in fault else "kinematic"
     with pytest.raises(ScenarioError, match=message):
         _scenario(tmp_path, "formation", 3, model=model, extra=f"\n[[fault]]\n{fault}\n")
+
+
+def test_members_publish_their_state_at_swm_state_hz_and_the_formation_still_flies(
+    tmp_path, monkeypatch
+):
+    """SWM_STATE_HZ = 2: each member's state goes out every fifth frame (what lets a fleet of a
+    hundred share a small machine's cores), and the formation still finishes the route."""
+    import collections
+
+    from swarm.mesh import LocalMesh
+
+    sent: collections.Counter = collections.Counter()
+    send = LocalMesh._send
+
+    def counting(self, sender, kind, value):
+        if kind == "state":
+            sent[sender] += 1
+        return send(self, sender, kind, value)
+
+    monkeypatch.setattr(LocalMesh, "_send", counting)
+    extra = "\n[autopilot]\nSWM_STATE_HZ = 2.0\n"
+    result = run_scenario(_scenario(tmp_path, "formation", 3, extra=extra), progress=False)
+    assert len(_events(result, "swarm: mission finished")) == 3, result.notes
+    duration_s = 150.0
+    assert all(abs(sent[k] - 2.0 * duration_s) <= 2 for k in (1, 2, 3)), sent
+    followers = compute_metrics(result)["errors_m"]["followers"]
+    print(f"\nSWM_STATE_HZ 2: followers {followers['mean']:.2f} m")
+    assert followers["mean"] < 15.0, followers  # 10 Hz: 7.7 m (the test above)
