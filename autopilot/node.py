@@ -37,7 +37,7 @@ WORLD_LOST_WALL_S = 3.0  # no sensor frame for this long (wall time): the world 
 # due: the endpoint's timers (the offboard watchdog, a quiet world's heartbeat, a mission upload's
 # retries) are looked at every IDLE_WAIT_S, its paced replies (a parameter list, a log download)
 # every BUSY_WAIT_S. Waking every 10 ms instead cost an idle autopilot 1.3 % of a core (25 airships).
-IDLE_WAIT_S = 0.05
+IDLE_WAIT_S = 0.1
 BUSY_WAIT_S = 0.01
 TARGET_REPORTS_KEPT = 32  # the world's recent target reports, so a frame takes its own
 
