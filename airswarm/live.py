@@ -147,12 +147,13 @@ def autopilot_main(args: argparse.Namespace) -> int:
     from autopilot.trim import load_trim_table
     from sim_bridge.noamay import noamay_params
     from sim_bridge.world import AirshipModel
-    from swarm.mesh_config import airship_node, build_config, use_runtime_threads
+    from swarm.mesh_config import MeshMode, airship_node, build_config, use_runtime_threads
 
-    use_runtime_threads()  # a cut radio link must not stall the world link for 10 s
     _die_on_thread_failure(f"airswarm autopilot {args.sysid}")
     security = _mesh_security(args.mesh_config, airship_node(args.sysid))
     world_link, radio = _checked(lambda: autopilot_mesh_options(args, security))
+    # a cut radio link must not stall the world link for 10 s; a star's client has one link
+    use_runtime_threads(one_link=world_link.mode is MeshMode.CLIENT and radio is None)
     scenario = _load(args.scenario)
     plan = _stack_plan(args, scenario)
     params = noamay_params()

@@ -85,6 +85,12 @@ ZENOH_RUNTIME_ENV = "ZENOH_RUNTIME"
 ZENOH_RUNTIME_THREADS = (
     "(rx: (worker_threads: 8), tx: (worker_threads: 8), net: (worker_threads: 4))"
 )
+# A client of one router (a star's autopilot) has one link: none can stall another, and its 16
+# spare workers held 2.3 MiB of each of a hundred processes (measured here).
+ZENOH_RUNTIME_THREADS_ONE_LINK = (
+    "(rx: (worker_threads: 1), tx: (worker_threads: 1), net: (worker_threads: 1), "
+    "acc: (worker_threads: 1), app: (worker_threads: 1))"
+)
 
 # Every message kind Zenoh 1.x's ACL knows; members may send and receive all of them on swarm keys.
 ACL_MESSAGES = (
@@ -228,12 +234,14 @@ class MeshOptions:
             )
 
 
-def use_runtime_threads() -> None:
-    """Give Zenoh's runtime ``ZENOH_RUNTIME_THREADS`` unless the environment says otherwise.
+def use_runtime_threads(one_link: bool = False) -> None:
+    """Give Zenoh's runtime ``ZENOH_RUNTIME_THREADS`` (``ZENOH_RUNTIME_THREADS_ONE_LINK`` for a
+    process whose only session is a client) unless the environment says otherwise.
 
     Call before the process opens its first session (the runtime reads the variable then).
     """
-    os.environ.setdefault(ZENOH_RUNTIME_ENV, ZENOH_RUNTIME_THREADS)
+    threads = ZENOH_RUNTIME_THREADS_ONE_LINK if one_link else ZENOH_RUNTIME_THREADS
+    os.environ.setdefault(ZENOH_RUNTIME_ENV, threads)
 
 
 def _check_credential(what: str, value: str, *, allow_colon: bool) -> None:
