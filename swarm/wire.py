@@ -20,6 +20,7 @@ mission's version) is the agent's to judge (swarm/agent.py).
 
 from __future__ import annotations
 
+import functools
 import math
 import struct
 
@@ -32,6 +33,7 @@ MAGIC_MISSION = b"ASW2"  # airswarm swarm mission, format 2 (format 1 had no sim
 MAX_RANGE_M = 1.0e6  # the widest operating area SWM_RANGE may set
 MAX_SPEED_MPS = 100.0  # an airship does 15 m/s; 100 m/s is a broken or hostile sender
 MAX_ITEMS = 1000
+MAX_CACHED_KEYS = 1024  # keys whose system id is remembered (there are MAX_SYSID members at most)
 
 _STATE = struct.Struct("<4sId3d3ddi3d")  # magic, sysid, t_s, p_ned, v_ned, yaw, seq, best n/e/f
 _MISSION = struct.Struct("<4sdQIBiH")  # magic, t_s, version, origin, flags, start_seq, count
@@ -39,6 +41,10 @@ FLAG_ACTIVE = 1  # the task is running
 FLAG_TARGET = 2  # the task is target tracking (else the mission's items)
 _ITEM = struct.Struct("<B8dii")  # command, n, e, d, acc, hold, hover, speed, turns, jump, repeat
 _COMMANDS = list(MissionCommand)
+_YAW_BOUND = 4 * math.pi  # a heading is sent wrapped; two turns either way is already absurd
+# decode_state's quick check: speed squared below this is surely under MAX_SPEED_MPS (1e-9 below
+# its square, far above the rounding of a sum of three squares); a speed closer is checked in full
+_FAST_SPEED2 = MAX_SPEED_MPS**2 * (1.0 - 1e-9)
 
 
 class WireError(ValueError):
@@ -57,12 +63,22 @@ def alive_key(world_id: str, sysid: int | str = "*") -> str:
     return f"airswarm/{world_id}/swarm/alive/{sysid}"
 
 
+@functools.lru_cache(maxsize=MAX_CACHED_KEYS)
 def sysid_of_key(key: str) -> int:
-    """The system id a state or liveliness key names; WireError if it names none."""
-    tail = key.rsplit("/", 1)[-1]
-    if not tail.isdigit() or not 1 <= int(tail) <= MAX_SYSID:
+    """The system id a state or liveliness key names; WireError if it names none.
+
+    The id is its last chunk, ASCII digits (leading zeros allowed) of a value 1..MAX_SYSID. A key
+    read once is remembered (every state arrives on one of a few keys); a refused one is not, and
+    at most MAX_CACHED_KEYS are, the least recently used going first, so a stream of made-up keys
+    costs only their checks.
+    """
+    tail = key.rpartition("/")[2]
+    digits = tail.lstrip("0")  # at most 3 digits left: int() never sees a huge or Unicode number
+    if not (
+        tail.isascii() and tail.isdigit() and 0 < len(digits) <= 3 and int(digits) <= MAX_SYSID
+    ):
         raise WireError(f"key {key!r} does not end in a system id 1..{MAX_SYSID}")
-    return int(tail)
+    return int(digits)
 
 
 def encode_state(s: MemberState) -> bytes:
@@ -73,6 +89,37 @@ def encode_state(s: MemberState) -> bytes:
 def decode_state(
     payload: bytes, key_sysid: int | None = None, range_m: float = MAX_RANGE_M
 ) -> MemberState:
+    """The member state in ``payload`` (from ``key_sysid``'s key if given); WireError if not sane."""
+    # One chained comparison of every field first, as a good state passes it: a comparison with NaN
+    # is false, so `-r <= pn <= r` refuses NaN and both infinities; NaN is allowed only where it
+    # means "none" (v != v). The speed is held within a hair under MAX_SPEED_MPS here, so a state
+    # on that bound (and anything failing here) goes to _checked_state, which decides as ever and
+    # says why it refuses.
+    if len(payload) == _STATE.size:
+        magic, sysid, t_s, pn, pe, pd, vn, ve, vd, yaw, seq, bn, be, bf = _STATE.unpack(payload)
+        r = range_m
+        if (
+            magic == MAGIC_STATE
+            and 1 <= sysid <= MAX_SYSID
+            and (key_sysid is None or sysid == key_sysid)
+            and r < math.inf
+            and 0.0 <= t_s < math.inf
+            and -r <= pn <= r
+            and -r <= pe <= r
+            and -r <= pd <= r
+            and vn * vn + ve * ve + vd * vd < _FAST_SPEED2
+            and -_YAW_BOUND <= yaw <= _YAW_BOUND
+            and LEFT <= seq <= MAX_ITEMS
+            and (bn != bn or -r <= bn <= r)
+            and (be != be or -r <= be <= r)
+            and (bf != bf or -math.inf < bf < math.inf)
+        ):
+            return MemberState(sysid, t_s, (pn, pe, pd), (vn, ve, vd), yaw, seq, bn, be, bf)
+    return _checked_state(payload, key_sysid, range_m)
+
+
+def _checked_state(payload: bytes, key_sysid: int | None, range_m: float) -> MemberState:
+    """decode_state, field by field: the first check a bad payload fails names what is wrong."""
     if len(payload) != _STATE.size:
         raise WireError(f"member state of {len(payload)} bytes, expected {_STATE.size}")
     magic, sysid, t_s, pn, pe, pd, vn, ve, vd, yaw, seq, bn, be, bf = _STATE.unpack(payload)
@@ -87,7 +134,7 @@ def decode_state(
         _finite(name, v, -range_m, range_m)
     if math.hypot(vn, ve, vd) > MAX_SPEED_MPS or not all(map(math.isfinite, (vn, ve, vd))):
         raise WireError(f"member state with speed {math.hypot(vn, ve, vd):g} m/s")
-    _finite("yaw", yaw, -4 * math.pi, 4 * math.pi)
+    _finite("yaw", yaw, -_YAW_BOUND, _YAW_BOUND)
     if seq < LEFT or seq > MAX_ITEMS:
         raise WireError(f"member state with mission item {seq}")
     for name, v in (("best north", bn), ("best east", be)):

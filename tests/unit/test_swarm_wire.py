@@ -124,3 +124,70 @@ def test_a_mission_carries_the_sim_time_it_was_sent_at_and_a_bad_one_is_refused(
     bad[4:12] = struct.pack("<d", math.nan)
     with pytest.raises(wire.WireError, match="mission time"):
         wire.decode_mission(bytes(bad))
+
+
+_GOOD_RANGE_M = 5000.0
+
+
+@pytest.mark.parametrize(
+    ("fields", "why"),
+    [
+        (dict(t_s=math.nan), "t_s nan"),
+        (dict(t_s=-0.1), "t_s -0.1"),
+        (dict(p_ned_m=(0.0, math.inf, -100.0)), "east inf"),
+        (dict(p_ned_m=(0.0, 0.0, -math.inf)), "down -inf"),
+        (dict(p_ned_m=(0.0, _GOOD_RANGE_M + 1.0, -100.0)), "east 5001.0"),
+        (dict(v_ned_mps=(math.nan, 0.0, 0.0)), "speed nan"),
+        (dict(v_ned_mps=(0.0, math.inf, 0.0)), "speed inf"),
+        (dict(v_ned_mps=(1e200, 1e200, 0.0)), "speed"),
+        (dict(yaw_rad=math.nan), "yaw nan"),
+        (dict(yaw_rad=13.0), "yaw 13.0"),
+        (dict(mission_seq=1001), "mission item 1001"),
+        (dict(best_north_m=math.inf), "best north inf"),
+        (dict(best_east_m=-_GOOD_RANGE_M - 1.0), "best east -5001.0"),
+        (dict(best_fitness=-math.inf), "infinite fitness"),
+    ],
+)
+def test_every_field_out_of_its_bounds_is_refused_with_its_name_and_value(fields, why):
+    with pytest.raises(wire.WireError, match=why):
+        wire.decode_state(wire.encode_state(_state(**fields)), 3, _GOOD_RANGE_M)
+
+
+def test_the_bounds_themselves_are_accepted_and_a_hair_beyond_them_not():
+    """Positions on the edge of the operating area, a speed of exactly MAX_SPEED_MPS (in one axis,
+    and as 60-80-0), a personal best with no fitness yet: all accepted, as before the quick check."""
+    r = _GOOD_RANGE_M
+    for s in (
+        _state(p_ned_m=(r, -r, r), best_north_m=-r, best_east_m=r),
+        _state(v_ned_mps=(0.0, 0.0, -wire.MAX_SPEED_MPS)),
+        _state(v_ned_mps=(60.0, 80.0, 0.0)),
+        _state(yaw_rad=4 * math.pi, mission_seq=-2, t_s=0.0),
+        _state(best_north_m=1.0, best_east_m=2.0),  # fitness NaN: none yet
+    ):
+        payload = wire.encode_state(s)
+        assert wire.encode_state(wire.decode_state(payload, 3, r)) == payload  # NaN != NaN
+    over = math.nextafter(wire.MAX_SPEED_MPS, math.inf)
+    with pytest.raises(wire.WireError, match="speed"):
+        wire.decode_state(wire.encode_state(_state(v_ned_mps=(over, 0.0, 0.0))), 3, r)
+    with pytest.raises(wire.WireError, match="north"):
+        wire.decode_state(wire.encode_state(_state(p_ned_m=(math.nextafter(r, 9e9), 0, 0))), 3, r)
+
+
+def test_an_operating_area_without_bounds_still_refuses_an_infinite_position():
+    s = wire.encode_state(_state(p_ned_m=(math.inf, 0.0, -100.0)))
+    for range_m in (math.inf, math.nan):
+        with pytest.raises(wire.WireError, match="north"):
+            wire.decode_state(s, 3, range_m)
+
+
+def test_a_key_naming_no_airship_is_refused_whatever_its_last_chunk():
+    """Only ASCII digits of a value 1..255 name an airship (leading zeros allowed); a Unicode digit,
+    which str.isdigit() takes and int() refuses, or a number of thousands of digits is a WireError,
+    never another exception; asking again gives the same answer."""
+    assert wire.sysid_of_key("airswarm/w/swarm/state/007") == 7
+    for tail in ("\u00b2", "\u0665", "9" * 5000, "0" * 5000, "", "-1", "1.0", " 1", "256", "0000"):
+        for _ in range(2):
+            with pytest.raises(wire.WireError, match="system id"):
+                wire.sysid_of_key(f"airswarm/w/swarm/state/{tail}")
+    for k in (1, 255):
+        assert [wire.sysid_of_key(wire.state_key("w", k)) for _ in range(2)] == [k, k]
