@@ -6,9 +6,15 @@ time is the sim time of the frame it is stepped with, so staleness (``SWM_STALE`
 lease and the agent's timers mean the same number of sim seconds at any speed-up. The transport is
 given to it as a port:
 
-* `ZenohPort`: a real Zenoh session (the live processes). Zenoh's callbacks run on Zenoh's
-  threads; they only decode and queue. A payload that does not decode is counted in `MeshStats`
-  and dropped; nothing a peer sends can raise in the control thread.
+* `ZenohPort`: a real Zenoh session (the live processes). Liveliness and target reports arrive by
+  callback (zenoh-python runs each subscriber's callbacks on a Python thread of its own), which
+  only decodes and queues. Members' states, the bulk of the traffic (every member, every frame),
+  and missions wait in bounded Zenoh ring channels that the control thread empties and decodes
+  when it takes the frame's news, so that hearing a state costs no Python thread and no lock; a
+  flood fills a ring, whose oldest messages Zenoh drops (uncounted: it does not say), and neither
+  blocks Zenoh nor grows. In lockstep, states and missions arrive by callback too, as the wait for
+  the states needs each as it comes. A payload that does not decode is counted in `MeshStats` and
+  dropped; nothing a peer sends can raise in the control thread.
 * `LocalMesh.port`: in-process inboxes (the batch host), for a whole fleet stepped frame by frame.
 
 Both deliver with the same timing: what a member publishes at one control frame reaches the others
@@ -48,6 +54,8 @@ SAME_FRAME_S = 1e-6  # stamps closer than this are one frame's (frames are 0.1 s
 HOLD_AHEAD_S = 1.0  # a message stamped up to this far ahead is held to its frame; further, handed
 #                     over at once for the agent to judge (a restarted world, a hostile stamp)
 MAX_HELD = 4096  # messages held for later frames, at most (beyond: dropped and counted)
+MAX_QUEUED_STATES = 4096  # states waiting in a live port's ring channel (4 s of a 100-ship fleet)
+MAX_QUEUED_MISSIONS = 256  # missions (one a second from each leader; at most 77 kB each) likewise
 LOCKSTEP_WAIT_S = 2.0  # wall seconds a lockstep step waits for the previous frame's states
 
 
@@ -58,7 +66,7 @@ class MeshStats:
     targets: int = 0
     malformed: int = 0  # did not decode: wrong size, magic, NaN or absurd value, id off its key
     unheard: int = 0  # arrived while the radio was failed: dropped
-    overflow: int = 0  # held for a later frame beyond MAX_HELD: dropped
+    overflow: int = 0  # held for a later frame beyond MAX_HELD: dropped (not the ring's drops)
     lockstep_waits: int = 0  # lockstep steps that ran out of LOCKSTEP_WAIT_S
     last_error: str = ""
 
@@ -95,10 +103,28 @@ class _Held:
 
     def take(self, now_s: float) -> list[tuple[str, object]]:
         due, later = [], []
-        for kind, value in self.items:
-            (due if _due(kind, _stamp(kind, value), now_s) else later).append((kind, value))
+        for item in self.items:
+            (due if _due(item[0], _stamp(*item), now_s) else later).append(item)
         self.items = later
         return due
+
+
+def _drain(ring, decode, limit: int) -> list[tuple[str, object]]:
+    """Up to ``limit`` samples from a ring channel, decoded, oldest first (None: not for us).
+
+    At most a ring's worth at a time: a sender flooding as fast as they are taken out cannot keep
+    the control thread here; the rest wait for the next take.
+    """
+    out = []
+    recv = ring.try_recv
+    for _ in range(limit):
+        sample = recv()
+        if sample is None:
+            break
+        item = decode(sample)
+        if item is not None:
+            out.append(item)
+    return out
 
 
 class ZenohPort:
@@ -116,16 +142,33 @@ class ZenohPort:
         self._latest_state_s: dict[int, float] = {}  # the newest state each member sent
         self._mesh_alive: set[int] = set()  # the tokens the mesh shows
         self._started = False
+        self._state_ring = None  # the ring channels live states and missions wait in (None:
+        self._mission_ring = None  # they come by callback, in lockstep)
         self._state_pub = session.declare_publisher(wire.state_key(world_id, sysid))
         self._mission_pub = session.declare_publisher(wire.mission_key(world_id))
         self._liveliness = session.liveliness()
         self._token = self._liveliness.declare_token(wire.alive_key(world_id, sysid))
         self._subs = [
             self._liveliness.declare_subscriber(wire.alive_key(world_id), self._on_alive, history=True),
-            session.declare_subscriber(wire.state_key(world_id), self._on_state),
-            session.declare_subscriber(wire.mission_key(world_id), self._on_mission),
             session.declare_subscriber(lockstep.target_key(world_id, TRACKED_TARGET), self._on_target),
         ]  # fmt: skip
+        if self.lockstep_members:
+            self._subs += [
+                session.declare_subscriber(wire.mission_key(world_id), self._on_mission),
+                session.declare_subscriber(wire.state_key(world_id), self._on_state),
+            ]
+        else:
+            import zenoh
+
+            ring = zenoh.handlers.RingChannel
+            self._mission_ring = session.declare_subscriber(
+                wire.mission_key(world_id), ring(MAX_QUEUED_MISSIONS)
+            )
+            self._state_ring = session.declare_subscriber(
+                wire.state_key(world_id), ring(MAX_QUEUED_STATES)
+            )
+            self._subs += [self._mission_ring, self._state_ring]
+            self._ring_gone = zenoh.ZError  # what a ring raises once its session is closed
 
     # --- Zenoh's threads --------------------------------------------------------------------------
     def _put(self, kind: str, value) -> None:
@@ -151,24 +194,29 @@ class ZenohPort:
             self._put("alive" if sample.kind == zenoh.SampleKind.PUT else "lost", sysid)
 
     def _on_state(self, sample) -> None:
+        item = self._state_of(sample)
+        if item is not None:
+            self._put(*item)
+
+    def _state_of(self, sample) -> tuple[str, object] | None:
+        """("state", the state), ("bad", why), or None for this airship's own (any thread)."""
         try:
             key_sysid = wire.sysid_of_key(str(sample.key_expr))
-            state = wire.decode_state(bytes(sample.payload.to_bytes()), key_sysid, self.range_m)
+            state = wire.decode_state(sample.payload.to_bytes(), key_sysid, self.range_m)
         except wire.WireError as e:
-            self._put("bad", str(e))
-            return
-        if state.sysid != self.sysid:
-            self._put("state", state)
+            return ("bad", str(e))
+        return None if state.sysid == self.sysid else ("state", state)
 
     def _on_mission(self, sample) -> None:
+        self._put(*self._mission_of(sample))
+
+    def _mission_of(self, sample) -> tuple[str, object]:
+        """("mission", (its sim time, the mission)) or ("bad", why) (any thread)."""
         try:
-            t_s, mission = wire.decode_stamped_mission(
-                bytes(sample.payload.to_bytes()), self.range_m
-            )
+            t_s, mission = wire.decode_stamped_mission(sample.payload.to_bytes(), self.range_m)
         except wire.WireError as e:
-            self._put("bad", str(e))
-            return
-        self._put("mission", (t_s, mission))
+            return ("bad", str(e))
+        return ("mission", (t_s, mission))
 
     def _on_target(self, sample) -> None:
         try:
@@ -188,15 +236,49 @@ class ZenohPort:
             return set(self._mesh_alive)
 
     def pending(self) -> int:
+        """Messages arrived and not yet taken (the rings' are decoded and held to count them)."""
+        drained = self._drain()
         with self._cond:
+            for item in drained:
+                self._held.add(self.stats, *item)
             return len(self._held.items)
 
     def take(self, now_s: float, previous_s: float | None, listening: bool) -> list:
-        """What is heard at the step of ``now_s``; in lockstep, first wait for the frame before."""
+        """What is heard at the step of ``now_s``; in lockstep, first wait for the frame before.
+
+        What waits in the rings comes after what arrived by callback, under the same hold rule
+        (`_due`).
+        """
+        drained = self._drain()
         with self._cond:
             if listening and self.lockstep_members:
                 self._lockstep_wait(previous_s)
-            return self._held.take(now_s)
+            due = self._held.take(now_s)
+            for item in drained:
+                if _due(item[0], _stamp(*item), now_s):
+                    due.append(item)
+                else:
+                    self._held.add(self.stats, *item)
+            return due
+
+    def _drain(self) -> list[tuple[str, object]]:
+        """What waits in the rings, decoded: the missions, then the states (the control thread).
+
+        A member puts its mission before its state, and Zenoh's network thread puts one link's
+        messages into the rings in that order; so the states are taken out first and the missions
+        after, and every state taken has its mission taken with it or before, and handed over
+        ahead of it (short of a flood of missions overrunning their ring). Callbacks give no such
+        order: each subscriber's run on a thread of its own.
+        """
+        if self._state_ring is None:
+            return []
+        try:
+            states = _drain(self._state_ring, self._state_of, MAX_QUEUED_STATES)
+            missions = _drain(self._mission_ring, self._mission_of, MAX_QUEUED_MISSIONS)
+        except self._ring_gone:  # the session was closed: no more news, as with callbacks
+            self._state_ring = self._mission_ring = None
+            return []
+        return missions + states
 
     def _lockstep_wait(self, previous_s: float | None) -> None:
         def ready() -> bool:
@@ -318,27 +400,29 @@ class SwarmNode:
 
     def deliver(self, now_s: float) -> None:
         """Hand what is heard at ``now_s`` to the agent, in order of arrival."""
-        agent = self.agent
-        for kind, value in self.port.take(now_s, self._previous_s, self._radio_on):
-            if not self._radio_on:
-                self.stats.unheard += 1
+        agent, stats = self.agent, self.stats
+        items = self.port.take(now_s, self._previous_s, self._radio_on)
+        if not self._radio_on:
+            stats.unheard += len(items)
+            return
+        for kind, value in items:
+            if kind == "state":  # the most of them, by far
+                stats.states += 1
+                agent.receive_state(value, now_s)
             elif kind == "alive":
                 agent.member_alive(value)
             elif kind == "lost":
                 agent.member_lost(value)
-            elif kind == "state":
-                self.stats.states += 1
-                agent.receive_state(value, now_s)
             elif kind == "target":
-                self.stats.targets += 1
+                stats.targets += 1
                 report_t_s, goal = value
                 agent.receive_target(goal, now_s, report_t_s)
             elif kind == "mission":
-                self.stats.missions += 1
+                stats.missions += 1
                 agent.receive_mission(value[1])
             else:
-                self.stats.malformed += 1
-                self.stats.last_error = value
+                stats.malformed += 1
+                stats.last_error = value
 
     def set_radio(self, on: bool, now_s: float) -> None:
         """Switch the radio on or off (a failure injected on purpose); see the module docstring."""
