@@ -369,7 +369,7 @@ class SwarmAgent:
                 return True
             self.stats.dropped_implausible += 1
             return False
-        self._heard[state.sysid] = _Heard(state, now_s, ref)
+        heard.state, heard.received_s, heard.before = state, now_s, ref  # no new record per state
         self._ghosts.pop(state.sysid, None)
         self.stats.states += 1
         return True
