@@ -14,8 +14,13 @@ process, Zenoh's included; ``time.thread_time`` the control thread alone):
   which takes the port's messages);
 * ``decode_us``: `wire.decode_state` alone on a good payload.
 
-Run with ``python -m bench.mesh_rx [--frames N] [--members N] [--repeat N]``; the machine's other
-load shows in the figures, so the least of a few repeats is printed.
+``--pieces`` instead times the receive path's parts in the thread each runs on: the port's drain
+of its state ring (``receive_us``; a port's `_on_state` callback where it has no ring, as before
+the ring channels), and take() with `SwarmNode.deliver` less that drain (``deliver_us``), with a
+backlog of frames taken at once; the least (and the median) of 7 batches.
+
+Run with ``python -m bench.mesh_rx [--frames N] [--members N] [--repeat N] [--pieces]``; the
+machine's other load shows in the figures, so the least of a few repeats is printed.
 """
 
 from __future__ import annotations
@@ -116,12 +121,82 @@ def decode_us(count: int = 50_000) -> float:
     return 1e6 * (time.process_time() - t0) / count
 
 
+def pieces(members: int = 99, frames: int = 20, batches: int = 7) -> dict[str, float]:
+    """CPU microseconds per state of the receive path's parts (see the module docstring)."""
+    import threading
+
+    import zenoh
+
+    from swarm.mesh import ZenohPort
+
+    name = "_drain_states" if hasattr(ZenohPort, "_drain_states") else "_on_state"
+    spent = [0.0]
+    lock = threading.Lock()
+    original = getattr(ZenohPort, name)
+
+    def timed(*args):
+        c0 = time.thread_time()
+        out = original(*args)
+        with lock:
+            spent[0] += time.thread_time() - c0
+        return out
+
+    seed = f"tcp/127.0.0.1:{free_tcp_port()}"
+    ids = list(range(1, members + 1))
+    receive, deliver = [], []
+    setattr(ZenohPort, name, timed)
+    try:
+        with (
+            zenoh.open(peer_config_with_zenoh_timing([seed], [])) as rx,
+            zenoh.open(peer_config_with_zenoh_timing(["tcp/127.0.0.1:0"], [seed])) as tx,
+        ):
+            tokens = [tx.liveliness().declare_token(wire.alive_key(WORLD, k)) for k in ids]  # noqa: F841
+            pubs = [tx.declare_publisher(wire.state_key(WORLD, k)) for k in ids]
+            agent = SwarmAgent(members + 1, AgentConfig())
+            node = SwarmNode.on_zenoh(rx, agent, WORLD)
+            deadline = time.monotonic() + 10.0
+            while len(agent.members) < members:
+                assert time.monotonic() < deadline, "the members' tokens did not arrive"
+                node.deliver(0.0)
+                time.sleep(0.01)
+            time.sleep(0.3)
+            for b in range(batches):
+                spent[0] = 0.0
+                for frame in _payloads(ids, frames * (b + 1))[frames * b :]:
+                    for pub, payload in zip(pubs, frame, strict=True):
+                        pub.put(payload)
+                time.sleep(1.0)  # the backlog arrives
+                before = agent.stats.states
+                c0 = time.thread_time()
+                now = DT_S * (frames * (b + 1) + 1)
+                agent.advance_clock(now)
+                node.deliver(now)
+                c1 = time.thread_time()
+                n = agent.stats.states - before
+                assert n == members * frames, (n, agent.stats)
+                receive.append(1e6 * spent[0] / n)
+                in_deliver = spent[0] if name == "_drain_states" else 0.0
+                deliver.append(1e6 * (c1 - c0 - in_deliver) / n)
+    finally:
+        setattr(ZenohPort, name, original)
+    return {"timed": name, "receive_us": round(min(receive), 2),
+            "receive_median_us": round(sorted(receive)[len(receive) // 2], 2),
+            "deliver_us": round(min(deliver), 2),
+            "deliver_median_us": round(sorted(deliver)[len(deliver) // 2], 2),
+            "receive_all": [round(x, 2) for x in receive],
+            "deliver_all": [round(x, 2) for x in deliver]}  # fmt: skip
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--members", type=int, default=99)
     ap.add_argument("--frames", type=int, default=300)
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--pieces", action="store_true", help="time the receive path's parts")
     a = ap.parse_args()
+    if a.pieces:
+        print(json.dumps(pieces(a.members)))
+        return
     runs, bases, rings = [], [], []
     for _ in range(a.repeat):
         bases.append(hear(a.members, a.frames, "callback"))
