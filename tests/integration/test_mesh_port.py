@@ -28,6 +28,7 @@ from swarm.types import MemberState
 WORLD = "port-test"
 ME = 9  # the port's airship
 LATER_S = 1.0e4  # a step long after every stamp sent: everything is due (HOLD_AHEAD_S)
+BLOCK = zenoh.CongestionControl.BLOCK  # the sender waits rather than drop (Zenoh's default) a burst
 
 
 @pytest.fixture
@@ -101,7 +102,10 @@ def test_a_flood_of_states_is_bounded_and_the_newest_are_handed_over(sessions):
     port = ZenohPort(rx, ME, WORLD)
     counter = Counter(rx, wire.state_key(WORLD))
     _link_up(rx, tx)
-    pubs = {k: tx.declare_publisher(wire.state_key(WORLD, k)) for k in (1, 2, 3)}
+    pubs = {
+        k: tx.declare_publisher(wire.state_key(WORLD, k), congestion_control=BLOCK)
+        for k in (1, 2, 3)
+    }
     sent = 3 * MAX_QUEUED_STATES
     for n in range(sent):
         k = 1 + n % 3
@@ -153,11 +157,11 @@ def test_bad_payloads_and_keys_are_counted_as_malformed_and_the_good_states_go_o
         (wire.state_key(WORLD, 256), good),
     ]
     rounds = 20
-    pub = tx.declare_publisher(wire.state_key(WORLD, 1))
+    pub = tx.declare_publisher(wire.state_key(WORLD, 1), congestion_control=BLOCK)
     for n in range(rounds):
         pub.put(wire.encode_state(_state(1, 0.1 * (n + 1), 0.2 * (n + 1))))
         for key, payload in bad:
-            tx.put(key, payload)
+            tx.put(key, payload, congestion_control=BLOCK)
     total = rounds * (1 + len(bad))
     deadline = time.monotonic() + 20.0
     while node.stats.states + node.stats.malformed < total:
@@ -176,8 +180,8 @@ def test_a_state_is_heard_after_the_mission_sent_before_it(sessions):
     rx, tx = sessions
     port = ZenohPort(rx, ME, WORLD)
     _link_up(rx, tx)
-    mission_pub = tx.declare_publisher(wire.mission_key(WORLD))
-    state_pub = tx.declare_publisher(wire.state_key(WORLD, 1))
+    mission_pub = tx.declare_publisher(wire.mission_key(WORLD), congestion_control=BLOCK)
+    state_pub = tx.declare_publisher(wire.state_key(WORLD, 1), congestion_control=BLOCK)
     frames = 200
     for n in range(frames):
         mission_pub.put(wire.encode_mission(SwarmMission(n + 1, 1, ()), 0.1 * n))
@@ -199,7 +203,7 @@ def test_a_state_of_this_frame_is_held_to_the_next_and_one_far_ahead_is_not(sess
     port = ZenohPort(rx, ME, WORLD)
     counter = Counter(rx, wire.state_key(WORLD))
     _link_up(rx, tx)
-    pub = tx.declare_publisher(wire.state_key(WORLD, 1))
+    pub = tx.declare_publisher(wire.state_key(WORLD, 1), congestion_control=BLOCK)
     pub.put(wire.encode_state(_state(1, 5.0)))  # this frame's
     pub.put(wire.encode_state(_state(1, 500.0)))  # far ahead
     counter.wait(2)
