@@ -12,7 +12,10 @@
 * ``fleet_ready_s_n50``: wall seconds from ``airswarm up --airships 50`` to the last of its 50
   autopilots answering MAVLink (``up`` asks each for a parameter before it reports it up).
 * ``world_cpu_pct_n100``: CPU time of the world process over wall time with 100 airships at real
-  time, in percent of one core (the world steps them on up to two cores).
+  time, in percent of one core (the world steps them on up to two cores); from the first fleet of
+  100 that held real time (peer mesh, else router), left out if neither did.
+* ``pace_n100_router``: the slowest sim clock of a fleet of 100 through a router, sim seconds per
+  wall second (1.0 is real time; the figure to watch on the way to 100).
 * ``max_airships_realtime_router``: ``max_airships_realtime`` of fleets started with ``airswarm up
   --router`` (a star: every autopilot a Zenoh client of one router, where the peer mesh links every
   process to every other); ``router_cpu_pct_n100`` the router's CPU with 100 of them, and
@@ -54,7 +57,7 @@ SWEEP = (10, 25, 50, 75, 100, 150, 200, 300)  # searched upward until one fleet 
 READY_FLEET, CPU_FLEET, RSS_FLEET = 50, 100, 10
 FULL_ONLY_FIGURES = ("max_airships_realtime", "fleet_ready_s_n50", "world_cpu_pct_n100",
                      "max_airships_realtime_router", "router_cpu_pct_n100",
-                     "autopilot_rss_mb_router_n100")  # fmt: skip
+                     "autopilot_rss_mb_router_n100", "pace_n100_router")  # fmt: skip
 MAVLINK_V2_MAGIC, MAVLINK_V1_MAGIC = 0xFD, 0xFE
 MSG_HEARTBEAT, MSG_GLOBAL_POSITION_INT = 0, 33
 AUTOPILOT_COMPONENT = 1  # MAV_COMP_ID_AUTOPILOT1
@@ -352,39 +355,50 @@ def figures(quick: bool = False) -> dict[str, float]:
         finally:
             fleet.close()
         if not quick:
-            out.update(_sweep(state))
-            out.update(_router_sweep(state))
+            figures_p2p, hundred = _sweep(state)
+            figures_router, hundred_router = _router_sweep(state)
+            out.update(figures_p2p)
+            out.update(figures_router)
+            out["pace_n100_router"] = hundred_router.min_pace
+            held = [c for c in (hundred, hundred_router) if c.held and c.world_cpu_pct is not None]
+            if held:  # the world's CPU at real time: from a fleet of 100 that kept it
+                out["world_cpu_pct_n100"] = held[0].world_cpu_pct
+            else:
+                print(f"bench: world_cpu_pct_n100 left out: no fleet of 100 held real time (pace "
+                      f"{hundred.min_pace:.3f} over the peer mesh, {hundred_router.min_pace:.3f} "
+                      f"through a router)", file=sys.stderr, flush=True)  # fmt: skip
     return out
 
 
-def _router_sweep(state: str) -> dict[str, float]:
-    """The sweep of ``up --router`` fleets, and the router and autopilots of its fleet of 100."""
+def _router_sweep(state: str) -> tuple[dict[str, float], FleetCheck]:
+    """The sweep of ``up --router`` fleets, and its fleet of 100 (the router's CPU, the
+    autopilots' memory)."""
     out: dict[str, float] = {}
-    kept = 0
+    kept, hundred = 0, None
     gcs = GroundListener()
     try:
         for n in SWEEP:
             check = check_fleet(n, state, gcs, router=True)
-            if n == CPU_FLEET and check.up:
-                out["router_cpu_pct_n100"] = check.router_cpu_pct
-                out["autopilot_rss_mb_router_n100"] = statistics.median(check.rss_mb)
+            if n == CPU_FLEET:
+                hundred = check
             if not check.held:
                 break
             kept = n
-        if "router_cpu_pct_n100" not in out:
-            check = check_fleet(CPU_FLEET, state, gcs, router=True)
-            if check.up:
-                out["router_cpu_pct_n100"] = check.router_cpu_pct
-                out["autopilot_rss_mb_router_n100"] = statistics.median(check.rss_mb)
+        if hundred is None:
+            hundred = check_fleet(CPU_FLEET, state, gcs, router=True)
     finally:
         gcs.close()
+    if hundred.up:
+        out["router_cpu_pct_n100"] = hundred.router_cpu_pct
+        out["autopilot_rss_mb_router_n100"] = statistics.median(hundred.rss_mb)
     out["max_airships_realtime_router"] = float(kept)
-    return out
+    return out, hundred
 
 
-def _sweep(state: str) -> dict[str, float]:
+def _sweep(state: str) -> tuple[dict[str, float], FleetCheck]:
+    """The sweep over the peer mesh, and its fleet of 100."""
     out: dict[str, float] = {}
-    kept = 0
+    kept, hundred = 0, None
     gcs = GroundListener()
     try:
         for n in SWEEP:
@@ -393,8 +407,8 @@ def _sweep(state: str) -> dict[str, float]:
                 out["autopilot_rss_mb"] = statistics.median(check.rss_mb)
             if n == READY_FLEET and check.up:
                 out["fleet_ready_s_n50"] = check.ready_s
-            if n == CPU_FLEET and check.world_cpu_pct is not None:
-                out["world_cpu_pct_n100"] = check.world_cpu_pct
+            if n == CPU_FLEET:
+                hundred = check
             if not check.held:
                 break
             kept = n
@@ -402,11 +416,9 @@ def _sweep(state: str) -> dict[str, float]:
             check = check_fleet(READY_FLEET, state, gcs)
             if check.up:
                 out["fleet_ready_s_n50"] = check.ready_s
-        if "world_cpu_pct_n100" not in out:
-            check = check_fleet(CPU_FLEET, state, gcs)
-            if check.world_cpu_pct is not None:
-                out["world_cpu_pct_n100"] = check.world_cpu_pct
+        if hundred is None:
+            hundred = check_fleet(CPU_FLEET, state, gcs)
     finally:
         gcs.close()
     out["max_airships_realtime"] = float(kept)
-    return out
+    return out, hundred
