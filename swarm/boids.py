@@ -17,8 +17,8 @@ The goal, a "fictional member"
 ------------------------------
 The paper adds the current waypoint (or the target) to the swarm as a fictional member whose
 coordinates "contribute to the flock-centring and collision-avoidance rules". Here it is a member
-of weight ``w = k_goal`` (it counts as w members), moving with the goal's own velocity, in the two
-all-member means::
+of weight ``w = k_goal`` (it counts as w members; more in a flock larger than the paper's, below),
+moving with the goal's own velocity, in the two all-member means::
 
     v_i,a = (sum_{j != i} p_j + w g_i) / (N - 1 + w) - p_i
     v_i,m = (sum_{j != i} v_j + w (v_goal + t_ff a_goal)) / (N - 1 + w)
@@ -35,6 +35,13 @@ w = 1, t_ff = 0 and an infinite range this is the paper's fictional member. The 
   ``(1 - delta) / dt * w / (N - 1 + w)``), hence the damping of the approach. Without the goal in
   the mimicking, k_m = 1 leaves the centre undamped (it coasts through the goal), and k_m < 1 slows
   a flock of many members more than a small one.
+* **It keeps its share in a large flock** (deviation). A member that sees more others than the
+  paper's largest flock has (``PAPER_OTHERS`` = 6, of 7 airships) weighs the goal as
+  ``k_goal * seen / PAPER_OTHERS``, so that the goal's share of the means, and the centre's rate,
+  stay what they are at 7. At a fixed k_goal the share falls as 1/N: 100 airships (k_goal 20) gave
+  it 17 %, the centre's rate fell to a fifth, and the flock drifted with the 3 m/s wind, 348 m off
+  its leg on average over 300 s (batch, 6-DOF, a 10 x 10 grid 40 m apart; 25 airships 47 m, 9
+  airships 6 m). Flocks of 7 or fewer fly the law unchanged.
 * **It mimics the target's velocity t_ff ahead** (deviation, ``t_ff_s``; 0 is the paper). The
   centre law's feed-forward is ``v_goal + t_ff a_goal``, the target's velocity ``t_ff_s`` from
   now if it keeps its acceleration, because the airships fly a velocity about 6 s after it is
@@ -161,6 +168,9 @@ __all__ = [
 _STILL_MPS = 1e-9
 # Closer than this (m) two members' offset has no direction for the separation.
 _COINCIDENT_M = 1e-9
+# The paper's largest flock has 7 airships: a member sees at most 6 others there. Beyond that the
+# goal's weight grows with the others seen (module docstring, "It keeps its share").
+PAPER_OTHERS = 6
 # A demand up to this far past dead astern on the negative (left) side is still turned toward
 # positive (right): members of a flock reversing its course see the new goal a few degrees either
 # side of astern, and turning each the shorter way splits the flock in two (in the point-mass
@@ -621,13 +631,18 @@ def boids_step(
             sum_p = _neighbour_sums(n, i, j, P)
             sum_v = _neighbour_sums(n, i, j, V)
             count_view = (np.bincount(i, minlength=n) + np.bincount(j, minlength=n)).astype(float)
-    den = count_view + w
+    has_goal = w > 0.0
+    if has_goal:  # the goal's share of a large flock's means (module docstring)
+        w = np.maximum(w, w * count_view / PAPER_OTHERS)[:, None]
+        den = count_view + w[:, 0]
+    else:
+        den = count_view + w
     v_m = _safe_div(sum_v + w * v_goal_ff, den)
     # Attraction on the positions t_lead ahead: each p + t_lead v (the sums of p + t_lead v are the
     # sums of p plus t_lead times the sums of v), the goal's at its own velocity.
     T = params.t_lead_s
     P_ahead = P + T * V
-    goal_seen = _goal_seen(P_ahead, p_goal + T * v_goal, params) if w > 0.0 else np.zeros((n, 2))
+    goal_seen = _goal_seen(P_ahead, p_goal + T * v_goal, params) if has_goal else np.zeros((n, 2))
     v_a = _safe_div(sum_p + T * sum_v + w * goal_seen, den)
     v_a[den > 0.0] -= P_ahead[den > 0.0]
 
@@ -731,6 +746,8 @@ def boids_agent_velocity(
             sum_ve += ove
             n_seen += 1
     v_r = (rn / n_near, re / n_near) if n_near else (0.0, 0.0)
+    if w > 0.0:  # the goal's share of a large flock's means (module docstring)
+        w = max(w, w * n_seen / PAPER_OTHERS)
     den = n_seen + w
     if den > 0.0:
         T = params.t_lead_s

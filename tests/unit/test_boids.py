@@ -122,6 +122,23 @@ def test_goal_is_a_weighted_member_in_attraction_and_mimicking():
     assert out == pytest.approx(np.array([a0 + m0, a1 + m1]))
 
 
+@pytest.mark.parametrize("n", [7, 25, 100])
+def test_the_goal_keeps_its_share_of_a_flock_larger_than_the_papers(n):
+    """A flock at rest, every member seeing every other, the goal ahead of them all: the centre is
+    pulled toward it at the same rate for 25 or 100 members as for the paper's 7 (at a fixed
+    weight, 100 members would give the goal a sixth of the share it has at 7)."""
+    rng = np.random.default_rng(n)
+    P = rng.uniform(-20.0, 20.0, size=(n, 2))
+    V = np.zeros((n, 2))
+    goal = SwarmGoal(60.0, 0.0)
+    params = _hand(k_a=0.25, k_goal=20.0)
+    pull_north = _step(P, V, goal, params)[:, 0].mean()
+    share = 20.0 / (6 + 20.0)  # the goal's share of the means at 7 members
+    centre_north = P[:, 0].mean()
+    # the means: (sum of the others + w g) / (others + w) - p, averaged over the members
+    assert pull_north == pytest.approx(0.25 * share * (60.0 - centre_north), rel=0.02)
+
+
 def test_goal_does_not_repel():
     # a member on the waypoint, with repulsion reaching far: nothing pushes it off
     out = _step([[5.0, 5.0]], [[0.0, 0.0]], SwarmGoal(5.0, 5.0), _hand(k_r=1.0, d_lim_m=100.0))
@@ -415,7 +432,9 @@ def _brute_force(P, V, goal, p: BoidsParams, dt_s, heading=None):
     push = np.where(((gap < p.d_sep_m) & others)[..., None], (p.d_sep_m - gap)[..., None] * unit, 0)
     v_s = push.sum(axis=1)
     view = (dist <= p.d_view_m) & others
-    w = p.k_goal if goal is not None else 0.0
+    # the goal weighs k_goal, or k_goal per 6 others seen beyond the paper's 7 airships
+    k_goal = p.k_goal if goal is not None else 0.0
+    w = (np.maximum(1.0, view.sum(axis=1) / 6.0) * k_goal)[:, None]
     g = np.array(goal.ne_m) if goal is not None else np.zeros(2)
     v_g = np.array([goal.v_north_mps, goal.v_east_mps]) if goal is not None else np.zeros(2)
     # attraction on the positions t_lead ahead, the goal's at its own velocity
@@ -423,7 +442,7 @@ def _brute_force(P, V, goal, p: BoidsParams, dt_s, heading=None):
     off = g + p.t_lead_s * v_g - Pa
     scale = np.minimum(1.0, p.goal_range_m / np.maximum(np.hypot(off[:, 0], off[:, 1]), 1e-300))
     seen = Pa + off * scale[:, None]
-    den = view.sum(axis=1) + w
+    den = view.sum(axis=1) + w[:, 0]
     v_m = np.zeros((n, 2))
     v_a = np.zeros((n, 2))
     ok = den > 0
