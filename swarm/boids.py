@@ -266,7 +266,12 @@ class BoidsParams:
     k_a: float = field(default=0.25, metadata=spec(0.0, 10.0, "1/s", "weight of the attraction"))
     k_goal: float = field(
         default=20.0,
-        metadata=spec(0.0, 1000.0, "members", "weight of the goal as a fictional member"),
+        metadata=spec(
+            0.0,
+            1000.0,
+            "members",
+            "weight of the goal as a fictional member (per 6 others seen, in a larger flock)",
+        ),
     )
     goal_range_m: float = field(
         default=32.0,
