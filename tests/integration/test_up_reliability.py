@@ -384,8 +384,8 @@ def test_the_main_job_flies_the_paper_plan_to_the_end(tmp_path):
         print(f"\n[fly] follower error {a['error_m']}")
         # Below the slot spacing (30 m), as the live formation tests hold it: a follower that does
         # not follow drifts hundreds of metres off. The second follower's mean, from its join and
-        # two hover exits mostly, measured 14.1 and 16.0 m (two runs, the last session's code),
-        # 11.0, 8.5 and 15.3 m (this session's, the last in a full run on two loaded cores).
+        # two hover exits mostly, measured 14.1 and 16.0 m (two runs before the autopilot slept on
+        # its sockets), 11.0, 8.5 and 15.3 m after (the last in a full run on two loaded cores).
         assert a["error_m"]["mean"] < 20.0
         assert a["flown_s"] > 200.0  # the whole route, about 277 s of sim time
     assert (out / "trajectories.png").stat().st_size > 10_000
