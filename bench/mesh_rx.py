@@ -14,9 +14,10 @@ process, Zenoh's included; ``time.thread_time`` the control thread alone):
   which takes the port's messages);
 * ``decode_us``: `wire.decode_state` alone on a good payload.
 
-``--pieces`` instead times the receive path's parts in the thread each runs on: the port's drain
-of its state ring (``receive_us``; a port's `_on_state` callback where it has no ring, as before
-the ring channels), and take() with `SwarmNode.deliver` less that drain (``deliver_us``), with a
+``--pieces`` instead times the receive path's parts in the thread each runs on: the port's
+decoding of each state it drains from its ring (``receive_us``, `_state_of`; a port's `_on_state`
+callback where it has no ring, as before the ring channels), and take() with `SwarmNode.deliver`
+less that decoding (``deliver_us``), with a
 backlog of frames taken at once; the least (and the median) of 7 batches.
 
 Run with ``python -m bench.mesh_rx [--frames N] [--members N] [--repeat N] [--pieces]``; the
@@ -129,7 +130,7 @@ def pieces(members: int = 99, frames: int = 20, batches: int = 7) -> dict[str, f
 
     from swarm.mesh import ZenohPort
 
-    name = "_drain_states" if hasattr(ZenohPort, "_drain_states") else "_on_state"
+    name = "_state_of" if hasattr(ZenohPort, "_state_of") else "_on_state"
     spent = [0.0]
     lock = threading.Lock()
     original = getattr(ZenohPort, name)
@@ -175,7 +176,7 @@ def pieces(members: int = 99, frames: int = 20, batches: int = 7) -> dict[str, f
                 n = agent.stats.states - before
                 assert n == members * frames, (n, agent.stats)
                 receive.append(1e6 * spent[0] / n)
-                in_deliver = spent[0] if name == "_drain_states" else 0.0
+                in_deliver = spent[0] if name == "_state_of" else 0.0
                 deliver.append(1e6 * (c1 - c0 - in_deliver) / n)
     finally:
         setattr(ZenohPort, name, original)

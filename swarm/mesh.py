@@ -255,11 +255,10 @@ class ZenohPort:
                 self._lockstep_wait(previous_s)
             due = self._held.take(now_s)
             for item in drained:
-                kind, value = item
-                if _due(kind, value.t_s if kind == "state" else _stamp(kind, value), now_s):
+                if _due(item[0], _stamp(*item), now_s):
                     due.append(item)
                 else:
-                    self._held.add(self.stats, kind, value)
+                    self._held.add(self.stats, *item)
             return due
 
     def _drain(self) -> list[tuple[str, object]]:
@@ -274,35 +273,12 @@ class ZenohPort:
         if self._state_ring is None:
             return []
         try:
-            states = self._drain_states()
+            states = _drain(self._state_ring, self._state_of, MAX_QUEUED_STATES)
             missions = _drain(self._mission_ring, self._mission_of, MAX_QUEUED_MISSIONS)
         except self._ring_gone:  # the session was closed: no more news, as with callbacks
             self._state_ring = self._mission_ring = None
             return []
         return missions + states
-
-    def _drain_states(self) -> list[tuple[str, object]]:
-        """`_drain` of the state ring with `_state_of` written out: it runs for every state heard."""
-        out = []
-        recv, me, range_m = self._state_ring.try_recv, self.sysid, self.range_m
-        sysid_of_key, decode_state, wire_error = (
-            wire.sysid_of_key,
-            wire.decode_state,
-            wire.WireError,
-        )
-        for _ in range(MAX_QUEUED_STATES):
-            sample = recv()
-            if sample is None:
-                break
-            try:
-                key_sysid = sysid_of_key(str(sample.key_expr))
-                state = decode_state(sample.payload.to_bytes(), key_sysid, range_m)
-            except wire_error as e:
-                out.append(("bad", str(e)))
-                continue
-            if state.sysid != me:
-                out.append(("state", state))
-        return out
 
     def _lockstep_wait(self, previous_s: float | None) -> None:
         def ready() -> bool:
