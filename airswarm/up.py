@@ -349,10 +349,15 @@ class _Fleet:
     def _autopilots(self) -> list[Child]:
         return [c for c in self.children if c.sysid is not None]
 
+    def _gone_part(self) -> Child | None:
+        """The world or the router, if one has ended (the fleet cannot fly on without it)."""
+        return next(
+            (c for c in self.children if c.sysid is None and c.proc.poll() is not None), None
+        )
+
     def _check_alive_while_starting(self, child: Child) -> None:
-        for part in self.children:
-            if part.sysid is None and part.proc.poll() is not None:
-                raise UpError(f"the {part.name} {part.why()}")
+        if (part := self._gone_part()) is not None:
+            raise UpError(f"the {part.name} {part.why()}")
         if child.proc.poll() is not None:
             raise UpError(f"{child.name}: its autopilot {child.why()} before it was up")
 
@@ -400,10 +405,9 @@ class _Fleet:
     def _supervise(self) -> int:
         told = set()
         while not self.stop.wait(0.2):
-            for part in self.children:
-                if part.sysid is None and part.proc.poll() is not None:
-                    self._tell(f"airswarm up: the {part.name} {part.why()}; stopping the fleet")
-                    return 1
+            if (part := self._gone_part()) is not None:
+                self._tell(f"airswarm up: the {part.name} {part.why()}; stopping the fleet")
+                return 1
             for child in self._autopilots():
                 if child.proc.poll() is None or child.name in told:
                     continue
