@@ -636,19 +636,16 @@ def boids_step(
             sum_p = _neighbour_sums(n, i, j, P)
             sum_v = _neighbour_sums(n, i, j, V)
             count_view = (np.bincount(i, minlength=n) + np.bincount(j, minlength=n)).astype(float)
-    has_goal = w > 0.0
-    if has_goal:  # the goal's share of a large flock's means (module docstring)
-        w = np.maximum(w, w * count_view / PAPER_OTHERS)[:, None]
-        den = count_view + w[:, 0]
-    else:
-        den = count_view + w
-    v_m = _safe_div(sum_v + w * v_goal_ff, den)
+    # the goal's weight for each member, k_goal per PAPER_OTHERS seen in a large flock (docstring)
+    w_i = np.maximum(w, w * count_view / PAPER_OTHERS)
+    den = count_view + w_i
+    v_m = _safe_div(sum_v + w_i[:, None] * v_goal_ff, den)
     # Attraction on the positions t_lead ahead: each p + t_lead v (the sums of p + t_lead v are the
     # sums of p plus t_lead times the sums of v), the goal's at its own velocity.
     T = params.t_lead_s
     P_ahead = P + T * V
-    goal_seen = _goal_seen(P_ahead, p_goal + T * v_goal, params) if has_goal else np.zeros((n, 2))
-    v_a = _safe_div(sum_p + T * sum_v + w * goal_seen, den)
+    goal_seen = _goal_seen(P_ahead, p_goal + T * v_goal, params) if w > 0.0 else np.zeros((n, 2))
+    v_a = _safe_div(sum_p + T * sum_v + w_i[:, None] * goal_seen, den)
     v_a[den > 0.0] -= P_ahead[den > 0.0]
 
     return limit_velocity(_combine(V, v_r, v_m, v_a, v_s, params, dt_s), ref, params, dt_s)
