@@ -356,7 +356,7 @@ def figures(quick: bool = False) -> dict[str, float]:
             fleet.close()
         if not quick:
             figures_p2p, hundred = _sweep(state)
-            figures_router, hundred_router = _router_sweep(state)
+            figures_router, hundred_router = _sweep(state, router=True)
             out.update(figures_p2p)
             out.update(figures_router)
             out["pace_n100_router"] = hundred_router.min_pace
@@ -370,55 +370,35 @@ def figures(quick: bool = False) -> dict[str, float]:
     return out
 
 
-def _router_sweep(state: str) -> tuple[dict[str, float], FleetCheck]:
-    """The sweep of ``up --router`` fleets, and its fleet of 100 (the router's CPU, the
-    autopilots' memory)."""
+def _sweep(state: str, router: bool = False) -> tuple[dict[str, float], FleetCheck]:
+    """The sweep over the peer mesh (``router``: through a router), and its fleet of 100. The
+    peer sweep also gives the memory of 10 and the start-up of 50; the router's, its CPU and the
+    autopilots' memory with 100."""
     out: dict[str, float] = {}
     kept, hundred = 0, None
     gcs = GroundListener()
     try:
         for n in SWEEP:
-            check = check_fleet(n, state, gcs, router=True)
-            if n == CPU_FLEET:
-                hundred = check
-            if not check.held:
-                break
-            kept = n
-        if hundred is None:
-            hundred = check_fleet(CPU_FLEET, state, gcs, router=True)
-    finally:
-        gcs.close()
-    if hundred.up:
-        out["router_cpu_pct_n100"] = hundred.router_cpu_pct
-        out["autopilot_rss_mb_router_n100"] = statistics.median(hundred.rss_mb)
-    out["max_airships_realtime_router"] = float(kept)
-    return out, hundred
-
-
-def _sweep(state: str) -> tuple[dict[str, float], FleetCheck]:
-    """The sweep over the peer mesh, and its fleet of 100."""
-    out: dict[str, float] = {}
-    kept, hundred = 0, None
-    gcs = GroundListener()
-    try:
-        for n in SWEEP:
-            check = check_fleet(n, state, gcs)
-            if n == RSS_FLEET:
+            check = check_fleet(n, state, gcs, router=router)
+            if n == RSS_FLEET and not router:
                 out["autopilot_rss_mb"] = statistics.median(check.rss_mb)
-            if n == READY_FLEET and check.up:
+            if n == READY_FLEET and check.up and not router:
                 out["fleet_ready_s_n50"] = check.ready_s
             if n == CPU_FLEET:
                 hundred = check
             if not check.held:
                 break
             kept = n
-        if "fleet_ready_s_n50" not in out:  # the sweep stopped short: these fleets on their own
+        if not router and "fleet_ready_s_n50" not in out:  # the sweep stopped short: on its own
             check = check_fleet(READY_FLEET, state, gcs)
             if check.up:
                 out["fleet_ready_s_n50"] = check.ready_s
         if hundred is None:
-            hundred = check_fleet(CPU_FLEET, state, gcs)
+            hundred = check_fleet(CPU_FLEET, state, gcs, router=router)
     finally:
         gcs.close()
-    out["max_airships_realtime"] = float(kept)
+    if router and hundred.up:
+        out["router_cpu_pct_n100"] = hundred.router_cpu_pct
+        out["autopilot_rss_mb_router_n100"] = statistics.median(hundred.rss_mb)
+    out["max_airships_realtime_router" if router else "max_airships_realtime"] = float(kept)
     return out, hundred
