@@ -193,6 +193,7 @@ def autopilot_main(args: argparse.Namespace) -> int:
         if store[pname] == PARAM_DEFS[pname].default:
             store.set(pname, value)
     autopilot.set_params(store.params)
+    node = None
     try:
         with contextlib.ExitStack() as sessions:
             session = sessions.enter_context(zenoh.open(build_config(world_link)))
@@ -240,9 +241,17 @@ def autopilot_main(args: argparse.Namespace) -> int:
     finally:
         endpoint.close()
         st = endpoint.stats
-        print(f"{name}: stopped; MAVLink received {st.received}, sent {st.sent}, malformed bytes "
-              f"{st.malformed_bytes}, not for us {st.not_for_us}, handler faults {endpoint.faults.total}, "
-              f"list requests coalesced {st.coalesced}", file=sys.stderr, flush=True)  # fmt: skip
+        frames = ""
+        if (
+            node is not None
+        ):  # what a lockstep that lost pace (the world's timeouts) looks like here
+            f = node.stats
+            frames = (f"frames stepped {f.frames} (stale {f.stale}, held {f.held}, answered again "
+                      f"{f.duplicates}, streams begun {f.resets}); ")  # fmt: skip
+        print(f"{name}: stopped; {frames}MAVLink received {st.received}, sent {st.sent}, malformed "
+              f"bytes {st.malformed_bytes}, not for us {st.not_for_us}, handler faults "
+              f"{endpoint.faults.total}, list requests coalesced {st.coalesced}", file=sys.stderr,
+              flush=True)  # fmt: skip
     return 0
 
 
