@@ -200,6 +200,28 @@ def _gets_through(msg) -> bool:
     return msg.get_type() == "COMMAND_ACK" and msg.command == mavlink.MAV_CMD_INJECT_FAILURE
 
 
+MAVLINK2_MAGIC = 0xFD
+MAVLINK_IFLAG_SIGNED = 0x01
+SEQ_INDEX = (
+    4  # a MAVLink 2 frame: magic, length, incompat and compat flags, seq, sysid, compid, ...
+)
+
+
+def _reframable(frame: bytes) -> bool:
+    return frame[0] == MAVLINK2_MAGIC and not frame[2] & MAVLINK_IFLAG_SIGNED
+
+
+def reframe(frame: bytes, seq: int, crc_extra: int) -> bytes:
+    """An unsigned MAVLink 2 frame with sequence number ``seq``: the same header (but its seq)
+    and payload, and the checksum (CRC-16/MCRF4XX over all of it after the magic byte, and the
+    message's CRC extra) over them."""
+    body = bytearray(frame[:-2])
+    body[SEQ_INDEX] = seq
+    crc = mavlink.x25crc(bytes(body[1:]))
+    crc.accumulate(bytes((crc_extra,)))
+    return bytes(body) + crc.crc.to_bytes(2, "little")
+
+
 def bind_address(host: str) -> str:
     """Where our sockets bind to reach ``host``: loopback for loopback, else the address of the
     one interface the kernel routes ``host`` through (a connected UDP socket sends nothing)."""
@@ -239,15 +261,36 @@ class UdpLink:
         self.mav.robust_parsing = True
         self.outbox: dict[tuple | None, collections.deque] = {}  # paced replies, by requester
 
-    def send(self, msg, to: tuple[str, int] | None = None) -> None:
-        """``msg`` to ``to`` (a requester) or to the partner; may raise what packing raises."""
+    def send(
+        self, msg, to: tuple[str, int] | None = None, packed: bytes | None = None
+    ) -> bytes | None:
+        """``msg`` to ``to`` (a requester) or to the partner; may raise what packing raises.
+        ``packed``: the frame another link made of the same message (see ``frame``). Returns
+        this link's frame (None if the link is muted)."""
         if self.muted and not _gets_through(msg):
-            return
-        raw = msg.pack(self.mav)
+            return None
+        raw = self.frame(msg, packed)
         if self.log is not None:
             self.log(raw)
         with contextlib.suppress(OSError):  # nobody listening yet is not an error on a UDP link
             self.sock.sendto(raw, to or self.remote)
+        return raw
+
+    def frame(self, msg, packed: bytes | None = None) -> bytes:
+        """``msg`` as this link's next MAVLink frame. Its sequence number goes up by one a frame,
+        as the MAVLink header counts them on a link: a ground station counts a gap as frames lost
+        (pymavlink's ``pack`` leaves the counting to the sender). ``packed``: the same message as
+        another link framed it, unsigned: only the sequence number and the checksum over it are
+        this link's, so a stream sent on every link is packed once."""
+        mav = self.mav
+        if packed is not None and not mav.signing.sign_outgoing and _reframable(packed):
+            raw = reframe(packed, mav.seq, msg.crc_extra)
+        else:
+            raw = msg.pack(mav)
+        mav.seq = (mav.seq + 1) % 256
+        mav.total_packets_sent += 1
+        mav.total_bytes_sent += len(raw)
+        return raw
 
     def receive(self, stats: EndpointStats, budget: int) -> list[tuple]:
         """Up to ``budget`` messages waiting on the socket, each with the address it came from."""
@@ -297,16 +340,19 @@ class TcpClientLink(UdpLink):
         self.outbox = {}
         self.closed = False
 
-    def send(self, msg, to: tuple[str, int] | None = None) -> None:
+    def send(
+        self, msg, to: tuple[str, int] | None = None, packed: bytes | None = None
+    ) -> bytes | None:
         if self.closed or (self.muted and not _gets_through(msg)):
-            return
-        raw = msg.pack(self.mav)
+            return None
+        raw = self.frame(msg, packed)
         try:
             self.sock.sendall(raw)
         except (BlockingIOError, InterruptedError):
             pass  # a client that does not read loses telemetry, not the airship's loop
         except OSError:
             self.closed = True
+        return raw
 
     def receive(self, stats: EndpointStats, budget: int) -> list[tuple]:
         out = []
@@ -566,13 +612,16 @@ class MavlinkEndpoint:
             if not queue:
                 del link.outbox[to]
 
-    def _send(self, link: UdpLink, msg, to=None) -> None:
+    def _send(self, link: UdpLink, msg, to=None, packed: bytes | None = None) -> bytes | None:
+        """The frame sent (None if nothing went out); ``packed`` as ``UdpLink.send`` takes it."""
         try:
-            link.send(msg, to)
+            raw = link.send(msg, to, packed)
             self.stats.sent += 1
+            return raw
         except Exception as e:  # a message that cannot be packed (a value out of its field's range)
             self.faults.record(f"sending {msg.get_type()}", e)
             self.stats.faults = self.faults.total
+            return None
 
     def _dispatch(self, msg, wall_s: float, autopilot: Autopilot, p_ned_m, client=None) -> Outcome:
         """``client`` names the conversation (link and requester) for the protocols that keep
@@ -601,9 +650,10 @@ class MavlinkEndpoint:
             self.faults.record("the mission protocol's timers", e)
 
     def _send_all(self, outcome: Outcome) -> None:
-        for link in self.links:
-            for msg in outcome.messages:
-                self._send(link, msg)
+        for msg in outcome.messages:  # packed once, framed for every link
+            packed = None
+            for link in self.links:
+                packed = self._send(link, msg, packed=packed) or packed
 
     def _apply(self, outcome: Outcome, autopilot: Autopilot, link: UdpLink | None, to) -> None:
         """Apply the effects in order; a refusal is told on ``link`` (None: on every link)."""

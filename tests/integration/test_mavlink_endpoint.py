@@ -4,6 +4,7 @@ reaches the commands (DO_SET_MODE OFFBOARD), the heartbeat shows it, and its los
 
 from __future__ import annotations
 
+import itertools
 import math
 import time
 from dataclasses import replace
@@ -286,3 +287,30 @@ def test_a_heartbeat_goes_out_every_wall_second_when_the_sim_is_slow(rig):
     clock.t += 0.2  # 1.1 s of wall time, and the sim has not moved on
     endpoint.heartbeat_if_quiet(ap)
     assert len(of_type(gcs.received(), "HEARTBEAT")) == 1
+
+
+def test_each_link_numbers_its_frames_one_by_one_and_every_frame_checks_out():
+    """The MAVLink header's sequence number counts a link's frames (mod 256): QGroundControl and
+    MAVSDK count a gap as frames lost. Two ground ports get the same streams, each numbered on its
+    own, each frame with a checksum pymavlink accepts (strict parsing: a bad one raises)."""
+    api, gcs = GroundSocket(), GroundSocket()
+    endpoint = MavlinkEndpoint(1, api_port=api.port, gcs_port=gcs.port, clock=FakeClock())
+    autopilot = Autopilot(P, load_trim_table(P))
+    heard = {api: [], gcs: []}
+    for ground in heard:
+        ground.parser.robust_parsing = False
+    try:
+        for k in range(80):  # at 10 Hz: more than 256 frames a link
+            endpoint.send_telemetry(replace(AT_REST, t_s=k / 10), autopilot)
+            for ground, msgs in heard.items():
+                msgs += ground.received()
+        for msgs in heard.values():
+            seqs = [m.get_seq() for m in msgs]
+            assert len(seqs) > 300
+            assert seqs[0] == 0
+            assert all(b == (a + 1) % 256 for a, b in itertools.pairwise(seqs))
+            assert {m.get_type() for m in msgs} >= {"HEARTBEAT", "ATTITUDE", "GLOBAL_POSITION_INT"}
+    finally:
+        endpoint.close()
+        api.close()
+        gcs.close()
