@@ -242,9 +242,8 @@ def autopilot_main(args: argparse.Namespace) -> int:
         endpoint.close()
         st = endpoint.stats
         frames = ""
-        if (
-            node is not None
-        ):  # what a lockstep that lost pace (the world's timeouts) looks like here
+        # the frames: what a lockstep that lost pace (the world's timeouts) looks like here
+        if node is not None:
             f = node.stats
             frames = (f"frames stepped {f.frames} (stale {f.stale}, held {f.held}, answered again "
                       f"{f.duplicates}, streams begun {f.resets}); ")  # fmt: skip
