@@ -243,6 +243,15 @@ class AutopilotNode:
             return None
         self.last_output = out.autopilot
         self._last_p_ned = m.p_ned_m
+        if self.autopilot.inner_loop is InnerLoop.KINEMATIC:
+            answer = lockstep.encode_kinematic_command(self.sysid, sensors.frame, out.command)
+        else:
+            answer = lockstep.encode_actuators(self.sysid, sensors.frame, out.command)
+        # the answer first: the world steps once every airship has answered, so what only the
+        # ground stations wait for (telemetry, the ULog, events) is done while it steps
+        self._pub.put(answer)
+        self._last_answer = answer
+        self.stats.frames += 1
         if self.mavlink is not None:
             self.mavlink.send_telemetry(m, self.autopilot)
             if out.mission_changed:  # the swarm's mission: downloadable here too
@@ -250,11 +259,4 @@ class AutopilotNode:
             for event in out.events:
                 if event.kind != "failure":  # the endpoint tells its failures itself
                     self.mavlink.send_event(event.severity, event.text, event.kind, event.seq)
-        if self.autopilot.inner_loop is InnerLoop.KINEMATIC:
-            answer = lockstep.encode_kinematic_command(self.sysid, sensors.frame, out.command)
-        else:
-            answer = lockstep.encode_actuators(self.sysid, sensors.frame, out.command)
-        self._pub.put(answer)
-        self._last_answer = answer
-        self.stats.frames += 1
         return answer

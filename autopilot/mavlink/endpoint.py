@@ -103,7 +103,7 @@ from autopilot.mavlink.param_protocol import (
     param_id_bytes,
     param_name,
 )
-from autopilot.mavlink.telemetry import TelemetryBuilder, TelemetrySchedule
+from autopilot.mavlink.telemetry import GCS_RATES_HZ, TelemetryBuilder, TelemetrySchedule
 from autopilot.params import PX4_ALIASES, PX4_FIXED
 from autopilot.storage import TLOG_MAX_BYTES_DEFAULT, Storage
 from autopilot.ulog import ACTUATOR_SLOTS, ULogWriter, nav_state
@@ -200,6 +200,15 @@ def _gets_through(msg) -> bool:
     return msg.get_type() == "COMMAND_ACK" and msg.command == mavlink.MAV_CMD_INJECT_FAILURE
 
 
+# How often a ULog topic is logged at most, s of sim time, as PX4's logger logs them by default
+# (its logged_topics.cpp: vehicle_global_position and battery_status every 200 ms, wind every
+# second; vehicle_status and mission_result at each publication, which PX4 makes on a change and
+# about twice a second); every other topic every control frame (PX4: 20-100 ms, a frame here is
+# 100 ms). The ones in ULOG_ON_CHANGE are also logged whenever they change.
+ULOG_INTERVALS_S = {"vehicle_global_position": 0.2, "battery_status": 0.2, "wind": 1.0,
+                    "vehicle_status": 0.5, "mission_result": 0.5}  # fmt: skip
+ULOG_ON_CHANGE = frozenset(("vehicle_status", "mission_result"))
+
 MAVLINK2_MAGIC = 0xFD
 MAVLINK_IFLAG_SIGNED = 0x01
 SEQ_INDEX = (
@@ -217,9 +226,10 @@ def reframe(frame: bytes, seq: int, crc_extra: int) -> bytes:
     message's CRC extra) over them."""
     body = bytearray(frame[:-2])
     body[SEQ_INDEX] = seq
-    crc = mavlink.x25crc(bytes(body[1:]))
-    crc.accumulate(bytes((crc_extra,)))
-    return bytes(body) + crc.crc.to_bytes(2, "little")
+    checked = bytes(body[1:]) + bytes((crc_extra,))
+    # fastcrc's, as pymavlink's own packing takes it when installed (its Python loop if not)
+    crc = mavlink.mcrf4xx(checked, 0xFFFF) if mavlink.mcrf4xx else mavlink.x25crc(checked).crc
+    return bytes(body) + crc.to_bytes(2, "little")
 
 
 def bind_address(host: str) -> str:
@@ -246,8 +256,10 @@ class UdpLink:
     muted = False  # the ground links are failed on purpose: nothing goes out but _gets_through
 
     def __init__(self, remote: tuple[str, int], sysid: int, log: Callable[[bytes], None] | None = None,
-                 local_port: int = 0, bind: str | None = None) -> None:  # fmt: skip
+                 local_port: int = 0, bind: str | None = None,
+                 schedule: TelemetrySchedule | None = None) -> None:  # fmt: skip
         self.remote = remote
+        self.schedule = schedule or TelemetrySchedule()  # this link's streams (telemetry.py)
         self.log = log  # the tlog's writer (Storage.log), or None
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         try:
@@ -331,6 +343,7 @@ class TcpClientLink(UdpLink):
 
     def __init__(self, conn: socket.socket, sysid: int) -> None:
         self.remote = conn.getpeername()
+        self.schedule = TelemetrySchedule()
         self.log = None
         self.sock = conn
         self.sock.setblocking(False)
@@ -445,7 +458,8 @@ class MavlinkEndpoint:
             if self.gcs_port:
                 self.links.append(self._open(
                     f"UDP {bind}:{self.gcs_local_port or 'any'} (our end of the GCS link)",
-                    lambda: UdpLink((host, self.gcs_port), self.sysid, None, self.gcs_local_port, bind)))  # fmt: skip
+                    lambda: UdpLink((host, self.gcs_port), self.sysid, None, self.gcs_local_port, bind,
+                                    TelemetrySchedule(dict(GCS_RATES_HZ)))))  # fmt: skip
             if self.tcp_port is not None:
                 self.tcp = self._open(f"TCP {bind}:{self.tcp_port} (the MAVLink TCP server)",
                                       lambda: TcpServer(self.tcp_port, bind))  # fmt: skip
@@ -466,13 +480,15 @@ class MavlinkEndpoint:
         self.params = ParamProtocol(self.param_store, self.own, PX4_ALIASES if px4 else (),
                                     PX4_FIXED if px4 else ())  # fmt: skip
         self._mission_seq: tuple[int, bool] | None = None  # progress of the last MISSION_CURRENT
+        self._ulog_next_s: dict[str, float] = {}  # when each topic of ULOG_INTERVALS_S is due
+        self._ulog_last: dict[str, tuple] = {}  # what the on-change topics last logged
+        self._ulog_t_s = -math.inf  # the last frame logged (a frame before it: a new run)
         self._mission_current_t_s = -math.inf  # when the last one went out (sim time)
         self._metadata = ftp.component_metadata(self._param_meta())
         made = {name: (lambda _query, data=data: data) for name, data in self._metadata.items()}
         made[ftp.PARAM_FILE] = self._param_file
         self.ftp = ftp.FtpProtocol(ftp.FileTree(made, self.log_dir), self.own)
         self.logs = LogProtocol(self.log_dir, self.own, lambda: self.storage.ulog_path)
-        self.schedule = TelemetrySchedule()
         self.telemetry = TelemetryBuilder(self.home, self.autopilot_type, self._heartbeat_modes)
         self.telemetry.uid = self.sysid
         self.telemetry.storage = self.storage if self.tlog_path or self.log_dir else None
@@ -658,8 +674,9 @@ class MavlinkEndpoint:
     def _apply(self, outcome: Outcome, autopilot: Autopilot, link: UdpLink | None, to) -> None:
         """Apply the effects in order; a refusal is told on ``link`` (None: on every link)."""
         for effect in outcome.effects:
-            if isinstance(effect, SetMessageInterval):
-                self.schedule.set_interval(effect.msg_id, effect.interval_us)
+            if isinstance(effect, SetMessageInterval):  # on the link asked, as PX4 sets it
+                for on in [link] if link is not None else self.links:
+                    on.schedule.set_interval(effect.msg_id, effect.interval_us)
             elif isinstance(effect, RequestMessage):
                 self._requested.append(effect.msg_id)
             elif isinstance(effect, EngageOffboard):
@@ -737,7 +754,8 @@ class MavlinkEndpoint:
                 self._log_frame(m, autopilot)
             except Exception as e:  # a record that cannot be made must not silence telemetry
                 self.faults.record("writing the ULog", e)
-        due = self.schedule.due(m.t_s) + self._requested
+        on_link = [(link, link.schedule.due(m.t_s)) for link in self.links]
+        everywhere = self._requested  # one-off requests, and MISSION_CURRENT: on every link
         self._requested = []
         # progress is news in any mode: a swarm follower's mirrors its leader's mission
         # and once a second of sim time besides, as PX4 and ArduPilot stream it: a ground station
@@ -747,7 +765,8 @@ class MavlinkEndpoint:
         if autopilot.mission and (progress != self._mission_seq or periodic):
             self._mission_seq = progress
             self._mission_current_t_s = m.t_s
-            due.append(mavlink.MAVLINK_MSG_ID_MISSION_CURRENT)
+            everywhere.append(mavlink.MAVLINK_MSG_ID_MISSION_CURRENT)
+        due = list(dict.fromkeys([i for _, ids in on_link for i in ids] + everywhere))
         for msg_id in due:
             try:
                 if msg_id == mavlink.MAVLINK_MSG_ID_MISSION_CURRENT:
@@ -763,7 +782,10 @@ class MavlinkEndpoint:
                 continue
             if msg_id == mavlink.MAVLINK_MSG_ID_HEARTBEAT:
                 self._heartbeat_wall_s = self.clock()
-            self._send_all(Outcome((msg,)))
+            packed = None  # packed once, framed for every link it is due on
+            for link, ids in on_link:
+                if msg_id in ids or msg_id in everywhere:
+                    packed = self._send(link, msg, packed=packed) or packed
 
     def component_metadata(self, t_s: float) -> ComponentMetadataMessage:
         """COMPONENT_METADATA: where the general metadata file is (MAVLink FTP) and its CRC-32."""
@@ -808,7 +830,8 @@ class MavlinkEndpoint:
         # The sim's next heartbeat is an interval after this one: at real time, a frame that came
         # a little late would otherwise send this one and the sim's a few frames apart, and a
         # ground station would count 1.2 Hz from a loaded machine.
-        self.schedule.restart(mavlink.MAVLINK_MSG_ID_HEARTBEAT, self._last_m.t_s)
+        for link in self.links:
+            link.schedule.restart(mavlink.MAVLINK_MSG_ID_HEARTBEAT, self._last_m.t_s)
 
     def _open_ulog(self, t_us: int) -> None:
         """This run's ULog file in ``log_dir``: named by the UTC time it begins (as PX4 names its
@@ -847,20 +870,30 @@ class MavlinkEndpoint:
         w = self.ulog
         n, e, d = m.p_ned_m
         v_n, v_e, v_d = m.v_ned_mps
-        lat, lon, alt = ned_to_geodetic(n, e, d, self.home)
-        battery = self.telemetry.battery
-        _base, custom = self._heartbeat_modes(autopilot.mode, autopilot.armed)
         records = [
             w.data("vehicle_attitude", t_us, *euler_to_quat(m.roll_rad, m.pitch_rad, m.yaw_rad)),
             w.data("vehicle_angular_velocity", t_us, *m.w_frd_radps),
             w.data("vehicle_local_position", t_us, n, e, d, v_n, v_e, v_d, m.yaw_rad),
-            w.data("vehicle_global_position", t_us, lat, lon, alt),
-            w.data("wind", t_us, *autopilot.wind_estimate_ne_mps),
-            w.data("battery_status", t_us, battery.voltage_v, battery.current_a, battery.remaining),
-            w.data("vehicle_status", t_us, nav_state(custom), 2 if autopilot.armed else 1),
-            w.data("mission_result", t_us, autopilot.progress.current if autopilot.mission else -1,
-                   bool(autopilot.mission) and autopilot.progress.finished),
-        ]  # fmt: skip
+        ]
+        due = self._ulog_due(m.t_s)
+        if "vehicle_global_position" in due:
+            lat, lon, alt = ned_to_geodetic(n, e, d, self.home)
+            records.append(w.data("vehicle_global_position", t_us, lat, lon, alt))
+        if "wind" in due:
+            records.append(w.data("wind", t_us, *autopilot.wind_estimate_ne_mps))
+        if "battery_status" in due:
+            b = self.telemetry.battery
+            records.append(w.data("battery_status", t_us, b.voltage_v, b.current_a, b.remaining))
+        _base, custom = self._heartbeat_modes(autopilot.mode, autopilot.armed)
+        status = (nav_state(custom), 2 if autopilot.armed else 1)
+        if "vehicle_status" in due or status != self._ulog_last.get("vehicle_status"):
+            self._ulog_logged("vehicle_status", m.t_s, status)
+            records.append(w.data("vehicle_status", t_us, *status))
+        result = (autopilot.progress.current if autopilot.mission else -1,
+                  bool(autopilot.mission) and autopilot.progress.finished)  # fmt: skip
+        if "mission_result" in due or result != self._ulog_last.get("mission_result"):
+            self._ulog_logged("mission_result", m.t_s, result)
+            records.append(w.data("mission_result", t_us, *result))
         step = autopilot.smc.last_step
         if step is not None:
             command = step.actuators
@@ -873,6 +906,22 @@ class MavlinkEndpoint:
                        step.s_q_radps, step.x_n, step.z_n, step.m_nm, step.n_nm, step.trim_index),
             ]  # fmt: skip
         self.storage.ulog(b"".join(records))
+
+    def _ulog_due(self, t_s: float) -> set[str]:
+        """The topics of ``ULOG_INTERVALS_S`` due at sim time ``t_s`` (marked logged now, but
+        for the ones logged on change too, which ``_ulog_logged`` marks)."""
+        due = set()
+        for topic, interval_s in ULOG_INTERVALS_S.items():
+            if t_s >= self._ulog_next_s.get(topic, -math.inf) or t_s < self._ulog_t_s:
+                due.add(topic)
+                if topic not in ULOG_ON_CHANGE:
+                    self._ulog_next_s[topic] = t_s + interval_s - 1e-9
+        self._ulog_t_s = t_s
+        return due
+
+    def _ulog_logged(self, topic: str, t_s: float, value: tuple) -> None:
+        self._ulog_next_s[topic] = t_s + ULOG_INTERVALS_S[topic] - 1e-9
+        self._ulog_last[topic] = value
 
     def send_event(self, severity: int, text: str, kind: str = "", seq: int = -1) -> None:
         """An autopilot event as STATUSTEXT (and MISSION_ITEM_REACHED for a reached item), and

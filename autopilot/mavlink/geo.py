@@ -157,6 +157,7 @@ def tangent_plane(home: Home) -> TangentPlane:
     return TangentPlane(home)
 
 
+@lru_cache(maxsize=8)  # a frame's position goes out in GLOBAL_POSITION_INT, GPS_RAW_INT, the ULog
 def ned_to_geodetic(
     north_m: float, east_m: float, down_m: float, home: Home
 ) -> tuple[float, float, float]:

@@ -1,7 +1,9 @@
 """Telemetry: the messages an airship streams, built from its measurement, and when each is due.
 
-Rates follow PX4's SITL defaults on its API link and can be changed per message by
-SET_MESSAGE_INTERVAL (``TelemetrySchedule.set_interval``). Time is the simulation's: ``time_boot_ms``
+Each link has its own rates, as each of PX4's MAVLink instances does: the API link (MAVSDK's)
+streams ``DEFAULT_RATES_HZ``, the GCS link (QGroundControl's) PX4's "normal" mode,
+``GCS_RATES_HZ``; SET_MESSAGE_INTERVAL changes one message on the link it came on
+(``TelemetrySchedule.set_interval``). Time is the simulation's: ``time_boot_ms``
 and ``time_usec`` count sim time since the world started, so a ground station sees a consistent
 clock at any speed-up.
 """
@@ -72,28 +74,47 @@ DEFAULT_RATES_HZ = {
     M.MAVLINK_MSG_ID_WIND_COV: 1.0,
     M.MAVLINK_MSG_ID_HOME_POSITION: 0.5,
 }
+# The GCS link's streams: PX4's for a link in its "normal" mode, the mode of the SITL link that
+# QGroundControl listens to (mavlink_main.cpp, configure_streams_to_default): ATTITUDE at 15 Hz
+# there, one a control frame here; no ATTITUDE_QUATERNION, which that mode does not stream.
+GCS_RATES_HZ = {
+    M.MAVLINK_MSG_ID_HEARTBEAT: 1.0,
+    M.MAVLINK_MSG_ID_SYS_STATUS: 1.0,
+    M.MAVLINK_MSG_ID_GPS_RAW_INT: 1.0,
+    M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 5.0,
+    M.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 1.0,
+    M.MAVLINK_MSG_ID_ATTITUDE: 10.0,
+    M.MAVLINK_MSG_ID_VFR_HUD: 4.0,
+    M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 1.0,
+    M.MAVLINK_MSG_ID_BATTERY_STATUS: 0.5,
+    M.MAVLINK_MSG_ID_WIND_COV: 0.5,
+    M.MAVLINK_MSG_ID_HOME_POSITION: 0.5,
+}
 # Streams with something to say only sometimes: FENCE_STATUS while a fence is enabled (as ArduPilot
 # sends it; PX4 tells of a breach by STATUSTEXT and the mode change alone, which this airship does
 # too, and clears the geofence bit of SYS_STATUS's health while breached).
 CONDITIONAL_RATES_HZ = {M.MAVLINK_MSG_ID_FENCE_STATUS: 1.0}
-_RATES_HZ = {**DEFAULT_RATES_HZ, **CONDITIONAL_RATES_HZ}
 
 
 @dataclass
 class TelemetrySchedule:
-    """Which messages are due at a sim time; intervals per message id (<= 0 disables one)."""
+    """Which messages are due at a sim time on one link; intervals per message id (<= 0
+    disables one), from ``rates_hz`` (and the conditional streams) until told otherwise."""
 
-    intervals_s: dict[int, float] = field(
-        default_factory=lambda: {k: 1.0 / v for k, v in _RATES_HZ.items()}
-    )
+    rates_hz: dict[int, float] = field(default_factory=lambda: dict(DEFAULT_RATES_HZ))
+    intervals_s: dict[int, float] = field(init=False)
     _next_s: dict[int, float] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        self.rates_hz = {**self.rates_hz, **CONDITIONAL_RATES_HZ}
+        self.intervals_s = {k: 1.0 / v for k, v in self.rates_hz.items()}
 
     def set_interval(self, msg_id: int, interval_us: float) -> None:
         """SET_MESSAGE_INTERVAL semantics: -1 disables, 0 restores the default, > 0 sets it."""
         if interval_us < 0:
             self.intervals_s[msg_id] = -1.0
         elif interval_us == 0:
-            rate = _RATES_HZ.get(msg_id)
+            rate = self.rates_hz.get(msg_id)
             self.intervals_s[msg_id] = 1.0 / rate if rate else -1.0
         else:
             self.intervals_s[msg_id] = interval_us * 1e-6

@@ -4,6 +4,7 @@ reaches the commands (DO_SET_MODE OFFBOARD), the heartbeat shows it, and its los
 
 from __future__ import annotations
 
+import collections
 import itertools
 import math
 import time
@@ -300,7 +301,7 @@ def test_each_link_numbers_its_frames_one_by_one_and_every_frame_checks_out():
     for ground in heard:
         ground.parser.robust_parsing = False
     try:
-        for k in range(80):  # at 10 Hz: more than 256 frames a link
+        for k in range(130):  # 13 s at 10 Hz: more than 256 frames on each link
             endpoint.send_telemetry(replace(AT_REST, t_s=k / 10), autopilot)
             for ground, msgs in heard.items():
                 msgs += ground.received()
@@ -310,6 +311,47 @@ def test_each_link_numbers_its_frames_one_by_one_and_every_frame_checks_out():
             assert seqs[0] == 0
             assert all(b == (a + 1) % 256 for a, b in itertools.pairwise(seqs))
             assert {m.get_type() for m in msgs} >= {"HEARTBEAT", "ATTITUDE", "GLOBAL_POSITION_INT"}
+    finally:
+        endpoint.close()
+        api.close()
+        gcs.close()
+
+
+def test_the_gcs_link_streams_px4s_normal_rates_and_an_interval_set_on_one_link_stays_there():
+    """PX4 streams each link at its mode's rates (the GCS link "normal": GLOBAL_POSITION_INT at
+    5 Hz, LOCAL_POSITION_NED at 1 Hz, no ATTITUDE_QUATERNION) and applies SET_MESSAGE_INTERVAL
+    to the link the command came on."""
+    api, gcs = GroundSocket(), GroundSocket()
+    clock = FakeClock()
+    endpoint = MavlinkEndpoint(1, api_port=api.port, gcs_port=gcs.port, clock=clock)
+    api.airship = endpoint.links[0].sock.getsockname()
+    autopilot = Autopilot(P, load_trim_table(P))
+    heard = {api: [], gcs: []}
+
+    def fly(frames: range) -> dict:
+        for ground in heard:
+            heard[ground] = []
+        for k in frames:
+            endpoint.send_telemetry(replace(AT_REST, t_s=k / 10), autopilot)
+            for ground in heard:
+                heard[ground] += ground.received()
+        return {g: collections.Counter(m.get_type() for m in msgs) for g, msgs in heard.items()}
+
+    try:
+        counts = fly(range(100))  # 10 s
+        assert (
+            counts[api]["GLOBAL_POSITION_INT"] == 100 and counts[gcs]["GLOBAL_POSITION_INT"] == 50
+        )
+        assert counts[api]["LOCAL_POSITION_NED"] == 100 and counts[gcs]["LOCAL_POSITION_NED"] == 10
+        assert counts[api]["ATTITUDE_QUATERNION"] == 100 and counts[gcs]["ATTITUDE_QUATERNION"] == 0
+        assert counts[api]["HEARTBEAT"] == counts[gcs]["HEARTBEAT"] == 10
+        # MAVSDK asks its link for 2 Hz of GLOBAL_POSITION_INT: the GCS link keeps its 5 Hz
+        api.send(M.MAVLink_command_long_message(1, 1, M.MAV_CMD_SET_MESSAGE_INTERVAL, 0,
+                                                M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, 500_000,
+                                                0, 0, 0, 0, 0))  # fmt: skip
+        settle(endpoint, autopilot, sim_s=10.0)
+        counts = fly(range(100, 200))
+        assert counts[api]["GLOBAL_POSITION_INT"] == 20 and counts[gcs]["GLOBAL_POSITION_INT"] == 50
     finally:
         endpoint.close()
         api.close()

@@ -121,6 +121,37 @@ def test_the_library_reads_parameters_and_actuators(tmp_path):
     assert all(42.0 <= v <= 50.4 for v in battery["voltage_v"])  # the 12S pack's range
 
 
+def test_topics_are_logged_at_the_rates_of_px4s_logger(tmp_path):
+    """Every frame (100 ms) the attitude and position; every 200 ms the global position and the
+    battery, every second the wind; the vehicle status twice a second and when it changes."""
+    endpoint = MavlinkEndpoint(1, api_port=0, gcs_port=None, log_dir=str(tmp_path / "logs"))
+    autopilot = Autopilot(P, load_trim_table(P))
+    try:
+        for k in range(FRAMES):
+            m = _measurement(k)
+            autopilot.update(m, DT_S)
+            if k == 13:
+                autopilot.armed = False  # a change between two of its 2 Hz records
+            endpoint.send_telemetry(m, autopilot)
+    finally:
+        endpoint.close()
+    log = pyulog.ULog(str(endpoint.storage.ulog_path))
+
+    def times_s(topic: str) -> list[float]:
+        return [round(t * 1e-6, 3) for t in log.get_dataset(topic).data["timestamp"]]
+
+    every = [round(k * DT_S, 3) for k in range(FRAMES)]
+    assert times_s("vehicle_local_position") == every
+    assert times_s("vehicle_attitude") == every
+    assert times_s("vehicle_global_position") == every[::2]
+    assert times_s("battery_status") == every[::2]
+    assert times_s("wind") == every[::10]
+    status = log.get_dataset("vehicle_status").data
+    assert times_s("vehicle_status")[:4] == [0.0, 0.5, 1.0, 1.3]  # and then 2 Hz from the change
+    assert list(status["arming_state"][:4]) == [2, 2, 2, 1]
+    assert len(status["timestamp"]) == 1 + 12
+
+
 def test_a_full_file_goes_on_in_a_new_one_that_reads_on_its_own(tmp_path):
     bound = 30_000
     endpoint = MavlinkEndpoint(1, api_port=0, gcs_port=None, log_dir=str(tmp_path / "logs"),
