@@ -655,7 +655,19 @@ class MavlinkEndpoint:
             return self.params.handle(msg, wall_s)
         if kind.startswith("SET_POSITION_TARGET_") or kind == "FOLLOW_TARGET":
             return self.offboard.handle(msg, wall_s, self._vehicle(wall_s, autopilot, p_ned_m))
+        if kind == "TIMESYNC":
+            return self._timesync(msg)
         return Outcome()
+
+    def _timesync(self, msg) -> Outcome:
+        """A TIMESYNC request (tc1 = 0) is answered as PX4 answers it: tc1 this airship's clock in
+        ns, ts1 the request's (MAVROS and MAVSDK estimate the offset of our timestamps from it).
+        The clock is the sim time that time_boot_ms counts, as PX4 SITL's boot clock is the
+        simulator's in lockstep. A reply (tc1 != 0) is to no request of ours: nothing."""
+        if msg.tc1 != 0:
+            return Outcome()
+        t_s = self._last_m.t_s if self._last_m is not None else 0.0
+        return Outcome((mavlink.MAVLink_timesync_message(round(t_s * 1e9), msg.ts1),))
 
     def tick(self, now_s: float) -> None:
         """Timers of the mission protocol (an upload's retries), on the wall clock (``now_s``,

@@ -356,3 +356,19 @@ def test_the_gcs_link_streams_px4s_normal_rates_and_an_interval_set_on_one_link_
         endpoint.close()
         api.close()
         gcs.close()
+
+
+def test_timesync_requests_are_answered_with_the_sim_clock_and_replies_are_not(rig):
+    """MAVLink's TIMESYNC as PX4 answers it (MAVROS and MAVSDK estimate clock offsets with it):
+    a request (tc1 = 0) gets tc1 = the airship's clock in ns (the sim time its time_boot_ms
+    counts) and ts1 mirrored; a reply (tc1 != 0) gets nothing."""
+    _, gcs, endpoint, ap, _ = rig
+    endpoint.send_telemetry(replace(AT_REST, t_s=12.5), ap)
+    gcs.received()
+    gcs.send(M.MAVLink_timesync_message(0, 777_000_111))
+    settle(endpoint, ap, sim_s=12.5)
+    (reply,) = of_type(gcs.received(), "TIMESYNC")
+    assert (reply.tc1, reply.ts1) == (12_500_000_000, 777_000_111)
+    gcs.send(M.MAVLink_timesync_message(5, 777_000_111))
+    settle(endpoint, ap, sim_s=12.5)
+    assert of_type(gcs.received(), "TIMESYNC") == []
