@@ -320,7 +320,7 @@ def test_hostile_frames_and_a_param_set_storm_then_the_swarm_flies_a_good_missio
         assert "mission finished on every airship" in gcs.stdout
         params = json.loads((f.state_dir / "params_1.json").read_text())
         assert 20.0 <= params["values"]["GDN_HOVER_RAD"] < 70.0  # the storm's values, saved
-    stats = [line for line in f.err if "stopped; MAVLink received" in line]
+    stats = [line for line in f.err if "stopped;" in line and "MAVLink received" in line]
     print("\n".join(stats))
     assert f.proc.returncode == 0
     assert any(
