@@ -10,6 +10,10 @@ finished everywhere. An airship disconnected for 10 s (MAVSDK's connection state
 link cut) is reported lost and not waited for: the swarm flies on without it. Exit code 0 when
 every airship still connected has finished, 1 otherwise (timeout, refused upload, all lost).
 
+With ``--airship K`` (repeatable) it connects to those airships only, and "every airship" above
+means those: a large swarm is flown from a few of its members (``airswarm sites`` watches one a
+site), since each connection runs a MAVSDK server of its own.
+
 This is a ground tool: it talks MAVLink through MAVSDK and imports nothing of the emulator.
 """
 
@@ -127,7 +131,11 @@ async def watch_progress(k: int, system, done: dict[int, bool]) -> None:
 
 async def run(args: argparse.Namespace) -> int:
     config = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
-    ids = list(range(1, args.airships + 1))
+    ids = sorted(set(args.airship)) if args.airship else list(range(1, args.airships + 1))
+    for role, k in (("--upload-to", args.upload_to), ("--start-on", args.start_on)):
+        if k not in ids:
+            say(f"{role} {k} is not one of the airships connected to ({ids})")
+            return 2
     sdks = {k: Mavsdk(config) for k in ids}
     try:
         systems = {}
@@ -190,7 +198,12 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m gcs_scripts.fly_mission", description=__doc__.split("\n\n")[0]
     )
-    parser.add_argument("--airships", type=int, default=3)
+    parser.add_argument("--airships", type=int, default=3, help="connect to airships 1 to N")
+    parser.add_argument(
+        "--airship", type=int, action="append", default=[], metavar="K",
+        help="connect to airship K only (repeatable; instead of 1 to --airships): a large swarm is "
+        "flown from a few of its airships, the swarm replicates the plan to the rest",
+    )  # fmt: skip
     parser.add_argument("--plan", required=True, help="a QGroundControl .plan file")
     parser.add_argument("--base-port", type=int, default=API_BASE_PORT)
     parser.add_argument(
