@@ -73,12 +73,13 @@ def build_parser() -> argparse.ArgumentParser:
                      help="autopilot parameter file (airswarm tune writes one) over the scenario's")  # fmt: skip
     run.set_defaults(func=_cmd_run)
 
-    from airswarm import fly, paper, tune, up
+    from airswarm import fly, paper, sites, tune, up
 
     paper.add_parser(sub)
     tune.add_parser(sub)
     up.add_parser(sub)
     fly.add_parser(sub)
+    sites.add_parser(sub)
 
     bench = sub.add_parser("bench", help="run the benchmarks and print their figures")
     bench.add_argument("--json", action="store_true", help="one JSON object: figure name -> number")
