@@ -316,10 +316,6 @@ class _Sites:
     # --- before anything starts -----------------------------------------------------------------
     def _check(self) -> None:
         a = self.args
-        if os.geteuid() != 0:
-            raise SitesError("network namespaces need root (run it as root, or use airswarm up)")
-        if shutil.which("ip") is None:
-            raise SitesError("iproute2's `ip` is not installed")
         if not 1 <= a.sites <= 250 or a.airships < a.sites:
             raise SitesError(f"{a.airships} airships cannot fill {a.sites} sites (1 to 250 "
                              "sites, at least one airship each)")  # fmt: skip
@@ -338,6 +334,10 @@ class _Sites:
                 load_params_file(a.params)
             except ParamsFileError as e:
                 raise SitesError(str(e)) from None
+        if os.geteuid() != 0:
+            raise SitesError("network namespaces need root (run it as root, or use airswarm up)")
+        if shutil.which("ip") is None:
+            raise SitesError("iproute2's `ip` is not installed")
         try:
             self.state.mkdir(parents=True, exist_ok=True)
         except OSError as e:
