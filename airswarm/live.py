@@ -115,7 +115,7 @@ def world_main(args: argparse.Namespace) -> int:
         if scenario
         else _default_world(args.airships, args.seed or 0)
     )
-    world = World(config)
+    world = World(config, parallel=False)  # it shares the cores with the autopilots
     try:
         trace = open(args.trace, "w", encoding="utf-8") if args.trace else None  # noqa: SIM115
     except OSError as e:

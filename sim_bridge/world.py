@@ -227,12 +227,19 @@ def _sensor_blocks_6dof(X, wind_ned, A):
 class World:
     """N airships, the wind and the targets, advanced in fixed steps on a frame counter."""
 
-    def __init__(self, config: WorldConfig) -> None:
+    def __init__(self, config: WorldConfig, parallel: bool = True) -> None:
+        """``parallel``: step a fleet of PARALLEL_MIN_AIRSHIPS or more with a parallel loop over
+        the airships (the batch host, which has the cores to itself). The live world server
+        steps serially: it shares the cores with an autopilot process per airship, and a
+        parallel loop ends at a barrier that waits for every one of its threads, each behind a
+        hundred autopilots in the kernel's queue (with 100 airships the world spent three
+        quarters of its wall time in a 1 ms step, and the fleet held 0.4 of real time)."""
         if not config.starts:
             raise ValueError("a world needs at least one airship")
         if not (math.isfinite(config.dt_s) and 0.0 < config.dt_s <= 0.1):
             raise ValueError(f"physics step must be in (0, 0.1] s, got {config.dt_s}")
         self.config = config
+        self.parallel = parallel
         self.model = config.model
         self.params = config.params
         self.dt_s = config.dt_s
@@ -302,7 +309,8 @@ class World:
     def _step_6dof(self, n_steps: int) -> None:
         c = self.config
         noise = self._rng.standard_normal((n_steps, self.n_airships, N_TURBULENCE_STATES))
-        driver = _advance_parallel if self.n_airships >= PARALLEL_MIN_AIRSHIPS else _advance_serial
+        many = self.parallel and self.n_airships >= PARALLEL_MIN_AIRSHIPS
+        driver = _advance_parallel if many else _advance_serial
         driver(
             self.X,
             self.A,

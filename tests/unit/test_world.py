@@ -99,6 +99,16 @@ def test_serial_and_parallel_drivers_agree():
     np.testing.assert_allclose(big.positions_ned_m()[:3], small.positions_ned_m(), atol=1e-12)
 
 
+def test_a_world_told_not_to_run_parallel_flies_a_big_fleet_the_same():
+    """The live world server steps its fleet serially (it shares the cores with the autopilots):
+    the same airships as the parallel loop gives them, to the last bit."""
+    config = _config(n=PARALLEL_MIN_AIRSHIPS, w20=0.0)
+    parallel, serial = World(config), World(config, parallel=False)
+    for w in (parallel, serial):
+        _fly(w, 5.0, CRUISE)
+    np.testing.assert_array_equal(parallel.positions_ned_m(), serial.positions_ned_m())
+
+
 def test_a_heavy_airship_settles_on_the_ground_and_stays_there():
     from sim_bridge.noamay import NoamayDesign, noamay_params
 
