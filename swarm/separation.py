@@ -25,14 +25,19 @@ inside it the airship must open up. The velocity closest to the one asked for th
 neighbour's constraint is found by cyclic projection onto the half-planes (a few sweeps; the
 exact answer for one neighbour, close enough for several). Why it is so:
 
-* The look-ahead ``lead_s`` = 4 s: an airship flies what it is asked for only after its
-  response: the pseudo-kinematic one's speed lags by tau_u = 4 s and its yaw rate by 2.5 s
-  (sim_bridge/kinematic.py), the heading loop rises in about 7.5 s. A barrier on the asked
-  velocity alone was met on paper while the airship flew on into its neighbour: in the paper's
-  Boids target run (moderate turbulence, seed 1) airship 1 asked for 2.4 m/s of opening while
-  it closed at 3 m/s, down to 9.9 m. This is the barrier of a first-order response (the
-  exponential barrier of its relative degree two, with the rate of the inner barrier taken
-  as 1/lead_s), counted only when it closes, so an opening flown now buys no room.
+* The look-ahead ``lead_s`` = 6 s: an airship flies what it is asked for only after its response:
+  the pseudo-kinematic one's speed lags by tau_u = 4 s and its yaw rate by 2.5 s
+  (sim_bridge/kinematic.py), the heading loop rises in about 7.5 s. 4 s, the speed lag alone, was
+  too short in a packed flock: in the Boids flock of 100 below (6-DOF) a pair asked to open went on
+  closing at 0.5 m/s for 13 s, and the dense block of tests/unit/test_separation.py came to 14.97 m
+  (16.0 m with 6 s); on the paper's cells (seeds 1, 2) 6 s left the formation waypoint's followers
+  3.5 m off their slots against 5.2 m, the Boids cells' mean centre errors 10.6 m (target) and 1.24
+  m (waypoint) against 10.6 and 1.21 m. A barrier on the asked velocity alone was met on paper
+  while the airship flew on into its neighbour: in the paper's Boids target run (moderate
+  turbulence, seed 1) airship 1 asked for 2.4 m/s of opening while it closed at 3 m/s, down to 9.9
+  m. This is the barrier of a first-order response (the exponential barrier of its relative degree
+  two, with the rate of the inner barrier taken as 1/lead_s), counted only when it closes, so an
+  opening flown now buys no room.
 * The nose: the autopilot flies a ground velocity by pointing the nose along the air velocity
   it needs and pushing at that air velocity's projection on the nose (autopilot/guidance.py,
   ``ground_velocity_reference``), so while it turns it pushes along the old nose. Asked for a
@@ -47,17 +52,37 @@ exact answer for one neighbour, close enough for several). Why it is so:
 * ``gain_per_s`` = 0.2 1/s: an approach slows as e^{-0.2 t}: at 2 m/s of closing that is a
   deceleration of 0.4 m/s^2 (a_brake is 0.8 m/s^2).
 * Reciprocity: a live neighbour runs this layer too, so each of two equals (Boids, RPSO) answers
-  half (``reciprocal_share``, as reciprocal velocity obstacles share it) of the pair's
-  shortfall as the two fly now: it must ask for a velocity at least halfway from the one it
-  flies to the bound. Half of the shortfall of the velocity asked for, as before, left a pair
-  closing whenever one asked for far more than it could fly: in the Boids target run (moderate
-  turbulence, seed 4) airship 1, told away at 7.8 m/s, drifted with the wind while it turned,
-  and airship 2 behind it, cutting only half of its own ask, flew on into it (11.7 m). Now one
-  that cannot answer leaves its half to the other at the next step. A ghost answers nothing,
-  so its whole closing is this airship's. In a formation the follower answers all of a closing on an
-  airship of a lower id (the leader side) and the leader none, until the follower is inside
-  the barrier's edge: a leader that made way for its followers stopped tracking its target
-  (and with nothing asked of it but to hold its course, the formation ran off with it).
+  half (``reciprocal_share``, as reciprocal velocity obstacles share it) of the pair's shortfall as
+  the two fly now: it must ask for a velocity at least halfway from the one it flies to the bound.
+  Half of the shortfall of the velocity asked for, as before, left a pair closing whenever one
+  asked for far more than it could fly: in the Boids target run (moderate turbulence, seed 4)
+  airship 1, told away at 7.8 m/s, drifted with the wind while it turned, and airship 2 behind it,
+  cutting only half of its own ask, flew on into it (11.7 m). Now one that cannot answer leaves its
+  half to the other at the next step. A ghost answers nothing, so its whole closing is this
+  airship's. In a formation the follower answers all of a closing on an airship of a lower id (the
+  leader side) and the leader none, until the follower is inside the barrier's edge: a leader that
+  made way for its followers stopped tracking its target (and with nothing asked of it but to hold
+  its course, the formation ran off with it).
+* Boxed in: each pair's bound holds the airship to the velocity that pair flies, so in a flock
+  packing in from outside a middle one is told to go on fleeing the one behind it, into the one
+  ahead, and no velocity meets both. A Boids flock of 100 (6-DOF, light turbulence, a 10 x 10 grid
+  40 m apart, states at 2 Hz, ``airswarm run``) in its first 60 s: of the 59,901 times the layer
+  had neighbours, 32,530 had no velocity that met every bound (a linear program's answer), up to 62
+  pairs were under 15 m at once, the closest 9.6 m (9.6 m over 300 s, 120 pairs under 15 m).
+  Neither more sweeps (100: 9.5 m), states at 10 Hz (9.4 m), a range of 60 m (9.8 m) nor leaving no
+  neighbour out for its height (9.6 m) helped. So when the sweeps leave a bound unmet (by more than
+  ``UNMET_MPS``), the airship answers its equals in a frame common to all of them instead: ``c``,
+  the mean ground velocity, as flown now, of this airship and of the equals it hears within
+  ``range_m`` (its neighbours work out nearly the same), half each of the closing the barrier
+  allows in it, ``(v - c) . n >= -share_j gain_per_s h``; ``v = c`` meets every such bound outside
+  the edge at once, so it can always answer. The flock of 100 came to 13.2 m over 300 s (5 pairs
+  under 15 m, for 17 s in all against 104 s), the centre 80.2 m off the route on average against
+  85.6 m. It is for the boxed in only: in the common frame throughout (``lead_s`` 4 s) the flock
+  came to 14.3 m, but half each made the paper's Boids target cell (seeds 1, 2) 13.3 m of mean
+  centre error against 10.6 m, and the whole rate each (9.7 m) let its moderate-turbulence run of
+  seed 1 come to 10.4 m against 14.3 m. Not yet 15 m: packed at the barrier's edge, 20-odd airships
+  within 40 m of one, the 6-DOF airships fly a new velocity too late for the gusts and the flock's
+  pull inward.
 * A neighbour the mesh has lost (killed, or its radio gone) is still there: the agent keeps it as
   a ghost, the stretch it can have reached since (carried by the wind, between stopped and
   coasting on against its drag: ``ghost_neighbours``), with a margin growing at
@@ -76,6 +101,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 MIN_SEPARATION_M = 15.0  # the guarantee: hull centres never closer (10 m hulls)
+# A bound missed by more than this after the sweeps is not met (m/s): the airship is boxed in.
+UNMET_MPS = 1e-3
 
 
 @dataclass(frozen=True, slots=True)
@@ -87,7 +114,7 @@ class SeparationParams:
     ghost_growth_mps: float = 0.25  # how fast a ghost's margin grows with the time since heard
     ghost_margin_max_m: float = 25.0
     reciprocal_share: float = 0.5  # of a closing between equals, this one's share
-    lead_s: float = 4.0  # how long a closing flown now goes on whatever is asked (response lag)
+    lead_s: float = 6.0  # how long a closing flown now goes on whatever is asked (response lag)
 
 
 DEFAULT_PARAMS = SeparationParams()
@@ -157,6 +184,25 @@ def ghost_neighbours(
     return out
 
 
+def _common_frame(
+    p_ned_m: Sequence[float],
+    flying_ned_mps: Sequence[float],
+    neighbours: Sequence[Neighbour],
+    range_m: float,
+) -> tuple[float, float]:
+    """The frame a boxed-in airship answers its equals in: the mean ground velocity of this
+    airship (as it flies now) and of the equals it hears within ``range_m``. Each of two equals
+    works it out from nearly the same airships, so their halves add up to the pair's barrier."""
+    vn, ve, count = float(flying_ned_mps[0]), float(flying_ned_mps[1]), 1
+    for j in neighbours:
+        if not 0.0 < j.share < 1.0:
+            continue
+        d = math.hypot(p_ned_m[0] - j.p_ned_m[0], p_ned_m[1] - j.p_ned_m[1])
+        if d <= range_m and math.isfinite(j.v_ne_mps[0]) and math.isfinite(j.v_ne_mps[1]):
+            vn, ve, count = vn + j.v_ne_mps[0], ve + j.v_ne_mps[1], count + 1
+    return (vn / count, ve / count)
+
+
 def separation_velocity(
     p_ned_m: Sequence[float],
     v_ne_mps: Sequence[float],
@@ -186,7 +232,9 @@ def separation_velocity(
     # this one's for as long as a horizontal opening takes: the response, then the barrier's
     # time constant; the height is held, not set by this layer, and in turbulence it wanders
     height_lead_s = lead_s + 1.0 / params.gain_per_s
-    constraints = []
+    frame = _common_frame(p_ned_m, flying, neighbours, params.range_m)
+    constraints = []  # each neighbour's own bound
+    boxed = []  # the same, between equals in the common frame: for when they cannot all be met
     for j in neighbours:
         dn, de = p_ned_m[0] - j.p_ned_m[0], p_ned_m[1] - j.p_ned_m[1]
         if not (math.isfinite(dn) and math.isfinite(de)):
@@ -215,6 +263,14 @@ def separation_velocity(
         short = bound - (flying[0] * n[0] + flying[1] * n[1])
         bound -= (1.0 - share) * max(short, 0.0)
         constraints.append((room, n, bound))
+        if 0.0 < j.share < 1.0:
+            # boxed in, between equals: this one's share of the pair's closing in the frame
+            # common to all its neighbours, (v - c) . n >= -share gain room, which v = c meets
+            # for every neighbour at once outside the edge (docstring, "Boxed in")
+            rate = j.share * params.gain_per_s * room
+            boxed.append((room, n, frame[0] * n[0] + frame[1] * n[1] - rate))
+        else:
+            boxed.append((room, n, bound))
         if yaw_rad is not None and math.isfinite(yaw_rad):
             # the push along a nose pointing toward the neighbour (e . n < 0), q = (v - w) . e
             # >= 0, flies w + q e meanwhile: (w + q e) . n >= bound holds for q up to q_max; at
@@ -225,18 +281,39 @@ def separation_velocity(
                 wn = wind_ne_mps[0] * n[0] + wind_ne_mps[1] * n[1]
                 q_max = max((wn - bound) / -en, 0.0)
                 we = wind_ne_mps[0] * e[0] + wind_ne_mps[1] * e[1]
-                constraints.append((room, (-e[0], -e[1]), -we - q_max))  # (v - w) . e <= q_max
-    # the tightest last: where the bounds cannot all be met, the sweeps end on the nearest
-    constraints = [(n, b) for _, n, b in sorted(constraints, key=lambda c: -c[0])]
+                nose = (room, (-e[0], -e[1]), -we - q_max)  # (v - w) . e <= q_max
+                constraints.append(nose)
+                boxed.append(nose)
+    out, acting = _project(v, constraints, params.sweeps)
+    if boxed and _shortfall(out, constraints) > UNMET_MPS:
+        # no velocity found meets every neighbour's own bound: the airship is boxed in, and
+        # answers in the common frame instead (docstring, "Boxed in")
+        out, acting = _project(v, boxed, params.sweeps)
+    return out, acting
+
+
+def _project(
+    v: Sequence[float], constraints: list[tuple[float, tuple[float, float], float]], sweeps: int
+) -> tuple[tuple[float, float], bool]:
+    """The velocity nearest ``v`` that meets every (room, n, bound): v . n >= bound, by cyclic
+    projection; where the bounds cannot all be met, the sweeps end on the nearest (the tightest
+    last). Whether it moved ``v`` at all."""
+    out = [float(v[0]), float(v[1])]
     acting = False
-    for _ in range(params.sweeps if len(constraints) > 1 else 1):
+    ordered = [(n, b) for _, n, b in sorted(constraints, key=lambda c: -c[0])]
+    for _ in range(sweeps if len(ordered) > 1 else 1):
         moved = False
-        for n, bound in constraints:
-            short = bound - (v[0] * n[0] + v[1] * n[1])
+        for n, bound in ordered:
+            short = bound - (out[0] * n[0] + out[1] * n[1])
             if short > 1e-9:
-                v[0] += short * n[0]
-                v[1] += short * n[1]
+                out[0] += short * n[0]
+                out[1] += short * n[1]
                 moved = acting = True
         if not moved:
             break
-    return (v[0], v[1]), acting
+    return (out[0], out[1]), acting
+
+
+def _shortfall(v: Sequence[float], constraints) -> float:
+    """How far ``v`` falls short of the bound it meets least (m/s; <= 0: it meets them all)."""
+    return max((b - (v[0] * n[0] + v[1] * n[1]) for _, n, b in constraints), default=0.0)

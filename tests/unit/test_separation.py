@@ -244,3 +244,33 @@ def test_a_ghost_stretches_from_stopped_to_coasting_and_drifts_with_the_wind():
     gaps = np.diff([p.p_ned_m[1] for p in points])
     assert np.all(gaps <= 8.0 + 1e-9)
     assert all(p.margin_m == pytest.approx(15.0) and p.share == 1.0 for p in points)
+
+
+def test_a_dense_block_told_onto_one_point_never_comes_closer_than_15_m():
+    """25 airships in a 5 x 5 block 40 m apart, each told toward the block's centre at up to 8 m/s
+    (0.25 1/s of the distance: the Boids attraction's gain and ceiling), all equals hearing all.
+    Each flies the layer's velocity through a first-order lag of the pseudo-kinematic model's
+    speed response (tau_u = 4 s), level and in still air. The middle ones are boxed in: one
+    closing from outside, one ahead that can go nowhere. Sharing each pair's shortfall between
+    the two as they flew asked a middle one to flee the one behind it into the one ahead, and
+    the sweeps found no velocity that met every bound: the block came to 12.3 m."""
+    tau_s = kinematic.DEFAULT_PARAMS.tau_u_s
+    grid = np.arange(5) * 40.0
+    p = np.array([(a, b) for a in grid for b in grid])
+    v = np.zeros_like(p)
+    centre = p.mean(axis=0)
+    closest = math.inf
+    for _ in range(round(90.0 / CONTROL_DT_S)):
+        cmd = np.empty_like(v)
+        for i in range(len(p)):
+            off = centre - p[i]
+            dist = float(np.hypot(*off))
+            wanted = off / dist * min(8.0, 0.25 * dist) if dist > 1e-9 else np.zeros(2)
+            others = [Neighbour((*p[j], -100.0), tuple(v[j])) for j in range(len(p)) if j != i]
+            cmd[i], _ = separation_velocity((*p[i], -100.0), tuple(wanted), others,
+                                            DEFAULT_PARAMS, (*v[i], 0.0))  # fmt: skip
+        v += (cmd - v) * (CONTROL_DT_S / tau_s)
+        p += v * CONTROL_DT_S
+        gaps = np.hypot(*(p[:, None, :] - p[None, :, :]).transpose(2, 0, 1))
+        closest = min(closest, float(gaps[np.triu_indices(len(p), 1)].min()))
+    assert closest >= MIN_SEPARATION_M, f"closest approach {closest:.1f} m"
