@@ -692,6 +692,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.role == "autopilot":  # one airship at 10 Hz: plain Python, no numba (sim_bridge/jit.py)
         jit.prefer(False)
         without_openssl()
+        batch_scheduling()
     return args.func(args)
 
 
@@ -702,6 +703,19 @@ def without_openssl() -> None:
     ``sys.modules``. Call before anything imports hashlib."""
     if "hashlib" not in sys.modules:
         sys.modules.setdefault("_hashlib", None)
+
+
+def batch_scheduling() -> None:
+    """Run this process, and the threads it starts from now on, under Linux's SCHED_BATCH: as
+    SCHED_OTHER, but a thread that wakes does not preempt the one running. A hundred autopilots
+    wake three or four times a frame each; preempting one another (and the world and the router,
+    which stay SCHED_OTHER and so still preempt them) at every wake-up cost a fleet of 100 through
+    a router a quarter of its pace: 0.358 -> 0.474 of real time at 10 Hz states, 0.766 -> 0.903 at
+    2 Hz, in the same fleets (measured here). Any process may choose it; nothing where the call
+    does not exist (not Linux) or is refused."""
+    if hasattr(os, "sched_setscheduler") and hasattr(os, "SCHED_BATCH"):
+        with contextlib.suppress(OSError):
+            os.sched_setscheduler(0, os.SCHED_BATCH, os.sched_param(0))
 
 
 PARENT_PID_ENV = "AIRSWARM_PARENT_PID"  # set by ``airswarm up`` for the processes it starts

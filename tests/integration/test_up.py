@@ -111,6 +111,13 @@ def test_up_starts_three_distinct_vehicles_and_stops_every_child(tmp_path):
             assert resident_mib(pid) < AUTOPILOT_RSS_MAX_MIB, (
                 f"autopilot {pid}: {resident_mib(pid)}"
             )
+        # every thread of every autopilot (Zenoh's too) under SCHED_BATCH; the world under
+        # SCHED_OTHER, so that it still preempts them (airswarm/live.py, batch_scheduling)
+        if hasattr(os, "SCHED_BATCH"):
+            for pid in pids:
+                policies = {os.sched_getscheduler(int(t)) for t in os.listdir(f"/proc/{pid}/task")}
+                assert policies == {os.SCHED_BATCH}, f"autopilot {pid}: policies {policies}"
+            assert os.sched_getscheduler(world[0]) == os.SCHED_OTHER
     finally:
         gcs.close()
         up.send_signal(signal.SIGTERM)
