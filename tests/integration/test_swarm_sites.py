@@ -136,15 +136,15 @@ def test_six_airships_over_three_sites_fly_one_plan_through_their_routers(sites_
         assert site["answered"] == PER_SITE, (name, site)
     report, by_site = [], {i: [] for i in range(1, SITES + 1)}
     for k in range(1, AIRSHIPS + 1):
-        rows = [
-            r
-            for r in _rows(state / f"swarm_{k}.csv")
-            if r["role"] in ("leader", "follower") and float(r["t_s"]) <= summary["sim_s"]
-        ]  # the flight, not the teardown after it
+        flown = [r for r in _rows(state / f"swarm_{k}.csv") if r["role"] in ("leader", "follower")]
+        # the flight, not the teardown after it; the summary's sim time is the world's last
+        # status line, which comes once a wall second (8 s of sim time here): the last item may
+        # be passed after it, so that is judged on every row
+        rows = [r for r in flown if float(r["t_s"]) <= summary["sim_s"]]
         assert rows, f"airship {k} never flew in the swarm"
         assert {r["leader"] for r in rows} == {"1"}, (k, {r["leader"] for r in rows})
         assert {r["role"] for r in rows} == {"leader" if k == 1 else "follower"}
-        assert max(int(r["mission_seq"]) for r in rows) == PLAN_ITEMS, k  # past its last item
+        assert max(int(r["mission_seq"]) for r in flown) == PLAN_ITEMS, k  # past its last item
         if k == 1:
             continue
         errors = [float(r["error_m"]) for r in rows if not math.isnan(float(r["error_m"]))]
