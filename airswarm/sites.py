@@ -44,7 +44,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from airswarm.live import PARENT_PID_ENV, READY_EVENT, autopilot_argv
-from airswarm.up import UpError, _answers_mavlink, stop_processes
+from airswarm.up import UpError, _answers_mavlink, stop_on_signals, stop_processes, warm_up
 
 ROUTER_PORT = 7460  # `python -m airswarm.live router`'s default
 WORLD_ENDPOINT = "tcp/127.0.0.1:7447"  # the world, reached by the hub's router only
@@ -282,10 +282,9 @@ class _Sites:
     def run(self) -> int:
         a = self.args
         self._check()
-        signal.signal(signal.SIGINT, lambda *_: self.stop.set())
-        signal.signal(signal.SIGTERM, lambda *_: self.stop.set())
+        stop_on_signals(self.stop)
         try:
-            self._warm_up()
+            warm_up(self.stop)
             if self.stop.is_set():
                 return 0
             for stale in delete_stale_namespaces():
@@ -346,14 +345,6 @@ class _Sites:
             ) from None
         for old in (*self.state.glob("swarm_*.csv"), *self.state.glob("*.log")):
             old.unlink()
-
-    def _warm_up(self) -> None:
-        from airswarm import warmup
-
-        if not warmup.is_warm():
-            r = subprocess.run([sys.executable, "-m", "airswarm.warmup"], check=False)
-            if r.returncode != 0:
-                raise SitesError("compiling the kernels failed")
 
     # --- starting -------------------------------------------------------------------------------
     def _start(self, name: str, netns: str, argv: list[str], **kw) -> Proc:
@@ -563,7 +554,7 @@ def _show_ground(pipe, log: Path) -> None:
 def run_sites(args) -> int:
     try:
         return _Sites(args).run()
-    except SitesError as e:
+    except UpError as e:  # SitesError, and what it shares with up (compiling the kernels)
         print(f"airswarm sites: {e}", file=sys.stderr, flush=True)
         return 2
 

@@ -169,6 +169,29 @@ def scenario_controller(scenario: str | None, asked: str | None) -> str:
     return own
 
 
+def stop_on_signals(stop: threading.Event) -> None:
+    """SIGINT and SIGTERM set ``stop``: a fleet (``up``, ``sites``) winds down on either."""
+    signal.signal(signal.SIGINT, lambda *_: stop.set())
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+
+
+def warm_up(stop: threading.Event) -> None:
+    """Compile the world's kernels first if their cache is cold (in a child, which ``stop``
+    stops); UpError if compiling failed."""
+    from airswarm import warmup
+
+    if warmup.is_warm():
+        return
+    proc = subprocess.Popen([sys.executable, "-m", "airswarm.warmup"],
+                            env=dict(os.environ, **{PARENT_PID_ENV: str(os.getpid())}))  # fmt: skip
+    while proc.poll() is None:
+        if stop.wait(0.2):
+            stop_processes([proc])
+            return
+    if proc.returncode != 0:
+        raise UpError(f"compiling the kernels failed ({_describe_exit(proc.returncode)})")
+
+
 class _Fleet:
     def __init__(self, args) -> None:
         self.args = args
@@ -195,10 +218,9 @@ class _Fleet:
             state_dir.mkdir(parents=True, exist_ok=True)
         except OSError as e:
             raise UpError(f"the state directory {state_dir} cannot be made: {e.strerror}") from None
-        signal.signal(signal.SIGINT, lambda *_: self.stop.set())
-        signal.signal(signal.SIGTERM, lambda *_: self.stop.set())
+        stop_on_signals(self.stop)
         try:
-            self._warm_up()
+            warm_up(self.stop)
             if self.stop.is_set():
                 return 0
             world_port = args.world_port or free_tcp_port()
@@ -278,20 +300,6 @@ class _Fleet:
                             f"is another fleet running? Stop it, or choose other ports "
                             f"(--api-base-port, --tcp-base-port)"
                         ) from None
-
-    def _warm_up(self) -> None:
-        from airswarm import warmup
-
-        if warmup.is_warm():
-            return
-        proc = subprocess.Popen([sys.executable, "-m", "airswarm.warmup"],
-                                env=dict(os.environ, **{PARENT_PID_ENV: str(os.getpid())}))  # fmt: skip
-        while proc.poll() is None:
-            if self.stop.wait(0.2):
-                stop_processes([proc])
-                return
-        if proc.returncode != 0:
-            raise UpError(f"compiling the kernels failed ({_describe_exit(proc.returncode)})")
 
     def _autopilot_cmd(self, k: int, world_endpoint: str, proto: str, state_dir: Path) -> list[str]:
         a = self.args

@@ -211,9 +211,8 @@ ULOG_ON_CHANGE = frozenset(("vehicle_status", "mission_result"))
 
 MAVLINK2_MAGIC = 0xFD
 MAVLINK_IFLAG_SIGNED = 0x01
-SEQ_INDEX = (
-    4  # a MAVLink 2 frame: magic, length, incompat and compat flags, seq, sysid, compid, ...
-)
+# a MAVLink 2 frame: magic, length, incompat and compat flags, seq, sysid, compid, ...
+SEQ_INDEX = 4
 
 
 def _reframable(frame: bytes) -> bool:
