@@ -52,6 +52,7 @@ from __future__ import annotations
 import collections
 import contextlib
 import errno
+import functools
 import hashlib
 import math
 import socket
@@ -113,6 +114,12 @@ API_BASE_PORT = 14540
 GCS_PORT = 14550
 HEARTBEAT_WALL_S = 1.0  # the longest wall time between two heartbeats, whatever the sim does
 MAX_DATAGRAM = 65535
+# Frames for one address leave together, whole frames to a datagram of at most DATAGRAM_BYTES, when
+# the endpoint's call that made them returns (``UdpLink.flush``): a frame's streams, or a poll's
+# replies, in one send instead of one each, as ArduPilot's UDP ports send several whole MAVLink
+# packets to a datagram. MAVSDK, QGroundControl, MAVProxy and pymavlink parse every packet of a
+# datagram; a datagram under 1472 bytes fits a 1500-byte Ethernet MTU unfragmented.
+DATAGRAM_BYTES = 1400
 # A link's share of each poll: messages are read in batches of RECEIVE_BATCH until the link's
 # LINK_BUDGET_S of CPU time is spent. Handling one message costs about 0.3-1 ms of Python here, so
 # a flood of 10,000 a second cannot all be answered: what is over the budget waits in the socket and
@@ -241,6 +248,19 @@ def bind_address(host: str) -> str:
         return probe.getsockname()[0]
 
 
+def _flushes(method):
+    """An endpoint call that sends what it queued before it returns (``UdpLink.flush``)."""
+
+    @functools.wraps(method)
+    def call(self, *args, **kwargs):
+        try:
+            return method(self, *args, **kwargs)
+        finally:
+            self.flush()
+
+    return call
+
+
 class UdpLink:
     """One UDP conversation with a ground port: a socket of ours, sending to ``remote``.
 
@@ -271,6 +291,7 @@ class UdpLink:
         self.mav = mavlink.MAVLink(None, srcSystem=sysid, srcComponent=AUTOPILOT_COMPONENT)
         self.mav.robust_parsing = True
         self.outbox: dict[tuple | None, collections.deque] = {}  # paced replies, by requester
+        self.queued: dict[tuple[str, int], list[bytes]] = {}  # frames not sent yet, by address
 
     def send(
         self, msg, to: tuple[str, int] | None = None, packed: bytes | None = None
@@ -283,9 +304,23 @@ class UdpLink:
         raw = self.frame(msg, packed)
         if self.log is not None:
             self.log(raw)
-        with contextlib.suppress(OSError):  # nobody listening yet is not an error on a UDP link
-            self.sock.sendto(raw, to or self.remote)
+        queue = self.queued.setdefault(to or self.remote, [])
+        if queue and sum(map(len, queue)) + len(raw) > DATAGRAM_BYTES:
+            self._send_datagram(to or self.remote, queue)
+        queue.append(raw)
         return raw
+
+    def flush(self) -> None:
+        """Send every queued frame: one datagram per address (more if they exceed DATAGRAM_BYTES)."""
+        queued, self.queued = self.queued, {}
+        for to, queue in queued.items():
+            if queue:
+                self._send_datagram(to, queue)
+
+    def _send_datagram(self, to: tuple[str, int], queue: list[bytes]) -> None:
+        with contextlib.suppress(OSError):  # nobody listening yet is not an error on a UDP link
+            self.sock.sendto(b"".join(queue), to)
+        queue.clear()
 
     def frame(self, msg, packed: bytes | None = None) -> bytes:
         """``msg`` as this link's next MAVLink frame. Its sequence number goes up by one a frame,
@@ -350,6 +385,7 @@ class TcpClientLink(UdpLink):
         self.mav = mavlink.MAVLink(None, srcSystem=sysid, srcComponent=AUTOPILOT_COMPONENT)
         self.mav.robust_parsing = True
         self.outbox = {}
+        self.queued = {}
         self.closed = False
 
     def send(
@@ -358,13 +394,20 @@ class TcpClientLink(UdpLink):
         if self.closed or (self.muted and not _gets_through(msg)):
             return None
         raw = self.frame(msg, packed)
+        self.queued.setdefault(self.remote, []).append(raw)
+        return raw
+
+    def flush(self) -> None:
+        """The queued frames in one write (a stream has no datagrams to fit)."""
+        queued, self.queued = self.queued.get(self.remote), {}
+        if not queued or self.closed:
+            return
         try:
-            self.sock.sendall(raw)
+            self.sock.sendall(b"".join(queued))
         except (BlockingIOError, InterruptedError):
             pass  # a client that does not read loses telemetry, not the airship's loop
         except OSError:
             self.closed = True
-        return raw
 
     def receive(self, stats: EndpointStats, budget: int) -> list[tuple]:
         out = []
@@ -507,6 +550,11 @@ class MavlinkEndpoint:
                 hint = f": is another autopilot for airship {self.sysid} running?"
             raise EndpointError(f"{what} cannot be had: {_reason(e)}{hint}") from e
 
+    def flush(self) -> None:
+        """Every link's queued frames out (the public calls do it as they return)."""
+        for link in self.links:
+            link.flush()
+
     def close(self) -> None:
         if self.tcp is not None:
             self.tcp.close()
@@ -546,6 +594,7 @@ class MavlinkEndpoint:
         """Paced replies are on their way (a parameter list, a log download): poll again soon."""
         return any(link.outbox for link in self.links) or self.logs.busy()
 
+    @_flushes
     def poll(self, now_s: float, autopilot: Autopilot, p_ned_m) -> None:
         """Read pending messages (for ``LINK_BUDGET_S`` a link at most), answer them, and apply
         what they ask of the autopilot; then the paced replies, the offboard watchdogs and the
@@ -668,6 +717,7 @@ class MavlinkEndpoint:
         t_s = self._last_m.t_s if self._last_m is not None else 0.0
         return Outcome((mavlink.MAVLink_timesync_message(round(t_s * 1e9), msg.ts1),))
 
+    @_flushes
     def tick(self, now_s: float) -> None:
         """Timers of the mission protocol (an upload's retries), on the wall clock (``now_s``,
         the sim time, is not used), answered on every link."""
@@ -710,6 +760,7 @@ class MavlinkEndpoint:
                 if self.ulog is not None:  # the change in the log, as PX4 logs one
                     self._log_param_changes()
 
+    @_flushes
     def set_failures(self, failures: Failures) -> None:
         """Put ``failures`` in force and say so on every link (before a mute, after an unmute)."""
         if failures == self.failures:
@@ -724,6 +775,7 @@ class MavlinkEndpoint:
             self._send(link, text)
             link.muted = failures.mavlink_off
 
+    @_flushes
     def set_world_lost(self, lost: bool, quiet_s: float = 0.0) -> None:
         """The world's sensor frames stopped (or came back): heartbeat CRITICAL and SYS_STATUS's
         sensors unhealthy while they are missing, and a STATUSTEXT each way."""
@@ -756,6 +808,7 @@ class MavlinkEndpoint:
         else:
             self._send_all(Outcome((text,)))
 
+    @_flushes
     def send_telemetry(self, m: Measurement, autopilot: Autopilot) -> None:
         """Every stream due at the measurement's sim time, and any one-off requested messages;
         and the frame's ULog records when a log folder is given."""
@@ -831,6 +884,7 @@ class MavlinkEndpoint:
                    for n in self.params.names]  # fmt: skip
         return ftp.pack_params(entries, with_defaults, start, count)
 
+    @_flushes
     def heartbeat_if_quiet(self, autopilot: Autopilot) -> None:
         """A heartbeat now if none went out for `HEARTBEAT_WALL_S` of wall time (and there has
         been a measurement to describe the airship with)."""
@@ -934,6 +988,7 @@ class MavlinkEndpoint:
         self._ulog_next_s[topic] = t_s + ULOG_INTERVALS_S[topic] - 1e-9
         self._ulog_last[topic] = value
 
+    @_flushes
     def send_event(self, severity: int, text: str, kind: str = "", seq: int = -1) -> None:
         """An autopilot event as STATUSTEXT (and MISSION_ITEM_REACHED for a reached item), and
         as a logged string of the ULog at its severity."""

@@ -7,13 +7,14 @@ from __future__ import annotations
 import collections
 import itertools
 import math
+import socket
 import time
 from dataclasses import replace
 
 import pytest
 
 from autopilot.core import Autopilot, FlightMode, Measurement, TargetSetpoint
-from autopilot.mavlink.endpoint import MavlinkEndpoint
+from autopilot.mavlink.endpoint import DATAGRAM_BYTES, MavlinkEndpoint
 from autopilot.mavlink.messages import mavlink
 from autopilot.trim import load_trim_table
 from sim_bridge.noamay import noamay_params
@@ -315,6 +316,39 @@ def test_each_link_numbers_its_frames_one_by_one_and_every_frame_checks_out():
         endpoint.close()
         api.close()
         gcs.close()
+
+
+def test_a_frames_streams_leave_in_one_datagram_of_whole_frames():
+    """A frame's streams go out together, several whole MAVLink frames to a datagram of at most
+    DATAGRAM_BYTES (as ArduPilot's UDP ports send them): each datagram, parsed alone by pymavlink's
+    strict parser, gives whole frames and leaves no byte over, so no frame is split across two."""
+    ground = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    ground.bind(("127.0.0.1", 0))
+    ground.settimeout(2.0)
+    endpoint = MavlinkEndpoint(1, api_port=ground.getsockname()[1], gcs_port=None, clock=FakeClock())
+    autopilot = Autopilot(P, load_trim_table(P))
+    try:
+        per_datagram = []
+        for k in range(20):
+            endpoint.send_telemetry(replace(AT_REST, t_s=k / 10), autopilot)
+            ground.setblocking(False)
+            while True:
+                try:
+                    data = ground.recv(65535)
+                except BlockingIOError:
+                    break
+                assert len(data) <= DATAGRAM_BYTES
+                parser = M.MAVLink(None)  # a fresh parser: nothing carried over between datagrams
+                parser.robust_parsing = False
+                msgs = parser.parse_buffer(data) or []
+                assert sum(len(m.get_msgbuf()) for m in msgs) == len(data)
+                per_datagram.append(len(msgs))
+        assert sum(per_datagram) > 20 * 5  # the API link's streams, every one heard
+        assert len(per_datagram) <= 2 * 20  # not one datagram a message
+        assert max(per_datagram) >= 5
+    finally:
+        endpoint.close()
+        ground.close()
 
 
 def test_the_gcs_link_streams_px4s_normal_rates_and_an_interval_set_on_one_link_stays_there():
