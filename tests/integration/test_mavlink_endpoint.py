@@ -325,7 +325,9 @@ def test_a_frames_streams_leave_in_one_datagram_of_whole_frames():
     ground = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     ground.bind(("127.0.0.1", 0))
     ground.settimeout(2.0)
-    endpoint = MavlinkEndpoint(1, api_port=ground.getsockname()[1], gcs_port=None, clock=FakeClock())
+    endpoint = MavlinkEndpoint(
+        1, api_port=ground.getsockname()[1], gcs_port=None, clock=FakeClock()
+    )
     autopilot = Autopilot(P, load_trim_table(P))
     try:
         per_datagram = []
