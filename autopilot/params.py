@@ -210,6 +210,16 @@ SWARM_DEFS = [
         "above two periods)",
     ),
     Field(
+        "SWM_NEAR",
+        float,
+        200.0,
+        0.0,
+        20_000.0,
+        "m",
+        "members farther than this are heard once a second, the formation leader always at the "
+        "full rate (0: every state of every member)",
+    ),
+    Field(
         "SWM_RANGE",
         float,
         20_000.0,

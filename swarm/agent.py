@@ -159,6 +159,7 @@ class AgentConfig:
     republish_s: float = 1.0  # the mission is published again this often (late joiners get it)
     range_m: float = RANGE_DEFAULT_M  # SWM_RANGE: a message placing anything farther is refused
     state_period_s: float = 0.1  # 1 / SWM_STATE_HZ: a member publishes its state this often
+    near_m: float = 0.0  # SWM_NEAR: farther members are heard once a second (0: all at full rate)
     boids: BoidsParams = BOIDS_PARAMS  # BOID_*: the Boids law's weights and limits
     rpso: RpsoParams = RPSO_PARAMS  # RPSO_*: the RPSO law's coefficients
 
@@ -171,7 +172,8 @@ class AgentConfig:
     def from_params(cls, controller: SwarmController, params) -> AgentConfig:
         return cls(controller, int(params["SWM_SHAPE"]), params["SWM_SPACING"],
                    params["SWM_ALT_STEP"], params["SWM_STALE"], range_m=params["SWM_RANGE"],
-                   state_period_s=1.0 / params["SWM_STATE_HZ"], boids=params.boids_params(),
+                   state_period_s=1.0 / params["SWM_STATE_HZ"], near_m=params["SWM_NEAR"],
+                   boids=params.boids_params(),
                    rpso=params.rpso_params())  # fmt: skip
 
 

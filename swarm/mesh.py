@@ -57,6 +57,9 @@ MAX_HELD = 4096  # messages held for later frames, at most (beyond: dropped and 
 MAX_QUEUED_STATES = 4096  # states waiting in a live port's ring channel (4 s of a 100-ship fleet)
 MAX_QUEUED_MISSIONS = 256  # missions (one a second from each leader; at most 77 kB each) likewise
 LOCKSTEP_WAIT_S = 2.0  # wall seconds a lockstep step waits for the previous frame's states
+FAR_PERIOD_S = 1.0  # sim seconds between two states a member farther than SWM_NEAR hears
+NEAR_LEAVE = 1.25  # a near member is far again only beyond this many times SWM_NEAR (no flapping)
+MAX_QUEUED_NEAR = 64  # states waiting from one near member (6 s at 10 Hz)
 
 
 @dataclass
@@ -144,7 +147,11 @@ class ZenohPort:
         self._started = False
         self._state_ring = None  # the ring channels live states and missions wait in (None:
         self._mission_ring = None  # they come by callback, in lockstep)
+        self._near: frozenset[int] | None = None  # whose state key is heard (None: every one's)
+        self._near_rings: dict[int | None, object] = {}  # by member (None: the wildcard)
+        self._session = session
         self._state_pub = session.declare_publisher(wire.state_key(world_id, sysid))
+        self._far_pub = session.declare_publisher(wire.far_key(world_id, sysid))
         self._mission_pub = session.declare_publisher(wire.mission_key(world_id))
         self._liveliness = session.liveliness()
         self._token = self._liveliness.declare_token(wire.alive_key(world_id, sysid))
@@ -156,16 +163,20 @@ class ZenohPort:
             self._subs += [
                 session.declare_subscriber(wire.mission_key(world_id), self._on_mission),
                 session.declare_subscriber(wire.state_key(world_id), self._on_state),
+                session.declare_subscriber(wire.far_key(world_id), self._on_state),
             ]
         else:
             import zenoh
 
-            ring = zenoh.handlers.RingChannel
+            self._ring = zenoh.handlers.RingChannel
             self._mission_ring = session.declare_subscriber(
-                wire.mission_key(world_id), ring(MAX_QUEUED_MISSIONS)
+                wire.mission_key(world_id), self._ring(MAX_QUEUED_MISSIONS)
             )
             self._state_ring = session.declare_subscriber(
-                wire.state_key(world_id), ring(MAX_QUEUED_STATES)
+                wire.far_key(world_id), self._ring(MAX_QUEUED_STATES)
+            )
+            self._near_rings[None] = session.declare_subscriber(
+                wire.state_key(world_id), self._ring(MAX_QUEUED_STATES)
             )
             self._subs += [self._mission_ring, self._state_ring]
             self._ring_gone = zenoh.ZError  # what a ring raises once its session is closed
@@ -194,9 +205,22 @@ class ZenohPort:
             self._put("alive" if sample.kind == zenoh.SampleKind.PUT else "lost", sysid)
 
     def _on_state(self, sample) -> None:
+        """A state by callback (lockstep): every state counts for the wait, but one from the
+        state key of a member not near is not handed over, as a live port not in lockstep never
+        hears it (`set_near`), so that a lockstep swarm hears what the batch host's does."""
         item = self._state_of(sample)
-        if item is not None:
-            self._put(*item)
+        if item is None:
+            return
+        kind, state = item
+        with self._cond:
+            near = self._near
+        if (kind == "state" and near is not None and state.sysid not in near
+                and not wire.is_far_key(str(sample.key_expr))):  # fmt: skip
+            with self._cond:
+                self._latest_state_s[state.sysid] = state.t_s
+                self._cond.notify_all()
+            return
+        self._put(kind, state)
 
     def _state_of(self, sample) -> tuple[str, object] | None:
         """("state", the state), ("bad", why), or None for this airship's own (any thread)."""
@@ -274,11 +298,41 @@ class ZenohPort:
             return []
         try:
             states = _drain(self._state_ring, self._state_of, MAX_QUEUED_STATES)
+            for ring in self._near_rings.values():
+                states += _drain(ring, self._state_of, MAX_QUEUED_STATES)
             missions = _drain(self._mission_ring, self._mission_of, MAX_QUEUED_MISSIONS)
         except self._ring_gone:  # the session was closed: no more news, as with callbacks
             self._state_ring = self._mission_ring = None
+            self._near_rings = {}
             return []
         return missions + states
+
+    def set_near(self, near: frozenset[int] | None) -> None:
+        """Hear the state key of the members in ``near`` only (None: every member's); every
+        member's far key is heard always. Not in lockstep, the subscriptions change, so the
+        router (or the peer) sends this airship nothing else; the new ones are declared before the
+        old ones go, so a member staying near is never unheard."""
+        if near == self._near:
+            return
+        with self._cond:
+            self._near = near
+        if self._state_ring is None:
+            return  # lockstep (the callbacks filter), or the session is closed
+        wanted = {None} if near is None else set(near)
+        try:
+            for k in sorted(wanted - self._near_rings.keys(), key=lambda k: k or 0):
+                key = wire.state_key(self.world_id, "*" if k is None else k)
+                size = MAX_QUEUED_STATES if k is None else MAX_QUEUED_NEAR
+                self._near_rings[k] = self._session.declare_subscriber(key, self._ring(size))
+            for k in list(self._near_rings.keys() - wanted):
+                gone = self._near_rings.pop(k)
+                for item in _drain(gone, self._state_of, MAX_QUEUED_STATES):  # what came meanwhile
+                    with self._cond:
+                        self._held.add(self.stats, *item)
+                gone.undeclare()
+        except self._ring_gone:  # the session was closed
+            self._state_ring = self._mission_ring = None
+            self._near_rings = {}
 
     def _lockstep_wait(self, previous_s: float | None) -> None:
         def ready() -> bool:
@@ -293,11 +347,13 @@ class ZenohPort:
             self.stats.lockstep_waits += 1
         self._started = True
 
-    def publish(self, t_s: float, state: MemberState | None, mission: SwarmMission | None) -> None:
+    def publish(self, t_s: float, state: MemberState | None, mission: SwarmMission | None,
+                far: bool = False) -> None:  # fmt: skip
+        """``far``: the state goes on the far key (every member hears it), else the state key."""
         if mission is not None:  # before the state: a receiver that has the state has the mission
             self._mission_pub.put(wire.encode_mission(mission, t_s))
         if state is not None:  # None: not this frame (SWM_STATE_HZ)
-            self._state_pub.put(wire.encode_state(state))
+            (self._far_pub if far else self._state_pub).put(wire.encode_state(state))
 
     def set_token(self, on: bool) -> None:
         if on and self._token is None:
@@ -336,7 +392,11 @@ class LocalMesh:
     def end_frame(self) -> None:
         for sender, kind, value in self._sent:
             for k, port in self._ports.items():
-                if k != sender:
+                if k == sender:
+                    continue
+                if kind == "far":  # every member hears the far key
+                    port.inbox.append(("state", value))
+                elif kind != "state" or port.near is None or sender in port.near:
                     port.inbox.append((kind, value))
         self._sent.clear()
 
@@ -347,9 +407,13 @@ class _LocalPort:
         self.sysid = sysid
         self.stats = MeshStats()
         self.inbox: list[tuple[str, object]] = []
+        self.near: frozenset[int] | None = None  # whose state key is heard (None: every one's)
 
     def mesh_alive(self) -> set[int]:
         return self.mesh.alive - {self.sysid}
+
+    def set_near(self, near: frozenset[int] | None) -> None:
+        self.near = near
 
     def pending(self) -> int:
         return len(self.inbox)
@@ -358,11 +422,12 @@ class _LocalPort:
         out, self.inbox = self.inbox, []
         return out
 
-    def publish(self, t_s: float, state: MemberState | None, mission: SwarmMission | None) -> None:
+    def publish(self, t_s: float, state: MemberState | None, mission: SwarmMission | None,
+                far: bool = False) -> None:  # fmt: skip
         if mission is not None:
             self.mesh._send(self.sysid, "mission", (t_s, mission))
         if state is not None:
-            self.mesh._send(self.sysid, "state", state)
+            self.mesh._send(self.sysid, "far" if far else "state", state)
 
     def set_token(self, on: bool) -> None:
         if on == (self.sysid in self.mesh.alive):
@@ -387,6 +452,10 @@ class SwarmNode:
         self._previous_s: float | None = None
         self._now_s = -math.inf  # the sim time of the last step
         self._state_slot: int | None = None  # the state period the last state was published in
+        self._far_slot: int | None = None  # the FAR_PERIOD_S the last far state was published in
+        self._near_slot: int | None = None  # the FAR_PERIOD_S the near set was last chosen in
+        self._near: frozenset[int] | None = None  # the members heard at the full rate (None: all)
+        self._leader = 0  # the formation leader of the last step (always near)
         self._log = None
         self._log_flushed_s = -math.inf
         if log_path is not None:
@@ -460,9 +529,14 @@ class SwarmNode:
         self._previous_s = now
         if not self._radio_on:
             self._radio_lease(now)
+        if self.agent.config.near_m > 0.0:
+            self._choose_near(m.p_ned_m, now)
         out = self.agent.step(autopilot, m, now, dt_s)
+        self._leader = out.leader_sysid
         if self._radio_on:
-            self.port.publish(now, out.state if self._state_due(now) else None, out.mission)
+            due = self._state_due(now)
+            far = due and self._far_due(now)
+            self.port.publish(now, out.state if due else None, out.mission, far)
         if self._log is not None:
             p = m.p_ned_m
             row = (f"{m.t_s:.2f},{self.agent.sysid},{out.role.value},{out.leader_sysid},"
@@ -482,6 +556,42 @@ class SwarmNode:
             return False
         self._state_slot = slot
         return True
+
+    def _far_due(self, now_s: float) -> bool:
+        """Whether the state published now goes on the far key: the first of every FAR_PERIOD_S."""
+        slot = math.floor((now_s + SAME_FRAME_S) / FAR_PERIOD_S)
+        if slot == self._far_slot:
+            return False
+        self._far_slot = slot
+        return True
+
+    def _choose_near(self, p_ned_m, now_s: float) -> None:
+        """Once every FAR_PERIOD_S: the members heard at the full rate, those within SWM_NEAR of
+        this airship (staying near to NEAR_LEAVE times it), the formation leader, and every live
+        member whose position is not known; the others are heard on their far key alone, once a
+        second. With every live member near, the port hears every state key (None)."""
+        slot = math.floor((now_s + SAME_FRAME_S) / FAR_PERIOD_S)
+        if slot == self._near_slot:
+            return
+        self._near_slot = slot
+        agent = self.agent
+        near_m = agent.config.near_m
+        known = {s.sysid: s for s in agent.others(now_s)}
+        chosen = set()
+        for sysid in agent.members:
+            s = known.get(sysid)
+            if s is None or sysid == self._leader:
+                chosen.add(sysid)
+                continue
+            reach = near_m * (NEAR_LEAVE if self._near is None or sysid in self._near else 1.0)
+            q = s.p_ned_m
+            d2 = (q[0] - p_ned_m[0]) ** 2 + (q[1] - p_ned_m[1]) ** 2 + (q[2] - p_ned_m[2]) ** 2
+            if d2 <= reach * reach:
+                chosen.add(sysid)
+        near = None if chosen >= agent.members else frozenset(chosen)
+        if near != self._near:
+            self._near = near
+            self.port.set_near(near)
 
     def target_setpoint(self) -> TargetSetpoint | None:
         """The target as the mesh last reported it (None: none within SWM_STALE), for FOLLOW_TARGET."""

@@ -4,6 +4,9 @@ Keys, under a world id (``default`` unless told), documented in docs/swarm.md:
 
 * ``airswarm/{world}/swarm/state/{sysid}``: a member's `MemberState`, every control frame (10 Hz
   of sim time), 100 bytes;
+* ``airswarm/{world}/swarm/far/{sysid}``: the same, the first state of every second of sim time
+  (it goes here instead of on the state key): what a member farther than ``SWM_NEAR`` hears of it
+  (swarm/mesh.py);
 * ``airswarm/{world}/swarm/mission``: the swarm mission (`SwarmMission`) stamped with the sim time
   it was sent at, when it changes and once a second after that, so a member that joins late or
   comes back gets it;
@@ -53,6 +56,15 @@ class WireError(ValueError):
 
 def state_key(world_id: str, sysid: int | str = "*") -> str:
     return f"airswarm/{world_id}/swarm/state/{sysid}"
+
+
+def far_key(world_id: str, sysid: int | str = "*") -> str:
+    return f"airswarm/{world_id}/swarm/far/{sysid}"
+
+
+def is_far_key(key: str) -> bool:
+    """Whether ``key`` is a member's far key (else its state key)."""
+    return key.rpartition("/")[0].endswith("/swarm/far")
 
 
 def mission_key(world_id: str) -> str:

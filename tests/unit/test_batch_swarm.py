@@ -200,6 +200,38 @@ def test_a_fault_the_airship_cannot_have_is_refused_when_the_file_loads(tmp_path
         _scenario(tmp_path, "formation", 3, model=model, extra=f"\n[[fault]]\n{fault}\n")
 
 
+@pytest.mark.parametrize("near_m", [0.0, 20.0])
+def test_members_beyond_swm_near_are_heard_once_a_second_and_the_leader_always(
+    tmp_path, monkeypatch, near_m
+):
+    """SWM_NEAR = 20 m in a V of 30 m: each follower hears its leader at 10 Hz and the other
+    follower (about 52 m away) once a second, and the leader hears its followers once a second
+    (what keeps a hundred airships from each hearing 990 states a second); SWM_NEAR = 0: every
+    state of every member. The formation finishes the route either way."""
+    import collections
+
+    from swarm.agent import SwarmAgent
+
+    heard: collections.Counter = collections.Counter()
+    receive = SwarmAgent.receive_state
+
+    def counting(self, state, now_s):
+        heard[(self.sysid, state.sysid)] += 1
+        return receive(self, state, now_s)
+
+    monkeypatch.setattr(SwarmAgent, "receive_state", counting)
+    extra = f"\n[autopilot]\nSWM_NEAR = {near_m}\n"
+    result = run_scenario(_scenario(tmp_path, "formation", 3, extra=extra), progress=False)
+    assert len(_events(result, "swarm: mission finished")) == 3, result.notes
+    frames = 150.0 * 10
+    print(f"\nSWM_NEAR {near_m:g}: heard {dict(heard)}")
+    full = [(2, 1), (3, 1)] if near_m else list(heard)
+    assert all(heard[pair] >= frames - 2 for pair in full), heard
+    if near_m:
+        for pair in [(1, 2), (1, 3), (2, 3), (3, 2)]:  # once a second, the first second's all
+            assert 150 <= heard[pair] <= 150 + 10, (pair, heard)
+
+
 def test_members_publish_their_state_at_swm_state_hz_and_the_formation_still_flies(
     tmp_path, monkeypatch
 ):
@@ -213,7 +245,7 @@ def test_members_publish_their_state_at_swm_state_hz_and_the_formation_still_fli
     send = LocalMesh._send
 
     def counting(self, sender, kind, value):
-        if kind == "state":
+        if kind in ("state", "far"):  # on the state key, or the first of a second on the far key
             sent[sender] += 1
         return send(self, sender, kind, value)
 
