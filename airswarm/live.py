@@ -193,7 +193,7 @@ def autopilot_main(args: argparse.Namespace) -> int:
         if store[pname] == PARAM_DEFS[pname].default:
             store.set(pname, value)
     autopilot.set_params(store.params)
-    node = None
+    node = swarm = None
     try:
         with contextlib.ExitStack() as sessions:
             session = sessions.enter_context(zenoh.open(build_config(world_link)))
@@ -247,6 +247,9 @@ def autopilot_main(args: argparse.Namespace) -> int:
             f = node.stats
             frames = (f"frames stepped {f.frames} (stale {f.stale}, held {f.held}, answered again "
                       f"{f.duplicates}, streams begun {f.resets}); ")  # fmt: skip
+        if swarm is not None:  # what the swarm heard, and of how many at the full rate (SWM_NEAR)
+            near = "every member" if swarm.near is None else f"{len(swarm.near)} members"
+            frames += f"swarm states heard {swarm.stats.states} ({near} at the full rate); "
         print(f"{name}: stopped; {frames}MAVLink received {st.received}, sent {st.sent}, malformed "
               f"bytes {st.malformed_bytes}, not for us {st.not_for_us}, handler faults "
               f"{endpoint.faults.total}, list requests coalesced {st.coalesced}", file=sys.stderr,

@@ -163,7 +163,6 @@ class ZenohPort:
             self._subs += [
                 session.declare_subscriber(wire.mission_key(world_id), self._on_mission),
                 session.declare_subscriber(wire.state_key(world_id), self._on_state),
-                session.declare_subscriber(wire.far_key(world_id), self._on_state),
             ]
         else:
             import zenoh
@@ -205,22 +204,9 @@ class ZenohPort:
             self._put("alive" if sample.kind == zenoh.SampleKind.PUT else "lost", sysid)
 
     def _on_state(self, sample) -> None:
-        """A state by callback (lockstep): every state counts for the wait, but one from the
-        state key of a member not near is not handed over, as a live port not in lockstep never
-        hears it (`set_near`), so that a lockstep swarm hears what the batch host's does."""
         item = self._state_of(sample)
-        if item is None:
-            return
-        kind, state = item
-        with self._cond:
-            near = self._near
-        if (kind == "state" and near is not None and state.sysid not in near
-                and not wire.is_far_key(str(sample.key_expr))):  # fmt: skip
-            with self._cond:
-                self._latest_state_s[state.sysid] = state.t_s
-                self._cond.notify_all()
-            return
-        self._put(kind, state)
+        if item is not None:
+            self._put(*item)
 
     def _state_of(self, sample) -> tuple[str, object] | None:
         """("state", the state), ("bad", why), or None for this airship's own (any thread)."""
@@ -312,12 +298,11 @@ class ZenohPort:
         member's far key is heard always. Not in lockstep, the subscriptions change, so the
         router (or the peer) sends this airship nothing else; the new ones are declared before the
         old ones go, so a member staying near is never unheard."""
-        if near == self._near:
-            return
-        with self._cond:
-            self._near = near
+        if near == self._near or self.lockstep_members:
+            return  # a lockstep swarm hears every state of every member (see publish)
+        self._near = near
         if self._state_ring is None:
-            return  # lockstep (the callbacks filter), or the session is closed
+            return  # the session is closed
         wanted = {None} if near is None else set(near)
         try:
             for k in sorted(wanted - self._near_rings.keys(), key=lambda k: k or 0):
@@ -349,10 +334,14 @@ class ZenohPort:
 
     def publish(self, t_s: float, state: MemberState | None, mission: SwarmMission | None,
                 far: bool = False) -> None:  # fmt: skip
-        """``far``: the state goes on the far key (every member hears it), else the state key."""
+        """``far``: the state goes on the far key (every member hears it), else the state key.
+        A lockstep swarm sends every state on the state key and hears every one (its step waits
+        for each member's state of the frame before, and Zenoh keeps the order of one key's
+        samples, not of two keys'): it does not apply SWM_NEAR."""
         if mission is not None:  # before the state: a receiver that has the state has the mission
             self._mission_pub.put(wire.encode_mission(mission, t_s))
         if state is not None:  # None: not this frame (SWM_STATE_HZ)
+            far = far and not self.lockstep_members
             (self._far_pub if far else self._state_pub).put(wire.encode_state(state))
 
     def set_token(self, on: bool) -> None:
@@ -556,6 +545,11 @@ class SwarmNode:
             return False
         self._state_slot = slot
         return True
+
+    @property
+    def near(self) -> frozenset[int] | None:
+        """The members heard at the full rate (None: every member)."""
+        return self._near
 
     def _far_due(self, now_s: float) -> bool:
         """Whether the state published now goes on the far key: the first of every FAR_PERIOD_S."""

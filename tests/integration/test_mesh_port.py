@@ -226,28 +226,23 @@ def test_own_states_are_not_heard(sessions, lockstep):
     assert port.stats.malformed == 0
 
 
-@pytest.mark.parametrize("lockstep", [False, True])
-def test_a_member_not_near_is_heard_on_its_far_key_alone(sessions, lockstep):
+def test_a_member_not_near_is_heard_on_its_far_key_alone(sessions):
     """`set_near`: the state key of a member not near is not heard, its far key (the first state
-    of every second) is. Not in lockstep the port's session stops subscribing to it, so the
-    sender's publisher has nobody to send to (Zenoh's matching status) and the port's process
-    is sent nothing of it; in lockstep every state still arrives (the wait counts each) and the
-    port hands over what it would have heard had it not been in lockstep."""
+    of every second) is. The port's session stops subscribing to it, so the sender's publisher
+    has nobody to send to (Zenoh's matching status) and the port's process is sent nothing of
+    it. (A lockstep port hears every state: `ZenohPort.publish`.)"""
     rx, tx = sessions
-    port = ZenohPort(rx, ME, WORLD, lockstep_members=[ME, 1, 2] if lockstep else None)
+    port = ZenohPort(rx, ME, WORLD)
     port.set_near(frozenset({2}))
     _link_up(rx, tx)
     pubs = {(k, far): tx.declare_publisher((wire.far_key if far else wire.state_key)(WORLD, k),
                                            congestion_control=BLOCK)
             for k in (1, 2) for far in (False, True)}  # fmt: skip
-    if not lockstep:
-        deadline = time.monotonic() + 10.0
-        while pubs[(1, False)].matching_status.matching:
-            assert time.monotonic() < deadline, "airship 1's state key is still subscribed"
-            time.sleep(0.01)
-        assert (
-            pubs[(2, False)].matching_status.matching and pubs[(1, True)].matching_status.matching
-        )
+    deadline = time.monotonic() + 10.0
+    while pubs[(1, False)].matching_status.matching:
+        assert time.monotonic() < deadline, "airship 1's state key is still subscribed"
+        time.sleep(0.01)
+    assert pubs[(2, False)].matching_status.matching and pubs[(1, True)].matching_status.matching
     for k in (1, 2):
         for i in range(10):  # one second at 10 Hz: the first on the far key
             pubs[(k, i == 0)].put(wire.encode_state(_state(k, 1.0 + i / 10)))
