@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import math
+import tomllib
 from pathlib import Path
 
 import pytest
 
+from airswarm.params_file import load_params_file
 from airswarm.scenario import ScenarioError, load_scenario
 from autopilot.mavlink.geo import Home
 from sim_bridge.world import AirshipModel
@@ -36,12 +38,25 @@ def _write(tmp_path, text):
     return path
 
 
+# scenarios/tuned/ holds parameter files (docs/tuning.md), not scenarios.
+TUNED = ROOT / "scenarios" / "tuned"
+
+
 @pytest.mark.parametrize(
-    "path", sorted((ROOT / "scenarios").glob("**/*.toml")), ids=lambda p: p.name
+    "path",
+    sorted(p for p in (ROOT / "scenarios").glob("**/*.toml") if TUNED not in p.parents),
+    ids=lambda p: p.name,
 )
 def test_every_shipped_scenario_loads(path):
     s = load_scenario(path)
     assert s.airships and s.duration_s > 0
+
+
+@pytest.mark.parametrize("path", sorted(TUNED.glob("*.toml")), ids=lambda p: p.name)
+def test_every_shipped_parameter_file_loads_and_names_the_scenario_it_was_tuned_on(path):
+    assert load_params_file(path)
+    for scenario in tomllib.loads(path.read_text())["tune"]["scenarios"]:
+        assert (ROOT / scenario).is_file()
 
 
 def test_a_good_file_loads_with_units_converted(tmp_path):
