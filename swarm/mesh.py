@@ -58,6 +58,7 @@ MAX_QUEUED_STATES = 4096  # states waiting in a live port's ring channel (4 s of
 MAX_QUEUED_MISSIONS = 256  # missions (one a second from each leader; at most 77 kB each) likewise
 LOCKSTEP_WAIT_S = 2.0  # wall seconds a lockstep step waits for the previous frame's states
 FAR_PERIOD_S = 1.0  # sim seconds between two states a member farther than SWM_NEAR hears
+FAR_IN_STALE = 1.5  # ... at most SWM_STALE / this, so a far member is never taken as silent
 NEAR_LEAVE = 1.25  # a near member is far again only beyond this many times SWM_NEAR (no flapping)
 MAX_QUEUED_NEAR = 64  # states waiting from one near member (6 s at 10 Hz)
 
@@ -551,20 +552,25 @@ class SwarmNode:
         """The members heard at the full rate (None: every member)."""
         return self._near
 
+    def _far_period_s(self) -> float:
+        """How often a far member is heard: FAR_PERIOD_S, or more often when SWM_STALE is short
+        (a member heard less often than SWM_STALE would be taken as lost between two states)."""
+        return min(FAR_PERIOD_S, self.agent.config.stale_after_s / FAR_IN_STALE)
+
     def _far_due(self, now_s: float) -> bool:
-        """Whether the state published now goes on the far key: the first of every FAR_PERIOD_S."""
-        slot = math.floor((now_s + SAME_FRAME_S) / FAR_PERIOD_S)
+        """Whether the state published now goes on the far key: the first of every far period."""
+        slot = math.floor((now_s + SAME_FRAME_S) / self._far_period_s())
         if slot == self._far_slot:
             return False
         self._far_slot = slot
         return True
 
     def _choose_near(self, p_ned_m, now_s: float) -> None:
-        """Once every FAR_PERIOD_S: the members heard at the full rate, those within SWM_NEAR of
+        """Once every far period: the members heard at the full rate, those within SWM_NEAR of
         this airship (staying near to NEAR_LEAVE times it), the formation leader, and every live
         member whose position is not known; the others are heard on their far key alone, once a
         second. With every live member near, the port hears every state key (None)."""
-        slot = math.floor((now_s + SAME_FRAME_S) / FAR_PERIOD_S)
+        slot = math.floor((now_s + SAME_FRAME_S) / self._far_period_s())
         if slot == self._near_slot:
             return
         self._near_slot = slot

@@ -200,14 +200,15 @@ def test_a_fault_the_airship_cannot_have_is_refused_when_the_file_loads(tmp_path
         _scenario(tmp_path, "formation", 3, model=model, extra=f"\n[[fault]]\n{fault}\n")
 
 
-@pytest.mark.parametrize("near_m", [0.0, 20.0])
+@pytest.mark.parametrize(("near_m", "stale_s"), [(0.0, 1.5), (20.0, 1.5), (20.0, 0.6)])
 def test_members_beyond_swm_near_are_heard_once_a_second_and_the_leader_always(
-    tmp_path, monkeypatch, near_m
+    tmp_path, monkeypatch, near_m, stale_s
 ):
     """SWM_NEAR = 20 m in a V of 30 m: each follower hears its leader at 10 Hz and the other
     follower (about 52 m away) once a second, and the leader hears its followers once a second
     (what keeps a hundred airships from each hearing 990 states a second); SWM_NEAR = 0: every
-    state of every member. The formation finishes the route either way."""
+    state of every member. With SWM_STALE = 0.6 s a far member is heard every 0.4 s instead,
+    never silent long enough to be taken as lost. The formation finishes the route every way."""
     import collections
 
     from swarm.agent import SwarmAgent
@@ -220,7 +221,7 @@ def test_members_beyond_swm_near_are_heard_once_a_second_and_the_leader_always(
         return receive(self, state, now_s)
 
     monkeypatch.setattr(SwarmAgent, "receive_state", counting)
-    extra = f"\n[autopilot]\nSWM_NEAR = {near_m}\n"
+    extra = f"\n[autopilot]\nSWM_NEAR = {near_m}\nSWM_STALE = {stale_s}\n"
     result = run_scenario(_scenario(tmp_path, "formation", 3, extra=extra), progress=False)
     assert len(_events(result, "swarm: mission finished")) == 3, result.notes
     frames = 150.0 * 10
@@ -228,8 +229,13 @@ def test_members_beyond_swm_near_are_heard_once_a_second_and_the_leader_always(
     full = [(2, 1), (3, 1)] if near_m else list(heard)
     assert all(heard[pair] >= frames - 2 for pair in full), heard
     if near_m:
-        for pair in [(1, 2), (1, 3), (2, 3), (3, 2)]:  # once a second, the first second's all
-            assert 150 <= heard[pair] <= 150 + 10, (pair, heard)
+        far_period_s = min(1.0, stale_s / 1.5)
+        once = round(150.0 / far_period_s)
+        for pair in [(1, 2), (1, 3), (2, 3), (3, 2)]:  # once a period, the first period's all
+            # (and at the full rate while the pair came within 1.25 SWM_NEAR, on the turns)
+            assert once <= heard[pair] <= 1.3 * once + 10, (pair, heard)
+    lost = _events(result, "lost")
+    assert not lost, lost
 
 
 def test_members_publish_their_state_at_swm_state_hz_and_the_formation_still_flies(
