@@ -146,8 +146,8 @@ class ZenohPort:
         self._latest_state_s: dict[int, float] = {}  # the newest state each member sent
         self._mesh_alive: set[int] = set()  # the tokens the mesh shows
         self._started = False
-        self._state_ring = None  # the ring channels live states and missions wait in (None:
-        self._mission_ring = None  # they come by callback, in lockstep)
+        self._far_ring = None  # the ring channels live states and missions wait in, the far
+        self._mission_ring = None  # keys' and the missions' (None: by callback, in lockstep)
         self._near: frozenset[int] | None = None  # whose state key is heard (None: every one's)
         self._near_rings: dict[int | None, object] = {}  # by member (None: the wildcard)
         self._session = session
@@ -172,13 +172,13 @@ class ZenohPort:
             self._mission_ring = session.declare_subscriber(
                 wire.mission_key(world_id), self._ring(MAX_QUEUED_MISSIONS)
             )
-            self._state_ring = session.declare_subscriber(
+            self._far_ring = session.declare_subscriber(
                 wire.far_key(world_id), self._ring(MAX_QUEUED_STATES)
             )
             self._near_rings[None] = session.declare_subscriber(
                 wire.state_key(world_id), self._ring(MAX_QUEUED_STATES)
             )
-            self._subs += [self._mission_ring, self._state_ring]
+            self._subs += [self._mission_ring, self._far_ring]
             self._ring_gone = zenoh.ZError  # what a ring raises once its session is closed
 
     # --- Zenoh's threads --------------------------------------------------------------------------
@@ -281,15 +281,15 @@ class ZenohPort:
         ahead of it (short of a flood of missions overrunning their ring). Callbacks give no such
         order: each subscriber's run on a thread of its own.
         """
-        if self._state_ring is None:
+        if self._far_ring is None:
             return []
         try:
-            states = _drain(self._state_ring, self._state_of, MAX_QUEUED_STATES)
+            states = _drain(self._far_ring, self._state_of, MAX_QUEUED_STATES)
             for ring in self._near_rings.values():
                 states += _drain(ring, self._state_of, MAX_QUEUED_STATES)
             missions = _drain(self._mission_ring, self._mission_of, MAX_QUEUED_MISSIONS)
         except self._ring_gone:  # the session was closed: no more news, as with callbacks
-            self._state_ring = self._mission_ring = None
+            self._far_ring = self._mission_ring = None
             self._near_rings = {}
             return []
         return missions + states
@@ -302,7 +302,7 @@ class ZenohPort:
         if near == self._near or self.lockstep_members:
             return  # a lockstep swarm hears every state of every member (see publish)
         self._near = near
-        if self._state_ring is None:
+        if self._far_ring is None:
             return  # the session is closed
         wanted = {None} if near is None else set(near)
         try:
@@ -312,12 +312,13 @@ class ZenohPort:
                 self._near_rings[k] = self._session.declare_subscriber(key, self._ring(size))
             for k in list(self._near_rings.keys() - wanted):
                 gone = self._near_rings.pop(k)
-                for item in _drain(gone, self._state_of, MAX_QUEUED_STATES):  # what came meanwhile
-                    with self._cond:
+                came = _drain(gone, self._state_of, MAX_QUEUED_STATES)  # what came meanwhile
+                with self._cond:
+                    for item in came:
                         self._held.add(self.stats, *item)
                 gone.undeclare()
         except self._ring_gone:  # the session was closed
-            self._state_ring = self._mission_ring = None
+            self._far_ring = self._mission_ring = None
             self._near_rings = {}
 
     def _lockstep_wait(self, previous_s: float | None) -> None:
@@ -429,6 +430,22 @@ class _LocalPort:
         self.set_token(False)
 
 
+class _Period:
+    """Sim time cut into periods: `begins` is True at the first frame of each, the frame whose
+    sim time reaches the next multiple of ``period_s``, so members on one clock agree on it."""
+
+    def __init__(self, period_s: float) -> None:
+        self.period_s = period_s
+        self._slot: int | None = None  # the period of the last frame that began one
+
+    def begins(self, now_s: float) -> bool:
+        slot = math.floor((now_s + SAME_FRAME_S) / self.period_s)
+        if slot == self._slot:
+            return False
+        self._slot = slot
+        return True
+
+
 class SwarmNode:
     """One airship's swarm agent on a mesh port; `step` from the control thread, on sim time."""
 
@@ -441,9 +458,13 @@ class SwarmNode:
         self._token_given_up = False
         self._previous_s: float | None = None
         self._now_s = -math.inf  # the sim time of the last step
-        self._state_slot: int | None = None  # the state period the last state was published in
-        self._far_slot: int | None = None  # the FAR_PERIOD_S the last far state was published in
-        self._near_slot: int | None = None  # the FAR_PERIOD_S the near set was last chosen in
+        config = agent.config
+        self._state_every = _Period(config.state_period_s)  # a state out (SWM_STATE_HZ)
+        # a far member is heard once a second, or often enough that SWM_STALE never takes it as
+        # lost between two of its states; the near set is chosen as often
+        far_period_s = min(FAR_PERIOD_S, config.stale_after_s / FAR_IN_STALE)
+        self._far_every = _Period(far_period_s)  # the state on the far key
+        self._near_every = _Period(far_period_s)  # the near set chosen again
         self._near: frozenset[int] | None = None  # the members heard at the full rate (None: all)
         self._leader = 0  # the formation leader of the last step (always near)
         self._log = None
@@ -524,8 +545,8 @@ class SwarmNode:
         out = self.agent.step(autopilot, m, now, dt_s)
         self._leader = out.leader_sysid
         if self._radio_on:
-            due = self._state_due(now)
-            far = due and self._far_due(now)
+            due = self._state_every.begins(now)  # every frame at the default 10 Hz
+            far = due and self._far_every.begins(now)
             self.port.publish(now, out.state if due else None, out.mission, far)
         if self._log is not None:
             p = m.p_ned_m
@@ -537,43 +558,18 @@ class SwarmNode:
                 self._log_flushed_s = now
         return out
 
-    def _state_due(self, now_s: float) -> bool:
-        """Whether this frame publishes the state: once a state period (SWM_STATE_HZ), at the
-        frame whose sim time reaches the next multiple of it, so members on one clock publish at
-        the same frames (every frame at the default 10 Hz)."""
-        slot = math.floor((now_s + SAME_FRAME_S) / self.agent.config.state_period_s)
-        if slot == self._state_slot:
-            return False
-        self._state_slot = slot
-        return True
-
     @property
     def near(self) -> frozenset[int] | None:
         """The members heard at the full rate (None: every member)."""
         return self._near
-
-    def _far_period_s(self) -> float:
-        """How often a far member is heard: FAR_PERIOD_S, or more often when SWM_STALE is short
-        (a member heard less often than SWM_STALE would be taken as lost between two states)."""
-        return min(FAR_PERIOD_S, self.agent.config.stale_after_s / FAR_IN_STALE)
-
-    def _far_due(self, now_s: float) -> bool:
-        """Whether the state published now goes on the far key: the first of every far period."""
-        slot = math.floor((now_s + SAME_FRAME_S) / self._far_period_s())
-        if slot == self._far_slot:
-            return False
-        self._far_slot = slot
-        return True
 
     def _choose_near(self, p_ned_m, now_s: float) -> None:
         """Once every far period: the members heard at the full rate, those within SWM_NEAR of
         this airship (staying near to NEAR_LEAVE times it), the formation leader, and every live
         member whose position is not known; the others are heard on their far key alone, once a
         second. With every live member near, the port hears every state key (None)."""
-        slot = math.floor((now_s + SAME_FRAME_S) / self._far_period_s())
-        if slot == self._near_slot:
+        if not self._near_every.begins(now_s):
             return
-        self._near_slot = slot
         agent = self.agent
         near_m = agent.config.near_m
         known = {s.sysid: s for s in agent.others(now_s)}

@@ -62,11 +62,6 @@ def far_key(world_id: str, sysid: int | str = "*") -> str:
     return f"airswarm/{world_id}/swarm/far/{sysid}"
 
 
-def is_far_key(key: str) -> bool:
-    """Whether ``key`` is a member's far key (else its state key)."""
-    return key.rpartition("/")[0].endswith("/swarm/far")
-
-
 def mission_key(world_id: str) -> str:
     return f"airswarm/{world_id}/swarm/mission"
 
