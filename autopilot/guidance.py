@@ -1137,6 +1137,7 @@ def pursuit_reference(
     hover_gains: HoverGains = DEFAULT_HOVER_GAINS,
     *,
     previous_phase: TargetPhase,
+    nose_wind_below_mps: float = 0.0,
 ) -> tuple[GuidanceReference, TargetPhase]:
     """(reference, phase) of walk-stop-walk with a velocity-matching walk (GDN_TGT_LAW = 1).
 
@@ -1149,6 +1150,15 @@ def pursuit_reference(
       constant airspeed and looping back, which is what makes the paper's leader error of 21 m
       (its hover radius) hard to beat. In calm air its ground speed stays within the walk
       airspeed plus the target's speed; both references are saturated to ``limits``.
+    * ``nose_wind_below_mps``: the VELOCITY mode's nose rule (GDN_VEL_NOSE,
+      `ground_velocity_reference`), which TARGET passes too: the walk is a ground velocity flown as
+      VELOCITY flies one. A target walking downwind at about the wind's speed needs almost no air
+      speed; without the rule the nose followed that little air velocity (the formation target
+      cell's leader pointed north while the target turned east with the west wind), and when the
+      target stopped the airship had to turn into the wind before it could brake. Paper formation
+      target cell, seeds 1-4, without and with: followers 3.12 / 4.69 and 2.36 / 2.67 m, the
+      leader 18.18 / 6.87 and 19.17 / 7.15 m; scenarios/target_reversal_tailwind.toml 20.82 and
+      21.27 m, target_tracking.toml 17.37 m both.
     """
     d_n, d_e = target_ne_m[0] - own_ne_m[0], target_ne_m[1] - own_ne_m[1]
     distance = math.hypot(d_n, d_e)
@@ -1161,4 +1171,8 @@ def pursuit_reference(
     closing = min(k_pos_per_s * (distance - limit_distance_m), walk_airspeed_mps)
     scale = max(closing, 0.0) / distance if distance > _COINCIDENT_M else 0.0
     v_ground = (target_v_ne_mps[0] + scale * d_n, target_v_ne_mps[1] + scale * d_e)
-    return ground_velocity_reference(own_yaw_rad, v_ground, wind_ne_mps, hover_gains, limits), phase
+    ref = ground_velocity_reference(
+        own_yaw_rad, v_ground, wind_ne_mps, hover_gains, limits,
+        nose_wind_below_mps=nose_wind_below_mps,
+    )  # fmt: skip
+    return ref, phase

@@ -891,6 +891,23 @@ def test_pursuit_turns_toward_a_target_abeam():
     assert right.yaw_rate_radps == pytest.approx(-left.yaw_rate_radps)
 
 
+def test_pursuit_walk_faces_the_wind_like_velocity_mode_when_little_air_speed_is_needed():
+    """A target walking downwind at the wind's speed, 30 m off: the walk needs almost no air speed,
+    and with the VELOCITY mode's nose rule (GDN_VEL_NOSE) the nose is asked into the wind's eye,
+    where the airship can brake when the target stops; without it the nose follows the little air
+    velocity wherever it points (here north, off the west wind by 90 deg)."""
+    wind = (0.0, 3.0)  # from the west
+    args = ((0.0, 0.0), 0.0, (0.0, 30.0), wind, wind, 20.0, K_POS, WALK, LIM)
+    into, _ = pursuit_reference(*args, previous_phase=TargetPhase.WALK, nose_wind_below_mps=3.0)
+    plain, _ = pursuit_reference(*args, previous_phase=TargetPhase.WALK)
+    same = ground_velocity_reference(0.0, (0.0, 4.0), wind, limits=LIM, nose_wind_below_mps=3.0)
+    assert into == same  # the walk is the velocity mode's flight of the same ground velocity
+    # the closing part (1 m/s east) is the only air velocity: the nose is asked 1/3 of the way
+    # from the wind's eye (west) toward east, i.e. still west, a left turn from north
+    assert into.yaw_rate_radps < 0.0
+    assert plain.yaw_rate_radps > 0.0  # toward the air velocity, east
+
+
 def test_pursuit_references_stay_within_the_limits():
     """Whatever the geometry, target speed and wind: 0 <= airspeed <= its ceiling, |r| <= its limit
     (a fast target upwind asks for more than the 13 m/s ceiling, and a lower ceiling holds too)."""
