@@ -84,7 +84,7 @@ from autopilot.mission import HOVER_COMMANDS, MissionCommand, MissionItem
 from sim_bridge.kinematic import DEFAULT_PARAMS as KINEMATIC_PARAMS
 from swarm.boids import DEFAULT_PARAMS as BOIDS_PARAMS
 from swarm.boids import BoidsParams, boids_agent_velocity, leg_goal
-from swarm.formation import CourseFilter, Shape, formation_slots
+from swarm.formation import CourseFilter, Shape, formation_slots, frame_symmetry_rad
 from swarm.rpso import DEFAULT_PARAMS as RPSO_PARAMS
 from swarm.rpso import RpsoMemory, RpsoParams, rpso_agent_step
 from swarm.separation import DEFAULT_PARAMS as SEPARATION_PARAMS
@@ -633,7 +633,7 @@ class SwarmAgent:
         elif seen:
             self._task.seq = max(self._task.seq, max(seen))
         slot = formation_slots(self.config.shape, members, self.config.spacing_m)[self.sysid]
-        frame = self._formation_frame(leader_state, items, tracking, now_s, dt_s)
+        frame = self._formation_frame(leader_state, items, tracking, now_s, dt_s, len(members))
         ahead = states.get(slot.leader_sysid)
         if ahead is None:
             return math.nan, leader, frame
@@ -647,10 +647,10 @@ class SwarmAgent:
         return math.hypot(slot_ne[0] - m.p_ned_m[0], slot_ne[1] - m.p_ned_m[1]), leader, frame
 
     def _formation_frame(self, leader: MemberState, items, tracking: bool, now_s: float,
-                         dt_s: float) -> float:  # fmt: skip
+                         dt_s: float, member_count: int) -> float:  # fmt: skip
         """The way the formation faces: the formation leader's course, filtered (a new leader
         starts a new filter: facing the way its nose points, or, if it is slow, from it to where
-        it goes, `_leader_goal_ne`, if that is known)."""
+        it goes, `_leader_goal_ne`, if that is known), modulo the layout's symmetry."""
         task = self._task
         if task.course is None or task.course_of != leader.sysid:
             start, goal_ne = math.nan, self._leader_goal_ne(items, tracking, now_s)
@@ -658,7 +658,8 @@ class SwarmAgent:
                 d_n, d_e = goal_ne[0] - leader.ne_m[0], goal_ne[1] - leader.ne_m[1]
                 start = math.atan2(d_e, d_n) if math.hypot(d_n, d_e) > 1.0 else math.nan
             task.course, task.course_of = CourseFilter(start_rad=start), leader.sysid
-        return task.course.update(leader.v_ne_mps, leader.yaw_rad, dt_s)
+        symmetry = frame_symmetry_rad(self.config.shape, member_count)
+        return task.course.update(leader.v_ne_mps, leader.yaw_rad, dt_s, symmetry)
 
     def _leader_goal_ne(self, items, tracking: bool, now_s: float):
         """Where the formation leader is going: the target, or the swarm's present item with a

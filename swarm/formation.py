@@ -53,6 +53,7 @@ __all__ = [
     "Slot",
     "formation_leader",
     "formation_slots",
+    "frame_symmetry_rad",
     "parse_shape",
     "slot_positions",
 ]
@@ -99,8 +100,14 @@ class CourseFilter:
     angle_rad: float = math.nan  # the frame; NaN until the first update
     start_rad: float = math.nan  # the frame to start at from a slow leader (NaN: its yaw)
 
-    def update(self, v_ne_mps: tuple[float, float], yaw_rad: float, dt_s: float) -> float:
-        """Take the leader's ground velocity and yaw at this step; returns the frame angle (rad)."""
+    def update(self, v_ne_mps: tuple[float, float], yaw_rad: float, dt_s: float,
+               symmetry_rad: float = math.tau) -> float:  # fmt: skip
+        """Take the leader's ground velocity and yaw at this step; returns the frame angle (rad).
+
+        ``symmetry_rad``: the layout looks the same turned by this (`frame_symmetry_rad`), so the
+        frame turns only to the nearest angle that faces the course modulo it (at most half of it)
+        instead of all the way round.
+        """
         dt = max(dt_s, 0.0)
         if math.isnan(self.angle_rad):
             n, e = float(v_ne_mps[0]), float(v_ne_mps[1])
@@ -112,7 +119,7 @@ class CourseFilter:
         n, e = n + a * (v_ne_mps[0] - n), e + a * (v_ne_mps[1] - e)
         self.v_ne_mps = (n, e)
         if math.hypot(n, e) >= self.min_speed_mps:
-            turn = math.remainder(math.atan2(e, n) - self.angle_rad, math.tau)
+            turn = math.remainder(math.atan2(e, n) - self.angle_rad, symmetry_rad)
             step = self.rate_max_radps * dt
             self.angle_rad = math.remainder(self.angle_rad + min(max(turn, -step), step), math.tau)
         return self.angle_rad
@@ -144,6 +151,27 @@ def parse_shape(text: str) -> Shape:
     except (ValueError, AttributeError):
         choices = ", ".join(s.value for s in Shape)
         raise ValueError(f"unknown formation shape {text!r}; choose one of: {choices}") from None
+
+
+def frame_symmetry_rad(shape: Shape, member_count: int) -> float:
+    """The turn that maps a formation's layout onto itself: 60 deg for a hexagon whose occupied
+    rings are all full (6, 18, 36 ... followers: the lattice about the leader is the same turned by
+    60 deg, only which member holds which slot changes), else a full turn (V, line, column and
+    echelon have a front; a partial ring is filled from behind).
+
+    Why it matters: the frame follows the leader's course (`CourseFilter`), and a hexagon tracking
+    a target that wanders turned with it, a 180 deg reversal sweeping every slot half round the
+    leader at the filter's 0.1 rad/s, 60 m for ring 1; the outer members fell 50-77 m off their
+    slots (the paper formation target cell, seed 4, t = 200-250 s). Turned modulo 60 deg the frame
+    needs at most 30 deg for any new course."""
+    followers = member_count - 1
+    if shape is Shape.HEXAGON and followers > 0:
+        rings = 1
+        while 3 * rings * (rings + 1) < followers:
+            rings += 1
+        if 3 * rings * (rings + 1) == followers:
+            return math.tau / 6.0
+    return math.tau
 
 
 def formation_leader(member_sysids: Sequence[int]) -> int:

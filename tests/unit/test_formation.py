@@ -304,3 +304,47 @@ def test_the_formation_frame_is_the_course_not_the_crabbed_nose():
     for _ in range(100):  # flying north over the ground, nose 25 deg into a wind from the west
         angle = f.update((7.0, 0.0), yaw_rad=math.radians(-25.0), dt_s=0.1)
     assert angle == pytest.approx(0.0, abs=1e-3)
+
+
+def test_only_a_hexagon_of_full_rings_looks_the_same_turned_by_60_degrees():
+    from swarm.formation import frame_symmetry_rad
+
+    for members in (7, 19, 37):  # the leader and rings of 6, 6 + 12, 6 + 12 + 18
+        assert frame_symmetry_rad(Shape.HEXAGON, members) == pytest.approx(math.pi / 3)
+    for members in (1, 2, 6, 8, 18):  # partial rings are filled from behind: they have a front
+        assert frame_symmetry_rad(Shape.HEXAGON, members) == math.tau
+    for shape in (Shape.V, Shape.LINE, Shape.COLUMN, Shape.OBLIQUE):
+        assert frame_symmetry_rad(shape, 7) == math.tau
+    # and the claim itself: the full hexagon's slots turned by 60 deg are the same points
+    ids = list(range(1, 20))
+    for yaw in (0.0, 0.4):
+        a = slot_positions(Shape.HEXAGON, ids, S, (0.0, 0.0), yaw)
+        b = slot_positions(Shape.HEXAGON, ids, S, (0.0, 0.0), yaw + math.pi / 3)
+        pa = sorted((round(n, 6), round(e, 6)) for n, e in a.values())
+        pb = sorted((round(n, 6), round(e, 6)) for n, e in b.values())
+        assert pa == pb
+
+
+def test_a_full_hexagon_turns_its_frame_only_to_the_course_modulo_60_degrees():
+    """Flying north, then any new course: the frame ends at the course modulo 60 deg, never more
+    than 60 deg from north (a reversal not at all), at the rate limit; without the symmetry it
+    goes all the way round to the course."""
+    from swarm.formation import COURSE_RATE_MAX_RADPS, CourseFilter
+
+    for course_deg in (180.0, 100.0, -150.0, 25.0, -95.0):
+        f = CourseFilter()
+        f.update((7.0, 0.0), yaw_rad=0.0, dt_s=0.1, symmetry_rad=math.pi / 3)  # north
+        c = math.radians(course_deg)
+        v = (7.0 * math.cos(c), 7.0 * math.sin(c))
+        angles = [f.update(v, 0.0, 0.1, symmetry_rad=math.pi / 3) for _ in range(400)]
+        assert np.abs(np.diff(angles)).max() <= COURSE_RATE_MAX_RADPS * 0.1 + 1e-12
+        assert math.remainder(angles[-1] - c, math.pi / 3) == pytest.approx(0.0, abs=1e-4)
+        assert abs(angles[-1]) <= math.pi / 3 + 1e-9
+        if course_deg == 180.0:
+            assert angles[-1] == pytest.approx(0.0, abs=1e-9)
+        # without the symmetry the frame goes all the way to the course
+        g = CourseFilter()
+        g.update((7.0, 0.0), yaw_rad=0.0, dt_s=0.1)
+        for _ in range(400):
+            last = g.update(v, 0.0, 0.1)
+        assert math.remainder(last - c, math.tau) == pytest.approx(0.0, abs=1e-4)
