@@ -1138,6 +1138,7 @@ def pursuit_reference(
     *,
     previous_phase: TargetPhase,
     nose_wind_below_mps: float = 0.0,
+    back_off_mps: float = 0.0,
 ) -> tuple[GuidanceReference, TargetPhase]:
     """(reference, phase) of walk-stop-walk with a velocity-matching walk (GDN_TGT_LAW = 1).
 
@@ -1159,17 +1160,27 @@ def pursuit_reference(
       target cell, seeds 1-4, without and with: followers 3.12 / 4.69 and 2.36 / 2.67 m, the
       leader 18.18 / 6.87 and 19.17 / 7.15 m; scenarios/target_reversal_tailwind.toml 20.82 and
       21.27 m, target_tracking.toml 17.37 m both.
+    * ``back_off_mps`` > 0 (GDN_TGT_BACK): the limit is kept as a standoff instead. Inside it too
+      the airship flies the velocity law, whose closing part is then negative, at most
+      ``back_off_mps`` away from the target: it holds the limit distance from a target that stops
+      or comes toward it, instead of hovering over the target. The phase is still reported (STOP
+      inside the limit). The paper's leader does about this: its hover point on the target is
+      "not compensated" inside its 20 m radius (section VI-B), and it flew 21.30 m off the target
+      with a spread of 3.75 m; hovering over the target instead brings the airship over it
+      whenever the target stops or turns back (the formation target cell, seeds 1-4: leader
+      19.17 / 7.15 m, against 20.69 / 3.50 m at 1 m/s with GDN_TGT_KPOS 0.2).
     """
     d_n, d_e = target_ne_m[0] - own_ne_m[0], target_ne_m[1] - own_ne_m[1]
     distance = math.hypot(d_n, d_e)
     phase = target_phase(previous_phase, distance, limit_distance_m)
-    if phase is TargetPhase.STOP:
+    if phase is TargetPhase.STOP and back_off_mps <= 0.0:
         ref = hover_reference(
             own_ne_m, own_yaw_rad, target_ne_m, limit_distance_m, wind_ne_mps, hover_gains, limits
         )
         return ref, phase
     closing = min(k_pos_per_s * (distance - limit_distance_m), walk_airspeed_mps)
-    scale = max(closing, 0.0) / distance if distance > _COINCIDENT_M else 0.0
+    closing = max(closing, -back_off_mps)
+    scale = closing / distance if distance > _COINCIDENT_M else 0.0
     v_ground = (target_v_ne_mps[0] + scale * d_n, target_v_ne_mps[1] + scale * d_e)
     ref = ground_velocity_reference(
         own_yaw_rad, v_ground, wind_ne_mps, hover_gains, limits,

@@ -443,7 +443,7 @@ class TargetMode(Mode):
             ref, st.target_phase = gd.pursuit_reference(
                 own, m.yaw_rad, target, target_v, wind, p["GDN_TGT_LIMIT"], p["GDN_TGT_KPOS"],
                 p["GDN_TGT_SPD"], t.limits, t.target_hover_gains, previous_phase=st.target_phase,
-                nose_wind_below_mps=t.velocity_nose_wind_mps,
+                nose_wind_below_mps=t.velocity_nose_wind_mps, back_off_mps=p["GDN_TGT_BACK"],
             )  # fmt: skip
         down = st.hold_down_m if math.isnan(sp.down_m) else sp.down_m
         return ModeGuidance(ref, down, self.status(ap, own, target, phase=st.target_phase.value))

@@ -129,6 +129,15 @@ GUIDANCE_DEFS = [
         "target walk (law 1): closing speed per metre beyond the limit",
     ),
     Field(
+        "GDN_TGT_BACK",
+        float,
+        0.0,
+        0.0,
+        5.0,
+        "m/s",
+        "target walk (law 1): most speed to back off a target nearer than the limit; 0 hovers over it",
+    ),
+    Field(
         "GDN_HOV_KPOS",
         float,
         0.2,

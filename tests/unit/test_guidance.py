@@ -908,6 +908,26 @@ def test_pursuit_walk_faces_the_wind_like_velocity_mode_when_little_air_speed_is
     assert plain.yaw_rate_radps > 0.0  # toward the air velocity, east
 
 
+def test_pursuit_with_a_back_off_keeps_the_limit_as_a_standoff():
+    """GDN_TGT_BACK > 0: inside the limit the airship flies the velocity law away from the target
+    (at most the back-off speed) instead of hovering over it; outside, the law is unchanged; the
+    phase is still reported. At 0 the STOP phase hovers over the target, as before."""
+    wind = (0.0, 3.0)
+    for own, v_t in (((0.0, 0.0), (0.0, 0.0)), ((0.0, 0.0), (-1.0, 0.5))):
+        target = (10.0, 0.0)  # 10 m north, inside the 20 m limit: 1 m/s away at k_pos 0.1
+        ref, phase = pursuit_reference(own, 0.0, target, v_t, wind, 20.0, K_POS, WALK, LIM,
+                                       previous_phase=TargetPhase.WALK, back_off_mps=0.5)  # fmt: skip
+        assert phase is TargetPhase.STOP
+        away = (v_t[0] - 0.5, v_t[1])  # clamped to the 0.5 m/s back-off, straight away (south)
+        assert ref == ground_velocity_reference(0.0, away, wind, limits=LIM)
+        hover, _ = pursuit_reference(own, 0.0, target, v_t, wind, 20.0, K_POS, WALK, LIM,
+                                     previous_phase=TargetPhase.WALK)  # fmt: skip
+        assert hover == hover_reference(own, 0.0, target, 20.0, wind, limits=LIM)
+    far = ((0.0, 0.0), 0.0, (60.0, 0.0), (1.0, 0.0), wind, 20.0, K_POS, WALK, LIM)
+    assert pursuit_reference(*far, previous_phase=TargetPhase.WALK, back_off_mps=0.5) == \
+        pursuit_reference(*far, previous_phase=TargetPhase.WALK)  # fmt: skip
+
+
 def test_pursuit_references_stay_within_the_limits():
     """Whatever the geometry, target speed and wind: 0 <= airspeed <= its ceiling, |r| <= its limit
     (a fast target upwind asks for more than the 13 m/s ceiling, and a lower ceiling holds too)."""
