@@ -124,20 +124,24 @@ def test_the_objective_is_the_cells_mean_plus_std_and_the_separation_penalty():
     assert got == {"error_m": 8.0, "closest_m": 12.5, "penalty": 25.0, "objective": 33.0}
 
 
-def _run_metrics(tmp_path, name, *extra):
+def _run_metrics(tmp_path, name, *extra, scenario=BOIDS_TARGET):
     out = tmp_path / name
-    argv = ["run", str(BOIDS_TARGET), "--out", str(out), "--quiet", "--seed", "1", *extra]
+    argv = ["run", str(scenario), "--out", str(out), "--quiet", "--seed", "1", *extra]
     assert cli.main(argv) == 0
     return json.loads((out / "metrics.json").read_text())
 
 
 def test_run_with_params_flies_them(tmp_path):
-    # the Boids attraction weakened tenfold: the flock, starting 60 m behind the walking target,
-    # keeps pace with the target (the goal's velocity is still mimicked) but no longer closes on it
+    # the Boids attraction weakened tenfold: the flock, starting 60 m behind the walking target
+    # (the paper cell's harder start), keeps pace with the target (the goal's velocity is still
+    # mimicked) but no longer closes on it
     weak = tmp_path / "weak.toml"
     write_params_file(weak, {"BOID_K_A": 0.025})
-    default = _run_metrics(tmp_path, "default", "--duration-s", "40")
-    weakened = _run_metrics(tmp_path, "weak", "--duration-s", "40", "--params", str(weak))
+    acquire = BOIDS_TARGET.parents[1] / "beyond" / "boids_target_acquire.toml"
+    default = _run_metrics(tmp_path, "default", "--duration-s", "40", scenario=acquire)
+    weakened = _run_metrics(
+        tmp_path, "weak", "--duration-s", "40", "--params", str(weak), scenario=acquire
+    )
     d, w = default["errors_m"]["swarm_centre"], weakened["errors_m"]["swarm_centre"]
     assert w["mean"] > d["mean"] + 10.0, (d, w)
 
