@@ -71,11 +71,17 @@ _HEX_RING1_ZETA_DEG_BY_SIDE = (30.0, 90.0, 150.0, -150.0, -90.0, -30.0)
 # over COURSE_TIME_CONSTANT_S (at 7 m/s a 1 m/s lateral gust turns the raw course by 8 deg), taken
 # only while the leader makes COURSE_MIN_SPEED_MPS over the ground (slower, in a hover or drifting
 # before the start, the course is the gusts' and the wind's, so the frame is held), and turned at
-# most COURSE_RATE_MAX_RADPS (about the NOAMAY's sustained turn rate in the 6-DOF model, so the
-# slots never swing faster than the followers can follow: 30 m slots at 0.1 rad/s move 3 m/s).
+# most COURSE_RATE_MAX_RADPS, so the slots never swing faster than the followers can follow: 30 m
+# slots at 0.05 rad/s move 1.5 m/s about the leader. At 0.1 rad/s (about the NOAMAY's sustained
+# turn rate in the 6-DOF model, the first choice) the slots swung at 3 m/s on top of the leader's
+# own motion: where the paper's route turns back, each follower of the V had 94 m to go round the
+# leader in 31 s, into the 3 m/s wind for part of it, and one could be held behind the other by
+# the separation layer (40 m off its slot, seed 1). The paper formation waypoint cell, followers:
+# seeds 1-4 3.69 / 4.27 m at 0.1 rad/s, 3.58 / 3.97 at 0.07, 2.94 / 3.33 at 0.05, 3.49 / 4.37 at
+# 0.03, 8.31 / 11.46 at 0.2; held out (seeds 11-19) 4.61 / 5.51 at 0.1, 3.18 / 3.64 at 0.05.
 COURSE_TIME_CONSTANT_S = 3.0
 COURSE_MIN_SPEED_MPS = 3.5
-COURSE_RATE_MAX_RADPS = 0.1
+COURSE_RATE_MAX_RADPS = 0.05
 
 
 @dataclass(slots=True)

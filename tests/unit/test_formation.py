@@ -289,12 +289,13 @@ def test_the_formation_frame_turns_to_the_course_no_faster_than_its_rate_limit()
 
     f = CourseFilter()
     f.update((7.0, 0.0), yaw_rad=0.0, dt_s=0.1)  # flying north
-    angles = [f.update((0.0, 7.0), 0.0, 0.1) for _ in range(300)]  # turned east at once
+    quarter_s = (math.pi / 2) / COURSE_RATE_MAX_RADPS  # 90 deg at the rate limit
+    steps_n = round(10 * (quarter_s + 15.0))
+    angles = [f.update((0.0, 7.0), 0.0, 0.1) for _ in range(steps_n)]  # turned east at once
     steps = np.diff([0.0, *angles])
     assert steps.max() <= COURSE_RATE_MAX_RADPS * 0.1 + 1e-12
-    assert angles[-1] == pytest.approx(math.pi / 2, abs=1e-4)  # there after 30 s
-    # 90 deg at 0.1 rad/s takes at least 15.7 s
-    assert angles[150] < math.pi / 2 - 1e-3
+    assert angles[-1] == pytest.approx(math.pi / 2, abs=1e-4)  # there 15 s after the least time
+    assert angles[round(10 * quarter_s) - 5] < math.pi / 2 - 1e-3  # not before it
 
 
 def test_the_formation_frame_is_the_course_not_the_crabbed_nose():
@@ -336,7 +337,7 @@ def test_a_full_hexagon_turns_its_frame_only_to_the_course_modulo_60_degrees():
         f.update((7.0, 0.0), yaw_rad=0.0, dt_s=0.1, symmetry_rad=math.pi / 3)  # north
         c = math.radians(course_deg)
         v = (7.0 * math.cos(c), 7.0 * math.sin(c))
-        angles = [f.update(v, 0.0, 0.1, symmetry_rad=math.pi / 3) for _ in range(400)]
+        angles = [f.update(v, 0.0, 0.1, symmetry_rad=math.pi / 3) for _ in range(800)]
         assert np.abs(np.diff(angles)).max() <= COURSE_RATE_MAX_RADPS * 0.1 + 1e-12
         assert math.remainder(angles[-1] - c, math.pi / 3) == pytest.approx(0.0, abs=1e-4)
         assert abs(angles[-1]) <= math.pi / 3 + 1e-9
@@ -345,6 +346,6 @@ def test_a_full_hexagon_turns_its_frame_only_to_the_course_modulo_60_degrees():
         # without the symmetry the frame goes all the way to the course
         g = CourseFilter()
         g.update((7.0, 0.0), yaw_rad=0.0, dt_s=0.1)
-        for _ in range(400):
+        for _ in range(1000):
             last = g.update(v, 0.0, 0.1)
         assert math.remainder(last - c, math.tau) == pytest.approx(0.0, abs=1e-4)
