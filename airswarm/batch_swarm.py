@@ -61,6 +61,7 @@ class SwarmFleet:
         self.dt_control = self.fleet.dt_control
         self._started = False
         self._start_centre: tuple[float, float] | None = None
+        self._joined = False  # every live member has been in the task (its centre is the swarm's)
 
     @property
     def last(self) -> dict[int, AgentOutput]:
@@ -106,6 +107,12 @@ class SwarmFleet:
         if self.scenario.controller is Controller.FORMATION:
             self._formation_errors(data, k, flying, p, last)
         else:
+            # airship 1 is given the task a frame before the others hear it: until every live
+            # member has joined, the centre of those in it is not the swarm's (one member 15 m
+            # off the route, a sample of 15 m in every Boids and RPSO run)
+            self._joined = self._joined or all(o.state.mission_seq >= 0 for o in last.values())
+            if not self._joined:
+                return
             centre = ne.mean(axis=0)
             err = self._centre_error(centre, flying, last)
             data["swarm_centre_error_m"][k, 0] = err
