@@ -14,8 +14,11 @@ the others take each other as lost, as a live radio does (swarm/mesh.py); cleare
 The errors are those of docs/contracts.md, measured on the world's truth, not on the agents' views:
 a follower's distance to its formation slot (kept on the truth of the member ahead of it), the
 leader's distance to the target (target task) or off its leg (waypoint task), and for Boids and
-RPSO the distance of the swarm centre (mean position of the members flying the task) to the path
-or to the target. Balch's hierarchic social entropy of the members is recorded beside them.
+RPSO the distance of the swarm centre (mean position of the members flying the task) to the route
+or to the target. The distance to the route is to its nearest point on the leg being flown or the
+one before it (`path_distance_m`: segments, so the corner between them is on the route and a
+centre past a waypoint is off it by its distance to the waypoint). Balch's hierarchic social
+entropy of the members is recorded beside them.
 """
 
 from __future__ import annotations
@@ -25,7 +28,7 @@ import math
 import numpy as np
 
 from airswarm.scenario import Controller, Scenario, Task
-from autopilot.guidance import cross_track_error_m, slot_position
+from autopilot.guidance import slot_position
 from autopilot.stack import GROUND_START_STEP
 from sim_bridge.frames import quat_to_euler
 from sim_bridge.world import World
@@ -34,6 +37,32 @@ from swarm.entropy import hierarchic_social_entropy
 from swarm.formation import formation_slots
 from swarm.mesh import LocalMesh, SwarmNode
 from swarm.types import SwarmGoal
+
+
+def segment_distance_m(p, a, b) -> float:
+    """The distance (m) of point ``p`` from the segment ``a``-``b`` (north, east)."""
+    d_n, d_e = b[0] - a[0], b[1] - a[1]
+    length2 = d_n * d_n + d_e * d_e
+    u = 0.0 if length2 == 0.0 else ((p[0] - a[0]) * d_n + (p[1] - a[1]) * d_e) / length2
+    u = min(max(u, 0.0), 1.0)
+    return math.hypot(p[0] - (a[0] + u * d_n), p[1] - (a[1] + u * d_e))
+
+
+def path_distance_m(p, points) -> float:
+    """The distance (m) of ``p`` from the route toward its present item: the nearer of the leg
+    being flown (``points[-2]`` to ``points[-1]``) and the leg before it, as segments.
+
+    Why segments and the leg before: the distance off the present leg's line (the first measure
+    here) jumped at every waypoint, where the present leg changes: the Boids flock's centre, on the
+    route 0.5 m from it as it came within the waypoint's 15 m, was then 10 m off the new leg's
+    line, and a centre past a waypoint along the line was counted on the route. Held-out seeds
+    11-19, mean / std: Boids 0.55 / 1.14 m off the line, 0.46 / 0.71 m from the route; RPSO 8.35
+    / 6.45 and 9.38 / 7.34 m (its swarm overshoots the waypoints, which the line did not count).
+    The formation leader's error stays its autopilot's cross-track (docs/contracts.md)."""
+    d = segment_distance_m(p, points[-2], points[-1])
+    if len(points) >= 3:
+        d = min(d, segment_distance_m(p, points[-3], points[-2]))
+    return d
 
 
 class SwarmFleet:
@@ -151,16 +180,16 @@ class SwarmFleet:
         if self.scenario.task is Task.TARGET:
             t = self._target()
             return math.hypot(centre[0] - t.north_m, centre[1] - t.east_m)
-        items = self.scenario.mission
         seq = max(last[self.sysids[i]].state.mission_seq for i in flying)
-        if seq >= len(items):
+        if seq >= len(self.scenario.mission):
             return math.nan  # the route is done
-        prev = next(
-            ((it.north_m, it.east_m) for it in items[seq - 1 :: -1] if not math.isnan(it.north_m)),
-            self._start_centre,
-        ) if seq > 0 else self._start_centre  # fmt: skip
-        goal = (items[seq].north_m, items[seq].east_m)
-        return abs(cross_track_error_m((centre[0], centre[1]), prev, goal))
+        points = self._route_points(seq, self._start_centre)
+        return path_distance_m((float(centre[0]), float(centre[1])), points)
+
+    def _route_points(self, seq: int, start: tuple[float, float]) -> list[tuple[float, float]]:
+        """Where the route began (``start``) and its items with a position up to item ``seq``."""
+        items = self.scenario.mission[: seq + 1]
+        return [start, *((it.north_m, it.east_m) for it in items if not math.isnan(it.north_m))]
 
     def notes(self) -> list[str]:
         return self.fleet.notes()

@@ -265,3 +265,18 @@ def test_members_publish_their_state_at_swm_state_hz_and_the_formation_still_fli
     followers = compute_metrics(result)["errors_m"]["followers"]
     print(f"\nSWM_STATE_HZ 2: followers {followers['mean']:.2f} m")
     assert followers["mean"] < 15.0, followers  # 10 Hz: 7.7 m (the test above)
+
+
+def test_the_distance_to_the_route_is_to_its_segments_the_corner_included():
+    """The swarm centre's error on the waypoint task (docs/contracts.md): to the nearer of the leg
+    flown and the one before, as segments. At a corner the centre is on the route whichever leg
+    is current; past the waypoint along the leg's line it is off by its distance to the waypoint;
+    abeam of a leg it is the plain cross-track."""
+    from airswarm.batch_swarm import path_distance_m, segment_distance_m
+
+    route = [(0.0, 0.0), (100.0, 0.0), (100.0, 100.0)]  # north 100 m, then east 100 m
+    assert path_distance_m((50.0, 3.0), route[:2]) == pytest.approx(3.0)  # abeam the first leg
+    assert path_distance_m((99.0, 1.0), route) == pytest.approx(1.0)  # at the corner, on leg 1
+    assert path_distance_m((120.0, 0.0), route[:2]) == pytest.approx(20.0)  # past the waypoint
+    assert path_distance_m((110.0, 50.0), route) == pytest.approx(10.0)  # abeam the second leg
+    assert segment_distance_m((5.0, 5.0), (0.0, 0.0), (0.0, 0.0)) == pytest.approx(50.0**0.5)
