@@ -77,7 +77,7 @@ from autopilot.core import (
 )
 from autopilot.guidance import (
     TARGET_LIMIT_DISTANCE_M,
-    cross_track_error_m,
+    path_distance_m,
     slot_position,
 )
 from autopilot.mission import HOVER_COMMANDS, MissionCommand, MissionItem
@@ -281,6 +281,7 @@ class _Task:
     leader: int = 0
     leader_since_s: float = -math.inf  # when the present leader took over (this host's clock)
     leg_start_ne_m: tuple[float, float] | None = None  # Boids/RPSO: where the current leg began
+    leg_before_ne_m: tuple[float, float] | None = None  # Boids/RPSO: where the leg before began
     course: CourseFilter | None = None  # formation: the way the formation faces
     course_of: int = 0  # the leader whose course it filters
     down_m: float = math.nan  # target task: the height this member keeps
@@ -706,8 +707,8 @@ class SwarmAgent:
     # --- Boids and RPSO ----------------------------------------------------------------------------
     def _flock(self, ap: Autopilot, m: Measurement, own: MemberState, others, now_s: float,
                dt_s: float) -> float:  # fmt: skip
-        """Set the flock's velocity; returns the swarm centre's distance off the current leg
-        (or from the target)."""
+        """Set the flock's velocity; returns the swarm centre's distance to the route (the leg
+        flown and the one before, `path_distance_m`) or to the target."""
         self._role = Role.MEMBER
         if self.mission.task is SwarmTask.TARGET:
             return self._flock_target(ap, m, own, others, now_s, dt_s)
@@ -719,6 +720,7 @@ class SwarmAgent:
             # the leg now flown starts at the last item with a position before it
             for prev in items[min(task.seq, len(items)) - 1 :: -1]:
                 if not math.isnan(prev.north_m):
+                    task.leg_before_ne_m = task.leg_start_ne_m
                     task.leg_start_ne_m = (prev.north_m, prev.east_m)
                     break
         task.seq = _next_positional(items, task.seq)
@@ -735,12 +737,15 @@ class SwarmAgent:
         centre = np.mean([own.ne_m, *(s.ne_m for s in others)], axis=0)
         if task.leg_start_ne_m is None:
             task.leg_start_ne_m = (float(centre[0]), float(centre[1]))
-        error = abs(cross_track_error_m((centre[0], centre[1]), task.leg_start_ne_m, goal.ne_m))
+        route = [task.leg_start_ne_m, goal.ne_m]
+        if task.leg_before_ne_m is not None:
+            route.insert(0, task.leg_before_ne_m)
+        error = path_distance_m((float(centre[0]), float(centre[1])), route)
         if math.hypot(centre[0] - goal.north_m, centre[1] - goal.east_m) <= radius:
             task.dwell_s += dt_s
             if task.dwell_s >= item.dwell_s:
                 task.seq, task.dwell_s = _next_positional(items, task.seq + 1), 0.0
-                task.leg_start_ne_m = goal.ne_m
+                task.leg_before_ne_m, task.leg_start_ne_m = task.leg_start_ne_m, goal.ne_m
         if task.seq < len(items):
             self._mirror_progress(ap, task.seq)
         # the laws fly toward a point on the leg ahead of the centre (swarm/boids.py, leg_goal)

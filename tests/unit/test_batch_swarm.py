@@ -272,7 +272,7 @@ def test_the_distance_to_the_route_is_to_its_segments_the_corner_included():
     flown and the one before, as segments. At a corner the centre is on the route whichever leg
     is current; past the waypoint along the leg's line it is off by its distance to the waypoint;
     abeam of a leg it is the plain cross-track."""
-    from airswarm.batch_swarm import path_distance_m, segment_distance_m
+    from autopilot.guidance import path_distance_m, segment_distance_m
 
     route = [(0.0, 0.0), (100.0, 0.0), (100.0, 100.0)]  # north 100 m, then east 100 m
     assert path_distance_m((50.0, 3.0), route[:2]) == pytest.approx(3.0)  # abeam the first leg
