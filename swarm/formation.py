@@ -167,9 +167,10 @@ def frame_symmetry_rad(shape: Shape, member_count: int) -> float:
 
     Why it matters: the frame follows the leader's course (`CourseFilter`), and a hexagon tracking
     a target that wanders turned with it, a 180 deg reversal sweeping every slot half round the
-    leader at the filter's 0.1 rad/s, 60 m for ring 1; the outer members fell 50-77 m off their
-    slots (the paper formation target cell, seed 4, t = 200-250 s). Turned modulo 60 deg the frame
-    needs at most 30 deg for any new course."""
+    leader at the filter's rate (0.1 rad/s then), 60 m for ring 1; the outer members fell 50-77 m
+    off their slots (the paper formation target cell, seed 4, t = 200-250 s). Modulo 60 deg the
+    frame turns at each step toward the nearest orientation that faces the course, never more
+    than 30 deg from where it is."""
     followers = member_count - 1
     if shape is Shape.HEXAGON and followers > 0:
         rings = 1
