@@ -73,6 +73,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from autopilot.geofence import distance_to_segment_m
 from sim_bridge.frames import wrap_pi
 from sim_bridge.jit import njit
 from sim_bridge.param_schema import check_bounds, spec
@@ -763,15 +764,6 @@ def cross_track_error_m(own_ne_m: NePoint, leg_start_ne_m: NePoint, leg_end_ne_m
     return -(own_ne_m[0] - leg_start_ne_m[0]) * t_e + (own_ne_m[1] - leg_start_ne_m[1]) * t_n
 
 
-def segment_distance_m(p, a, b) -> float:
-    """The distance (m) of point ``p`` from the segment ``a``-``b`` (north, east)."""
-    d_n, d_e = b[0] - a[0], b[1] - a[1]
-    length2 = d_n * d_n + d_e * d_e
-    u = 0.0 if length2 == 0.0 else ((p[0] - a[0]) * d_n + (p[1] - a[1]) * d_e) / length2
-    u = min(max(u, 0.0), 1.0)
-    return math.hypot(p[0] - (a[0] + u * d_n), p[1] - (a[1] + u * d_e))
-
-
 def path_distance_m(p, points) -> float:
     """The distance (m) of ``p`` from the route toward its present item: the nearer of the leg
     being flown (``points[-2]`` to ``points[-1]``) and the leg before it, as segments.
@@ -784,9 +776,9 @@ def path_distance_m(p, points) -> float:
     / 6.45 and 9.38 / 7.34 m (its swarm overshoots the waypoints, which the line did not count).
     The formation leader's error stays its autopilot's cross-track (docs/contracts.md); the
     swarm agent reports the same distance for its own view of the centre (swarm/agent.py)."""
-    d = segment_distance_m(p, points[-2], points[-1])
+    d = distance_to_segment_m(p, points[-2], points[-1])
     if len(points) >= 3:
-        d = min(d, segment_distance_m(p, points[-3], points[-2]))
+        d = min(d, distance_to_segment_m(p, points[-3], points[-2]))
     return d
 
 

@@ -272,11 +272,11 @@ def test_the_distance_to_the_route_is_to_its_segments_the_corner_included():
     flown and the one before, as segments. At a corner the centre is on the route whichever leg
     is current; past the waypoint along the leg's line it is off by its distance to the waypoint;
     abeam of a leg it is the plain cross-track."""
-    from autopilot.guidance import path_distance_m, segment_distance_m
+    from autopilot.guidance import path_distance_m
 
     route = [(0.0, 0.0), (100.0, 0.0), (100.0, 100.0)]  # north 100 m, then east 100 m
     assert path_distance_m((50.0, 3.0), route[:2]) == pytest.approx(3.0)  # abeam the first leg
     assert path_distance_m((99.0, 1.0), route) == pytest.approx(1.0)  # at the corner, on leg 1
     assert path_distance_m((120.0, 0.0), route[:2]) == pytest.approx(20.0)  # past the waypoint
     assert path_distance_m((110.0, 50.0), route) == pytest.approx(10.0)  # abeam the second leg
-    assert segment_distance_m((5.0, 5.0), (0.0, 0.0), (0.0, 0.0)) == pytest.approx(50.0**0.5)
+    assert path_distance_m((5.0, 5.0), [(0.0, 0.0), (0.0, 0.0)]) == pytest.approx(50.0**0.5)
